@@ -1,0 +1,209 @@
+"""The batch API every backend provides, and the one servo law they share.
+
+A backend compiles a :class:`~skatesim.description.Scene` and steps N
+independent copies of it. It knows nothing of tasks or rewards: targets in,
+state out, as plain numpy arrays in the description's order.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from skatesim.description import Scene
+
+BACKENDS = ("mujoco", "pybullet")
+
+
+class SimulationError(RuntimeError):
+    """A backend could not do what was asked (bad ids, shapes, parameters)."""
+
+
+@dataclass
+class BatchState:
+    """State of N environments. Frames: world, z up; quaternions (w, x, y, z);
+    both base velocities are expressed in the world frame."""
+
+    base_pos: np.ndarray  # (N, 3)
+    base_quat: np.ndarray  # (N, 4)
+    base_lin_vel: np.ndarray  # (N, 3)
+    base_ang_vel: np.ndarray  # (N, 3)
+    joint_pos: np.ndarray  # (N, n_joints), description order
+    joint_vel: np.ndarray  # (N, n_joints)
+    # Contact flags, true if it happened at any physics step of the last control step
+    torso_contact: np.ndarray  # (N,) the root body touched the ground
+    nonskate_contact: np.ndarray  # (N,) any body but the skate wheels touched the ground
+    self_contact: np.ndarray  # (N,) two bodies of the robot touched
+
+    def copy(self) -> "BatchState":
+        return BatchState(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+
+    def subset(self, idx) -> "BatchState":
+        return BatchState(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+
+
+def slewed_references(ref: np.ndarray, target: np.ndarray, vmax: np.ndarray,
+                      dt: float, decimation: int) -> np.ndarray:
+    """Servo references for each physics step of one control step.
+
+    The reference moves toward the target at most ``vmax * dt`` per physics
+    step (the joint speed rating). Returns (N, decimation, n_act)."""
+    k = np.arange(1, decimation + 1)[None, :, None]
+    step = vmax[None, None, :] * dt * k
+    delta = (target - ref)[:, None, :]
+    return ref[:, None, :] + np.clip(delta, -step, step)
+
+
+def pd_torque(ref, q, qd, kp, kd, tau_max):
+    """The PD servo law (see :class:`~skatesim.description.Actuator`)."""
+    return np.clip(kp * (ref - q) - kd * qd, -tau_max, tau_max)
+
+
+class Backend(ABC):
+    """N environments of one scene. Subclasses: MujocoBatch, PybulletBatch."""
+
+    name: str = ""
+
+    def __init__(self, scene: Scene, num_envs: int):
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise SimulationError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.scene = scene
+        self.num_envs = int(num_envs)
+        robot = scene.robot
+        self.joint_names = robot.joint_names
+        self.actuated_joint_names = robot.actuated_joint_names
+        self.actuated_index = np.array([self.joint_names.index(n) for n in self.actuated_joint_names], dtype=int)
+        acts = robot.actuators
+        self.kp = np.array([a.kp for a in acts])
+        self.kd = np.array([a.kd for a in acts])
+        self.tau_max = np.array([a.torque_limit for a in acts])
+        self.vmax = np.array([a.velocity_limit for a in acts])
+        self.references = np.zeros((self.num_envs, len(acts)))
+        # per-environment terrain parameters
+        self.friction = np.full(self.num_envs, scene.terrain.friction)
+        self.shift = np.zeros((self.num_envs, 2))
+        self.amplitude_scale = np.ones(self.num_envs)
+
+    @property
+    def num_actuators(self) -> int:
+        return len(self.actuated_joint_names)
+
+    def _ids(self, env_ids) -> np.ndarray:
+        ids = np.arange(self.num_envs) if env_ids is None else np.atleast_1d(np.asarray(env_ids))
+        if ids.dtype == bool:
+            if ids.shape != (self.num_envs,):
+                raise SimulationError(f"boolean env mask must have shape ({self.num_envs},), got {ids.shape}")
+            ids = np.flatnonzero(ids)
+        if ids.size and (ids.min() < 0 or ids.max() >= self.num_envs):
+            raise SimulationError(f"env ids {ids.tolist()} out of range [0, {self.num_envs})")
+        return ids.astype(int)
+
+    def _check_targets(self, targets) -> np.ndarray:
+        t = np.asarray(targets, dtype=float)
+        if t.shape != (self.num_envs, self.num_actuators):
+            raise SimulationError(
+                f"targets must have shape ({self.num_envs}, {self.num_actuators}), got {t.shape}")
+        if not np.all(np.isfinite(t)):
+            raise SimulationError("targets contain NaN or infinite values")
+        return t
+
+    def set_terrain_params(self, env_ids=None, friction=None, shift=None, amplitude_scale=None):
+        """Per-environment friction mu, terrain shift (dx, dy) and amplitude scale."""
+        ids = self._ids(env_ids)
+        if friction is not None:
+            f = np.broadcast_to(np.asarray(friction, dtype=float), ids.shape)
+            if np.any(~np.isfinite(f)) or np.any(f <= 0):
+                raise SimulationError(f"friction must be positive, got {np.asarray(friction)}")
+            self.friction[ids] = f
+        if shift is not None:
+            s = np.broadcast_to(np.asarray(shift, dtype=float), ids.shape + (2,))
+            if not np.all(np.isfinite(s)):
+                raise SimulationError("terrain shift must be finite")
+            self.shift[ids] = s
+        if amplitude_scale is not None:
+            a = np.broadcast_to(np.asarray(amplitude_scale, dtype=float), ids.shape)
+            if np.any(~np.isfinite(a)) or np.any(a < 0):
+                raise SimulationError(f"amplitude scale must be >= 0, got {np.asarray(amplitude_scale)}")
+            self.amplitude_scale[ids] = a
+        self._apply_terrain_params(ids)
+
+    def default_reset_state(self, n: int):
+        """Standing in the default pose at the origin, wheels on flat ground."""
+        robot = self.scene.robot
+        pos = np.tile([0.0, 0.0, robot.standing_height], (n, 1))
+        quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        q = np.tile(robot.default_joint_vector(), (n, 1))
+        return pos, quat, q
+
+    def reset(self, env_ids=None, base_pos=None, base_quat=None, joint_pos=None,
+              joint_vel=None, base_lin_vel=None, base_ang_vel=None) -> None:
+        """Put the given environments in a state (defaults: standing, at rest).
+        Servo references are set to the actuated joints' positions."""
+        ids = self._ids(env_ids)
+        n = len(ids)
+        dpos, dquat, dq = self.default_reset_state(n)
+        nj = len(self.joint_names)
+
+        def arr(v, default, width):
+            a = default if v is None else np.broadcast_to(np.asarray(v, dtype=float), (n, width)).copy()
+            if not np.all(np.isfinite(a)):
+                raise SimulationError("reset state contains NaN or infinite values")
+            return a
+
+        pos = arr(base_pos, dpos, 3)
+        quat = arr(base_quat, dquat, 4)
+        quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+        q = arr(joint_pos, dq, nj)
+        qd = arr(joint_vel, np.zeros((n, nj)), nj)
+        lv = arr(base_lin_vel, np.zeros((n, 3)), 3)
+        av = arr(base_ang_vel, np.zeros((n, 3)), 3)
+        self.references[ids] = q[:, self.actuated_index]
+        self._reset(ids, pos, quat, q, qd, lv, av)
+
+    def step(self, targets) -> BatchState:
+        """Hold servo targets (N, n_actuators) for ``decimation`` physics steps."""
+        t = self._check_targets(targets)
+        refs = slewed_references(self.references, t, self.vmax, self.scene.dt, self.scene.decimation)
+        self.references = refs[:, -1].copy()
+        return self._step(refs)
+
+    @abstractmethod
+    def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel) -> None: ...
+
+    @abstractmethod
+    def _step(self, refs: np.ndarray) -> BatchState: ...
+
+    @abstractmethod
+    def _apply_terrain_params(self, ids: np.ndarray) -> None: ...
+
+    @abstractmethod
+    def state(self) -> BatchState: ...
+
+    @abstractmethod
+    def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
+        """Ground height under each (x, y), by a downward ray cast in the engine."""
+
+    @abstractmethod
+    def mass_properties(self) -> dict[str, tuple[float, np.ndarray]]:
+        """Per body: (mass, inertia matrix about the COM in the body frame), read back from the engine."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def make_backend(name: str, scene: Scene, num_envs: int, **kwargs) -> Backend:
+    """Pick an engine by name: 'mujoco' or 'pybullet'."""
+    if name == "mujoco":
+        from skatesim.backends.mujoco_batch import MujocoBatch
+        return MujocoBatch(scene, num_envs, **kwargs)
+    if name == "pybullet":
+        from skatesim.backends.pybullet_batch import PybulletBatch
+        return PybulletBatch(scene, num_envs, **kwargs)
+    raise SimulationError(f"unknown backend '{name}'; choose one of {BACKENDS}")

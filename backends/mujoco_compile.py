@@ -1,0 +1,236 @@
+"""Compile a skatesim Scene into a MuJoCo model through ``mujoco.MjSpec``.
+
+No XML is kept by hand: everything comes from the description. The servo law
+is MuJoCo's general actuator with an affine bias,
+``force = kp * ctrl - kp * q - kd * qdot`` clipped to the torque limit, which is
+exactly the explicit PD law of the description (``ctrl`` is the slewed
+reference). The Euler integrator keeps that PD explicit, as PyBullet's is.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from skatesim.description import Geom, Scene
+
+TERRAIN_GEOM = "terrain"
+ROOT_JOINT = "root"
+HFIELD_BASE_DEPTH = 1.0
+
+_GEOM_TYPES = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+}
+
+
+@dataclass
+class CompiledScene:
+    model: mujoco.MjModel
+    qpos_index: np.ndarray  # description joint i -> qpos address
+    qvel_index: np.ndarray  # description joint i -> dof address
+    hfield_id: int  # -1 for flat ground
+    terrain_geom_id: int
+    terrain_pos0: np.ndarray  # unshifted terrain geom position
+    hfield_elevation: float  # compiled elevation range (m)
+    hfield_zmin: float  # lowest height of the grid (m)
+    sensor_torso: int  # sensordata index
+    sensor_nonskate: np.ndarray  # sensordata indices
+    sensor_self: int
+
+
+def _add_geom(parent, g: Geom, condim: int, collide: bool, group: int):
+    geom = parent.add_geom()
+    geom.name = g.name
+    geom.type = _GEOM_TYPES[g.kind]
+    size = list(g.size) + [0.0] * (3 - len(g.size))
+    geom.size = size
+    geom.pos = list(g.pos)
+    geom.quat = list(g.quat)
+    geom.friction = [g.friction, 0.0, 0.0]
+    geom.condim = condim
+    geom.rgba = list(g.rgba)
+    geom.group = group
+    if not collide:
+        geom.contype = 0
+        geom.conaffinity = 0
+        geom.mass = 0.0
+    return geom
+
+
+def _terrain_normalised(terrain):
+    h = np.asarray(terrain.heights, dtype=float)
+    zmin, zmax = float(h.min()), float(h.max())
+    elev = zmax - zmin
+    norm = (h - zmin) / elev if elev > 0 else np.zeros_like(h)
+    return norm, zmin, elev
+
+
+def build_spec(scene: Scene) -> mujoco.MjSpec:
+    robot, terrain, contact = scene.robot, scene.terrain, scene.contact
+    spec = mujoco.MjSpec()
+    spec.modelname = f"skatesim_{robot.name}"
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.autolimits = True
+    spec.compiler.degree = False  # ranges are in radians
+    opt = spec.option
+    opt.timestep = scene.dt
+    opt.gravity = list(scene.gravity)
+    opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+    opt.impratio = contact.impratio
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+
+    world = spec.worldbody
+    light = world.add_light()
+    light.pos = [0, 0, 6]
+    light.dir = [0, 0, -1]
+    light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    tex = spec.add_texture()
+    tex.name = "grid"
+    tex.type = mujoco.mjtTexture.mjTEXTURE_2D
+    tex.builtin = mujoco.mjtBuiltin.mjBUILTIN_CHECKER
+    tex.rgb1 = [0.75, 0.78, 0.8]
+    tex.rgb2 = [0.55, 0.6, 0.65]
+    tex.width = tex.height = 256
+    mat = spec.add_material()
+    mat.name = "ground"
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    mat.texrepeat = [14, 12]
+
+    tg = world.add_geom()
+    tg.name = TERRAIN_GEOM
+    tg.material = "ground"
+    tg.friction = [terrain.friction, 0.0, 0.0]
+    tg.condim = contact.condim
+    tg.priority = 1  # the terrain's friction is the one in force at every contact
+    if terrain.is_flat:
+        tg.type = mujoco.mjtGeom.mjGEOM_PLANE
+        tg.size = [0.0, 0.0, 0.05]  # infinite plane
+    else:
+        nrow, ncol = terrain.heights.shape
+        hf = spec.add_hfield()
+        hf.name = "terrain_hfield"
+        hf.nrow, hf.ncol = nrow, ncol
+        _, zmin, elev = _terrain_normalised(terrain)
+        rx = (terrain.x_range[1] - terrain.x_range[0]) / 2
+        ry = (terrain.y_range[1] - terrain.y_range[0]) / 2
+        hf.size = [rx, ry, max(elev, 1e-6), HFIELD_BASE_DEPTH]
+        tg.type = mujoco.mjtGeom.mjGEOM_HFIELD
+        tg.hfieldname = "terrain_hfield"
+        tg.pos = [sum(terrain.x_range) / 2, sum(terrain.y_range) / 2, zmin]
+
+    bodies = {}
+    for b in robot.bodies:
+        parent = world if b.parent is None else bodies[b.parent]
+        body = parent.add_body()
+        body.name = b.name
+        body.pos = list(b.pos)
+        body.quat = list(b.quat)
+        if b.inertial is not None:
+            body.mass = b.inertial.mass
+            body.ipos = list(b.inertial.com)
+            body.fullinertia = list(b.inertial.inertia)
+            body.explicitinertial = True
+        else:
+            body.mass = 0.0
+            body.inertia = [0.0, 0.0, 0.0]
+            body.explicitinertial = True
+        if b.parent is None:
+            fj = body.add_freejoint()
+            fj.name = ROOT_JOINT
+        for j in b.joints:
+            jt = body.add_joint()
+            jt.name = j.name
+            jt.type = mujoco.mjtJoint.mjJNT_HINGE if j.kind == "hinge" else mujoco.mjtJoint.mjJNT_SLIDE
+            jt.axis = list(j.axis)
+            jt.damping = [j.damping, 0.0, 0.0]
+            jt.armature = j.armature
+            if j.range is not None:
+                jt.range = list(j.range)
+                jt.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+            else:
+                jt.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        for g in b.geoms:
+            _add_geom(body, g, contact.condim, True, 0)
+        for g in b.visuals:
+            _add_geom(body, g, contact.condim, False, 1)
+        for s in b.sites:
+            site = body.add_site()
+            site.name = s.name
+            site.pos = list(s.pos)
+            site.quat = list(s.quat)
+        bodies[b.name] = body
+
+    for a in robot.actuators:
+        act = spec.add_actuator()
+        act.name = a.joint
+        act.target = a.joint
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        gain = np.zeros(10)
+        gain[0] = a.kp
+        act.gainprm = gain
+        bias = np.zeros(10)
+        bias[1], bias[2] = -a.kp, -a.kd
+        act.biasprm = bias
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-a.torque_limit, a.torque_limit]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+    for b1, b2 in robot.collision_excludes:
+        ex = spec.add_exclude()
+        ex.bodyname1, ex.bodyname2 = b1, b2
+
+    root = robot.bodies[0].name
+
+    def contact_sensor(name, objtype, objname, reftype, refname):
+        s = spec.add_sensor()
+        s.name = name
+        s.type = mujoco.mjtSensor.mjSENS_CONTACT
+        s.objtype, s.objname = objtype, objname
+        s.reftype, s.refname = reftype, refname
+        prm = np.zeros(len(s.intprm), dtype=np.int32)
+        prm[:3] = (1, 1, 1)  # data="found", reduce="mindist", num=1
+        s.intprm = prm
+
+    contact_sensor("torso_ground", mujoco.mjtObj.mjOBJ_BODY, root, mujoco.mjtObj.mjOBJ_GEOM, TERRAIN_GEOM)
+    nonskate = [b.name for b in robot.bodies if b.geoms and b.name not in robot.skate_bodies]
+    for n in nonskate:
+        contact_sensor(f"ground_{n}", mujoco.mjtObj.mjOBJ_BODY, n, mujoco.mjtObj.mjOBJ_GEOM, TERRAIN_GEOM)
+    contact_sensor("self", mujoco.mjtObj.mjOBJ_XBODY, root, mujoco.mjtObj.mjOBJ_XBODY, root)
+    return spec
+
+
+def compile_scene(scene: Scene) -> CompiledScene:
+    spec = build_spec(scene)
+    model = spec.compile()
+    robot = scene.robot
+    qpos_index = np.array([model.jnt_qposadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
+    qvel_index = np.array([model.jnt_dofadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
+    tgid = model.geom(TERRAIN_GEOM).id
+    hid, zmin, elev = -1, 0.0, 0.0
+    if not scene.terrain.is_flat:
+        hid = model.hfield("terrain_hfield").id
+        norm, zmin, elev = _terrain_normalised(scene.terrain)
+        nrow, ncol = norm.shape
+        adr = model.hfield_adr[hid]
+        model.hfield_data[adr:adr + nrow * ncol] = norm.ravel()
+
+    def sadr(name):
+        return int(model.sensor_adr[model.sensor(name).id])
+
+    nonskate = [b.name for b in robot.bodies if b.geoms and b.name not in robot.skate_bodies]
+    return CompiledScene(
+        model=model, qpos_index=qpos_index, qvel_index=qvel_index, hfield_id=hid,
+        terrain_geom_id=tgid, terrain_pos0=model.geom_pos[tgid].copy(),
+        hfield_elevation=elev, hfield_zmin=zmin,
+        sensor_torso=sadr("torso_ground"),
+        sensor_nonskate=np.array([sadr(f"ground_{n}") for n in nonskate], dtype=int),
+        sensor_self=sadr("self"),
+    )

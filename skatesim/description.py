@@ -1,0 +1,415 @@
+"""The backend-agnostic description of a robot, a terrain and a scene.
+
+Plain typed dataclasses, validated at construction. Both backends (MuJoCo and
+PyBullet) compile from these and from nothing else, so any parameter that
+affects the physics lives here, once.
+
+Conventions (fixed here, not by an engine):
+- SI units; z up; quaternions (w, x, y, z).
+- A body's ``pos``/``quat`` is its frame relative to its parent's frame.
+- Inertia is given about the centre of mass, in the body frame, as
+  (ixx, iyy, izz, ixy, ixz, iyz).
+- Joint order is the order of joints met walking ``bodies`` in list order
+  (bodies must be listed parent before child); this order is the state layout.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+
+class DescriptionError(ValueError):
+    """A malformed robot, terrain or scene description."""
+
+
+def _fail(where: str, field_name: str, value, why: str):
+    raise DescriptionError(f"{where}: field '{field_name}' = {value!r} {why}")
+
+
+def _vec(where, name, value, n):
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        _fail(where, name, value, f"must have {n} components")
+    if not np.all(np.isfinite(arr)):
+        _fail(where, name, value, "must be finite")
+    return tuple(float(v) for v in arr)
+
+
+def _unit_quat(where, name, q):
+    q = _vec(where, name, q, 4)
+    if abs(math.sqrt(sum(c * c for c in q)) - 1.0) > 1e-6:
+        _fail(where, name, q, "must be a unit quaternion (w, x, y, z)")
+    return q
+
+
+@dataclass(frozen=True)
+class Inertial:
+    mass: float
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # (ixx, iyy, izz, ixy, ixz, iyz) about the COM in the body frame.
+    inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
+
+    def __post_init__(self):
+        where = "Inertial"
+        if not (math.isfinite(self.mass) and self.mass > 0):
+            _fail(where, "mass", self.mass, "must be a positive finite number (kg)")
+        object.__setattr__(self, "com", _vec(where, "com", self.com, 3))
+        inertia = _vec(where, "inertia", self.inertia, 6)
+        m = self.matrix_of(inertia)
+        eig = np.linalg.eigvalsh(m)
+        if eig.min() <= 0:
+            _fail(where, "inertia", inertia, "must be positive definite")
+        # triangle inequality on principal moments (physical realisability)
+        a, b, c = sorted(eig)
+        if a + b < c * (1 - 1e-9):
+            _fail(where, "inertia", inertia, "violates the triangle inequality of principal moments")
+        object.__setattr__(self, "inertia", inertia)
+
+    @staticmethod
+    def matrix_of(inertia) -> np.ndarray:
+        ixx, iyy, izz, ixy, ixz, iyz = inertia
+        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self.matrix_of(self.inertia)
+
+
+GEOM_KINDS = ("box", "sphere", "capsule", "cylinder")
+
+
+@dataclass(frozen=True)
+class Geom:
+    """A collision shape. ``size``: box half-extents (3); sphere (r,);
+    capsule and cylinder (r, half_length) along the geom's local z."""
+
+    kind: str
+    size: tuple[float, ...]
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    name: str = ""
+    # Sliding friction coefficient. The terrain's friction is the one in force
+    # at the ground (both backends make the terrain's value win, see backends).
+    friction: float = 1.0
+    rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.65, 1.0)
+
+    def __post_init__(self):
+        where = f"Geom '{self.name}'"
+        if self.kind not in GEOM_KINDS:
+            _fail(where, "kind", self.kind, f"must be one of {GEOM_KINDS}")
+        n = {"box": 3, "sphere": 1, "capsule": 2, "cylinder": 2}[self.kind]
+        size = _vec(where, "size", self.size, n)
+        if min(size) <= 0:
+            _fail(where, "size", size, "must be positive")
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "pos", _vec(where, "pos", self.pos, 3))
+        object.__setattr__(self, "quat", _unit_quat(where, "quat", self.quat))
+        if not (math.isfinite(self.friction) and self.friction >= 0):
+            _fail(where, "friction", self.friction, "must be >= 0")
+
+
+JOINT_KINDS = ("hinge", "slide")
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    kind: str
+    axis: tuple[float, float, float]
+    range: tuple[float, float] | None = None  # rad or m; None: unlimited
+    damping: float = 0.0  # passive viscous damping (N m s/rad or N s/m)
+    armature: float = 0.0  # reflected rotor inertia (kg m^2 or kg)
+
+    def __post_init__(self):
+        where = f"Joint '{self.name}'"
+        if not self.name:
+            _fail(where, "name", self.name, "must not be empty")
+        if self.kind not in JOINT_KINDS:
+            _fail(where, "kind", self.kind, f"must be one of {JOINT_KINDS}")
+        axis = _vec(where, "axis", self.axis, 3)
+        if abs(math.sqrt(sum(a * a for a in axis)) - 1.0) > 1e-9:
+            _fail(where, "axis", axis, "must be a unit vector")
+        object.__setattr__(self, "axis", axis)
+        if self.range is not None:
+            lo, hi = _vec(where, "range", self.range, 2)
+            if not lo < hi:
+                _fail(where, "range", self.range, "must be (low, high) with low < high")
+            object.__setattr__(self, "range", (lo, hi))
+        for f in ("damping", "armature"):
+            v = getattr(self, f)
+            if not (math.isfinite(v) and v >= 0):
+                _fail(where, f, v, "must be >= 0")
+
+
+@dataclass(frozen=True)
+class Site:
+    name: str
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        where = f"Site '{self.name}'"
+        object.__setattr__(self, "pos", _vec(where, "pos", self.pos, 3))
+        object.__setattr__(self, "quat", _unit_quat(where, "quat", self.quat))
+
+
+@dataclass(frozen=True)
+class Body:
+    name: str
+    parent: str | None  # None only for the root body (which floats freely)
+    inertial: Inertial | None
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    joints: tuple[Joint, ...] = ()  # chained in order, all at the body frame origin
+    geoms: tuple[Geom, ...] = ()
+    sites: tuple[Site, ...] = ()
+    # Visual-only boxes (half extents, pos) for rendering; never collide.
+    visuals: tuple[Geom, ...] = ()
+
+    def __post_init__(self):
+        where = f"Body '{self.name}'"
+        if not self.name:
+            _fail(where, "name", self.name, "must not be empty")
+        object.__setattr__(self, "pos", _vec(where, "pos", self.pos, 3))
+        object.__setattr__(self, "quat", _unit_quat(where, "quat", self.quat))
+        for f in ("joints", "geoms", "sites", "visuals"):
+            object.__setattr__(self, f, tuple(getattr(self, f)))
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A joint-space PD servo. The one control law, realised identically by
+    every backend as a joint torque computed at every physics step:
+
+        ref  <- ref + clip(target - ref, -v_max dt, +v_max dt)   (reference slew)
+        tau   = clip(kp (ref - q) - kd qdot, -tau_max, tau_max)
+
+    ``velocity_limit`` bounds how fast the servo reference moves (the joint's
+    speed rating); ``torque_limit`` saturates the torque.
+    """
+
+    joint: str
+    kp: float
+    kd: float
+    torque_limit: float
+    velocity_limit: float
+
+    def __post_init__(self):
+        where = f"Actuator '{self.joint}'"
+        for f in ("kp", "kd", "torque_limit", "velocity_limit"):
+            v = getattr(self, f)
+            if not (math.isfinite(v) and v > 0) and not (f == "kd" and v == 0):
+                _fail(where, f, v, "must be a positive finite number")
+
+
+@dataclass(frozen=True)
+class Robot:
+    name: str
+    bodies: tuple[Body, ...]
+    actuators: tuple[Actuator, ...]
+    # One site per skate, in the paper's order (1 front-right, 2 rear-right,
+    # 3 rear-left, 4 front-left). Skate states are these sites' poses.
+    skate_sites: tuple[str, ...]
+    # Bodies whose ground contact counts as skating (the wheels).
+    skate_bodies: tuple[str, ...]
+    # Default joint positions (the nominal skating pose), by joint name.
+    default_qpos: dict[str, float] = field(default_factory=dict)
+    # Height of the root body origin above flat ground when standing in the
+    # default pose (wheels just touching).
+    standing_height: float = 0.0
+    # Body pairs that never collide with each other (in both engines).
+    collision_excludes: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self):
+        where = f"Robot '{self.name}'"
+        object.__setattr__(self, "bodies", tuple(self.bodies))
+        object.__setattr__(self, "actuators", tuple(self.actuators))
+        if not self.bodies:
+            _fail(where, "bodies", self.bodies, "must not be empty")
+        seen: set[str] = set()
+        roots = 0
+        for b in self.bodies:
+            if b.name in seen:
+                _fail(where, "bodies", b.name, "is a duplicate body name")
+            if b.parent is None:
+                roots += 1
+            elif b.parent not in seen:
+                _fail(f"Body '{b.name}'", "parent", b.parent,
+                      "names no body listed before it (unknown parent body)")
+            seen.add(b.name)
+        if roots != 1 or self.bodies[0].parent is not None:
+            _fail(where, "bodies", [b.name for b in self.bodies if b.parent is None],
+                  "must start with exactly one root body (parent None)")
+        jnames = self.joint_names
+        if len(set(jnames)) != len(jnames):
+            _fail(where, "joints", jnames, "contains duplicate joint names")
+        for a in self.actuators:
+            if a.joint not in jnames:
+                _fail(f"Actuator '{a.joint}'", "joint", a.joint, "names no joint of the robot")
+        sites = {s.name for b in self.bodies for s in b.sites}
+        for s in self.skate_sites:
+            if s not in sites:
+                _fail(where, "skate_sites", s, "names no site of the robot")
+        for s in self.skate_bodies:
+            if s not in seen:
+                _fail(where, "skate_bodies", s, "names no body of the robot")
+        for k, v in self.default_qpos.items():
+            if k not in jnames:
+                _fail(where, "default_qpos", k, "names no joint of the robot")
+            if not math.isfinite(v):
+                _fail(where, f"default_qpos[{k}]", v, "must be finite")
+        for pair in self.collision_excludes:
+            for n in pair:
+                if n not in seen:
+                    _fail(where, "collision_excludes", pair, "names an unknown body")
+
+    @property
+    def joints(self) -> list[Joint]:
+        return [j for b in self.bodies for j in b.joints]
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def actuated_joint_names(self) -> list[str]:
+        return [a.joint for a in self.actuators]
+
+    def body(self, name: str) -> Body:
+        for b in self.bodies:
+            if b.name == name:
+                return b
+        raise KeyError(f"robot '{self.name}' has no body '{name}'")
+
+    @property
+    def total_mass(self) -> float:
+        return sum(b.inertial.mass for b in self.bodies if b.inertial is not None)
+
+    def default_joint_vector(self) -> np.ndarray:
+        return np.array([self.default_qpos.get(n, 0.0) for n in self.joint_names])
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """A height grid plus the metadata that made it.
+
+    ``heights[i, j]`` is the ground height (m) at
+    x = x_min + j * dx, y = y_min + i * dy (rows run from -y to +y, columns
+    from -x to +x). A terrain with ``heights is None`` is flat ground at z=0.
+    """
+
+    heights: np.ndarray | None = None
+    x_range: tuple[float, float] = (-4.0, 10.0)
+    y_range: tuple[float, float] = (-6.0, 6.0)
+    friction: float = 1.0
+    # Metadata (what generated it), stored with every terrain set.
+    kind: str = "flat"
+    amplitude: float = 0.0
+    period: float = 2 * math.pi
+    phase: tuple[float, float] = (0.0, 0.0)
+    seed: int | None = None
+
+    def __post_init__(self):
+        where = "Terrain"
+        if not (math.isfinite(self.friction) and self.friction > 0):
+            _fail(where, "friction", self.friction, "must be positive")
+        if not (math.isfinite(self.period) and self.period > 0):
+            _fail(where, "period", self.period, "must be positive")
+        if not (math.isfinite(self.amplitude) and self.amplitude >= 0):
+            _fail(where, "amplitude", self.amplitude, "must be >= 0")
+        for f in ("x_range", "y_range"):
+            lo, hi = _vec(where, f, getattr(self, f), 2)
+            if not lo < hi:
+                _fail(where, f, getattr(self, f), "must be (low, high) with low < high")
+            object.__setattr__(self, f, (lo, hi))
+        if self.heights is not None:
+            h = np.asarray(self.heights, dtype=float)
+            if h.ndim != 2 or h.shape[0] < 2 or h.shape[1] < 2:
+                _fail(where, "heights", f"array of shape {h.shape}",
+                      "must be a 2-D grid of at least 2 x 2 (empty terrain grid)")
+            bad = ~np.isfinite(h)
+            if bad.any():
+                i, j = np.argwhere(bad)[0]
+                _fail(where, f"heights[{i}, {j}]", h[i, j], "must be finite")
+            h.setflags(write=False)
+            object.__setattr__(self, "heights", h)
+
+    @property
+    def is_flat(self) -> bool:
+        return self.heights is None
+
+    @property
+    def spacing(self) -> tuple[float, float]:
+        """Grid spacing (dx, dy)."""
+        assert self.heights is not None
+        nrow, ncol = self.heights.shape
+        return ((self.x_range[1] - self.x_range[0]) / (ncol - 1),
+                (self.y_range[1] - self.y_range[0]) / (nrow - 1))
+
+
+@dataclass(frozen=True)
+class ContactOptions:
+    # MuJoCo's friction cone and impedance ratio; PyBullet uses its own solver
+    # with the same friction coefficients (the one inherent difference).
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    condim: int = 3
+    rolling_friction: float = 0.0  # kept 0: rolling friction brakes a passive wheel
+
+    def __post_init__(self):
+        if self.cone not in ("elliptic", "pyramidal"):
+            _fail("ContactOptions", "cone", self.cone, "must be 'elliptic' or 'pyramidal'")
+        if self.condim not in (1, 3, 4, 6):
+            _fail("ContactOptions", "condim", self.condim, "must be 1, 3, 4 or 6")
+        if not (self.impratio >= 1):
+            _fail("ContactOptions", "impratio", self.impratio, "must be >= 1")
+
+
+@dataclass(frozen=True)
+class Scene:
+    robot: Robot
+    terrain: Terrain = field(default_factory=Terrain)
+    dt: float = 0.002  # physics step (s)
+    decimation: int = 10  # physics steps per control step
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    contact: ContactOptions = field(default_factory=ContactOptions)
+
+    def __post_init__(self):
+        where = "Scene"
+        if not (math.isfinite(self.dt) and 0 < self.dt <= 0.05):
+            _fail(where, "dt", self.dt, "must be in (0, 0.05] s")
+        if not (isinstance(self.decimation, int) and self.decimation >= 1):
+            _fail(where, "decimation", self.decimation, "must be an integer >= 1")
+        object.__setattr__(self, "gravity", _vec(where, "gravity", self.gravity, 3))
+
+    @property
+    def control_dt(self) -> float:
+        return self.dt * self.decimation
+
+
+def quat_from_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll); returns (w, x, y, z)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def quat_to_matrix(q: Sequence[float]) -> np.ndarray:
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])

@@ -1,0 +1,83 @@
+"""Forward kinematics from the robot description alone (no simulator).
+
+Batched over any leading shape: joint vectors ``q`` of shape (..., n_joints)
+in the description's joint order give body and site poses in the root body's
+frame as rotation matrices (..., 3, 3) and positions (..., 3).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from skatesim.description import Robot, quat_to_matrix
+
+
+def _axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rodrigues: rotation matrices (..., 3, 3) about a fixed unit axis."""
+    x, y, z = axis
+    c, s = np.cos(angle), np.sin(angle)
+    C = 1.0 - c
+    R = np.empty(angle.shape + (3, 3))
+    R[..., 0, 0] = c + x * x * C
+    R[..., 0, 1] = x * y * C - z * s
+    R[..., 0, 2] = x * z * C + y * s
+    R[..., 1, 0] = y * x * C + z * s
+    R[..., 1, 1] = c + y * y * C
+    R[..., 1, 2] = y * z * C - x * s
+    R[..., 2, 0] = z * x * C - y * s
+    R[..., 2, 1] = z * y * C + x * s
+    R[..., 2, 2] = c + z * z * C
+    return R
+
+
+class ForwardKinematics:
+    """Precomputes the chain once; ``bodies(q)`` and ``site(q, name)`` are batched."""
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.joint_index = {n: i for i, n in enumerate(robot.joint_names)}
+        self._chain = []  # (name, parent, R0, p0, [(kind, axis, idx)])
+        for b in robot.bodies:
+            joints = [(j.kind, np.array(j.axis), self.joint_index[j.name]) for j in b.joints]
+            self._chain.append((b.name, b.parent, quat_to_matrix(b.quat), np.array(b.pos), joints))
+        self._sites = {
+            s.name: (b.name, quat_to_matrix(s.quat), np.array(s.pos))
+            for b in robot.bodies for s in b.sites
+        }
+
+    def bodies(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        q = np.asarray(q, dtype=float)
+        lead = q.shape[:-1]
+        out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for name, parent, R0, p0, joints in self._chain:
+            if parent is None:
+                R = np.broadcast_to(np.eye(3), lead + (3, 3)).copy()
+                p = np.zeros(lead + (3,))
+            else:
+                Rp, pp = out[parent]
+                R = Rp @ R0
+                p = pp + Rp @ p0
+            for kind, axis, idx in joints:
+                if kind == "hinge":
+                    R = R @ _axis_rotation(axis, q[..., idx])
+                else:
+                    p = p + (R @ axis) * q[..., idx, None]
+            out[name] = (R, p)
+        return out
+
+    def site(self, q: np.ndarray, name: str, bodies=None) -> tuple[np.ndarray, np.ndarray]:
+        body, Rs, ps = self._sites[name]
+        Rb, pb = (bodies or self.bodies(q))[body]
+        return Rb @ Rs, pb + Rb @ ps
+
+    def skate_states(self, q: np.ndarray) -> np.ndarray:
+        """Skate (x, y, z, phi) in the root frame, shape (..., n_skates, 4).
+
+        phi is the yaw of the skate's rolling direction (site x axis) about the
+        root frame's z axis."""
+        bodies = self.bodies(q)
+        out = []
+        for s in self.robot.skate_sites:
+            R, p = self.site(q, s, bodies)
+            phi = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+            out.append(np.concatenate([p, phi[..., None]], axis=-1))
+        return np.stack(out, axis=-2)
