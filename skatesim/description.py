@@ -25,8 +25,17 @@ class DescriptionError(ValueError):
     """A malformed robot, terrain or scene description."""
 
 
+def _plain(value):
+    """numpy scalars and arrays as plain Python values, for readable messages."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
 def _fail(where: str, field_name: str, value, why: str):
-    raise DescriptionError(f"{where}: field '{field_name}' = {value!r} {why}")
+    raise DescriptionError(f"{where}: field '{field_name}' = {_plain(value)!r} {why}")
 
 
 def _vec(where, name, value, n):
@@ -243,6 +252,10 @@ class Robot:
         if roots != 1 or self.bodies[0].parent is not None:
             _fail(where, "bodies", [b.name for b in self.bodies if b.parent is None],
                   "must start with exactly one root body (parent None)")
+        root = self.bodies[0]
+        if root.pos != (0.0, 0.0, 0.0) or root.quat != (1.0, 0.0, 0.0, 0.0):
+            _fail(f"Body '{root.name}'", "pos/quat", (root.pos, root.quat),
+                  "must be identity for the root body: its pose is the free-floating state")
         jnames = self.joint_names
         if len(set(jnames)) != len(jnames):
             _fail(where, "joints", jnames, "contains duplicate joint names")
