@@ -116,7 +116,8 @@ def build_spec(scene: Scene) -> mujoco.MjSpec:
         hf = spec.add_hfield()
         hf.name = "terrain_hfield"
         hf.nrow, hf.ncol = nrow, ncol
-        _, zmin, elev = _terrain_normalised(terrain)
+        norm, zmin, elev = _terrain_normalised(terrain)
+        hf.userdata = norm.ravel().tolist()  # elevation data, rows from -y to +y
         rx = (terrain.x_range[1] - terrain.x_range[0]) / 2
         ry = (terrain.y_range[1] - terrain.y_range[0]) / 2
         hf.size = [rx, ry, max(elev, 1e-6), HFIELD_BASE_DEPTH]

@@ -15,19 +15,8 @@ from skatesim.backends.base import BatchState, make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.gait import OpenLoopGait
 from skatesim.robots import load_robot
+from skatesim.rotations import up_z, wrap_angle, yaw_of
 from skatesim.systems import ROBOT_OF_SYSTEM, check_system
-
-
-def yaw_of(quat: np.ndarray) -> np.ndarray:
-    """Heading (rad) of (w, x, y, z) quaternions, (..., 4) -> (...)."""
-    w, x, y, z = np.moveaxis(np.asarray(quat), -1, 0)
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
-def up_z(quat: np.ndarray) -> np.ndarray:
-    """z component of the body's z axis in the world (1 upright, < 0 flipped)."""
-    w, x, y, z = np.moveaxis(np.asarray(quat), -1, 0)
-    return 1 - 2 * (x * x + y * y)
 
 
 def fallen(state: BatchState) -> np.ndarray:
@@ -102,8 +91,7 @@ def run_openloop(system: str = "ss", backend: str = "mujoco", steps: int = 1000,
                 fell = True
                 break
         end = state.base_pos[0]
-        drift = float(yaw_of(state.base_quat)[0]) - yaw0
-        drift = (drift + math.pi) % (2 * math.pi) - math.pi
+        drift = float(wrap_angle(float(yaw_of(state.base_quat)[0]) - yaw0))
     seconds = steps * scene.control_dt
     return OpenLoopResult(
         system=system, backend=backend, steps=steps, seconds=round(seconds, 6),

@@ -1,0 +1,54 @@
+"""The paper's observation layouts (Section IV-A), with a name and unit per entry.
+
+``ss`` and ``fs-cs`` share one layout exactly (body state, then per skate the
+local x, y, z, phi and their rates, by forward kinematics), so a policy moves
+between them unchanged. ``fs-js`` has the body state and the 28 joint
+positions and velocities. No wheel spin is observed (no sensor on the real
+wheels). Frames: body position and quaternion (w, x, y, z) in the world; both
+body velocities in the world frame; skate states in the body frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from skatesim.description import Robot
+
+SKATES = ("fr", "rr", "rl", "fl")
+BODY = (("base_x", "m"), ("base_y", "m"), ("base_z", "m"),
+        ("base_qw", "1"), ("base_qx", "1"), ("base_qy", "1"), ("base_qz", "1"),
+        ("base_vx", "m/s"), ("base_vy", "m/s"), ("base_vz", "m/s"),
+        ("base_wx", "rad/s"), ("base_wy", "rad/s"), ("base_wz", "rad/s"))
+TASK_UNITS = {"goal_x": "m", "goal_y": "m", "goal_z": "m", "neg_goal_distance": "m",
+              "goal_heading_angle": "rad"}
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    @classmethod
+    def for_system(cls, system: str, robot: Robot, task_names=()) -> "ObservationLayout":
+        entries = list(BODY)
+        if system == "fs-js":
+            unit = {"hinge": ("rad", "rad/s"), "slide": ("m", "m/s")}
+            kinds = {j.name: j.kind for j in robot.joints}
+            names = robot.actuated_joint_names
+            entries += [(f"q_{n}", unit[kinds[n]][0]) for n in names]
+            entries += [(f"qd_{n}", unit[kinds[n]][1]) for n in names]
+        else:
+            for s in SKATES:
+                entries += [(f"skate_{s}_x", "m"), (f"skate_{s}_y", "m"), (f"skate_{s}_z", "m"),
+                            (f"skate_{s}_phi", "rad")]
+            for s in SKATES:
+                entries += [(f"skate_{s}_vx", "m/s"), (f"skate_{s}_vy", "m/s"), (f"skate_{s}_vz", "m/s"),
+                            (f"skate_{s}_dphi", "rad/s")]
+        entries += [(n, TASK_UNITS[n]) for n in task_names]
+        return cls(tuple(e[0] for e in entries), tuple(e[1] for e in entries))

@@ -1,0 +1,29 @@
+"""Skate straight: reward the body's +x velocity.
+
+The paper's potential Phi(s) = x_b / dt with gamma = 1 gives the shaping reward
+F = (x_b' - x_b) / dt, the body's mean x velocity over the control step.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class SkateStraight:
+    name = "skate-straight"
+    obs_names: tuple[str, ...] = ()
+    has_success = False
+
+    def __init__(self, control_dt: float):
+        self.control_dt = float(control_dt)
+
+    def reset(self, env_ids, base_pos: np.ndarray) -> None:
+        pass
+
+    def reward(self, prev_pos: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        return (pos[:, 0] - prev_pos[:, 0]) / self.control_dt
+
+    def observe(self, base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
+        return np.zeros((len(base_pos), 0))
+
+    def success(self, base_pos: np.ndarray) -> np.ndarray:
+        return np.zeros(len(base_pos), dtype=bool)
