@@ -1,0 +1,194 @@
+"""``terrain`` commands: generate a terrain set, and show one terrain as a PNG.
+
+    terrain generate --count N --seed S --amplitude LO:HI --period P
+                     [--friction LO:HI] [--spacing D] [--mesh stl|obj] --out DIR
+    terrain show INDEX_OR_NPZ [--index K] [--out PNG]
+
+The project CLI mounts these with :func:`add_terrain_commands` and dispatches
+``args.func(args)``; :func:`main` runs them standalone. Bad arguments end with
+exit status 2 and one line naming the problem, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from skatesim.terrain.heightfield import DEFAULT_PERIOD
+
+START = (0.0, 0.0)
+GOAL = (5.0, 0.0)
+
+
+def _range_arg(text: str) -> tuple[float, float]:
+    """``LO:HI`` (or a single value V, meaning V:V) as a (low, high) pair."""
+    parts = text.split(":")
+    if len(parts) not in (1, 2):
+        raise argparse.ArgumentTypeError(f"expected LO:HI, got {text!r}")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO:HI with numbers, got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    lo, hi = values[0], values[-1]
+    if lo > hi:
+        raise argparse.ArgumentTypeError(f"range {text!r} is inverted (LO must be <= HI)")
+    return lo, hi
+
+
+def _number(kind: str, test, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and test(v)):
+        raise argparse.ArgumentTypeError(f"expected a {kind} number, got {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    return _number("positive", lambda v: v > 0, text)
+
+
+def _int_arg(minimum: int, text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < minimum:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+    return v
+
+
+def _generate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from skatesim.terrain.sets import generate_terrain_set, read_index
+
+    try:
+        index_path = generate_terrain_set(args.out, args.count, args.seed, amplitude=args.amplitude,
+                                          period=args.period, friction=args.friction,
+                                          spacing=args.spacing, mesh_format=args.mesh)
+    except (ValueError, OSError) as e:
+        parser.error(str(e))
+    print(index_path)
+    for e in read_index(index_path)["terrains"]:
+        px, py = e["phase"]
+        print(f"{e['file']}: amplitude {e['amplitude']:.4f} m, period {e['period']:.4f} m, "
+              f"friction {e['friction']:.3f}, phase ({px:.3f}, {py:.3f}) rad, seed {e['seed']}, "
+              f"grid {e['shape'][1]}x{e['shape'][0]}")
+    return 0
+
+
+def _resolve(source: Path, index: int, parser: argparse.ArgumentParser) -> tuple[Path, str]:
+    """The ``.npz`` to show and its default PNG stem."""
+    from skatesim.terrain.sets import read_index
+
+    if source.suffix == ".npz":
+        return source, source.stem
+    try:
+        entries = read_index(source)["terrains"]
+    except ValueError as e:
+        parser.error(str(e))
+    if not 0 <= index < len(entries):
+        parser.error(f"argument --index: {index} is out of range for a set of {len(entries)} terrains")
+    return source.parent / entries[index]["file"], Path(entries[index]["file"]).stem
+
+
+def render_terrain_png(terrain, out: str | Path, title: str = "") -> Path:
+    """Heat map of the heights (m) over x, y (m), start and goal marked."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from skatesim.terrain.sets import _atomic
+
+    (x0, x1), (y0, y1) = terrain.x_range, terrain.y_range
+    heights = np.zeros((2, 2)) if terrain.heights is None else terrain.heights
+    # pixel centres on the grid points: pad the extent by half a cell
+    hx, hy = (x1 - x0) / (heights.shape[1] - 1) / 2, (y1 - y0) / (heights.shape[0] - 1) / 2
+    fig = Figure(figsize=(8, 6), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    # rows run from -y to +y, so the first row belongs at the bottom
+    im = ax.imshow(heights, origin="lower", extent=(x0 - hx, x1 + hx, y0 - hy, y1 + hy), cmap="terrain", aspect="equal")
+    fig.colorbar(im, ax=ax, label="height (m)")
+    ax.plot(*START, "o", color="tab:blue", markeredgecolor="k", markersize=9, label="start (0, 0)")
+    ax.plot(*GOAL, "*", color="tab:red", markeredgecolor="k", markersize=14, label="goal (5, 0)")
+    ax.legend(loc="upper right")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"{terrain.kind}: A = {terrain.amplitude:.3f} m, P = {terrain.period:.3f} m, "
+                          f"mu = {terrain.friction:.2f}")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with _atomic(out) as f:
+        fig.savefig(f, format="png")
+    return out
+
+
+def _show(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from skatesim.terrain.sets import load_terrain
+
+    source = Path(args.source)
+    if not source.is_file():
+        parser.error(f"argument INDEX_OR_NPZ: no such file {str(source)!r}")
+    npz, stem = _resolve(source, args.index, parser)
+    out = Path(args.out) if args.out else source.parent / f"{stem}.png"
+    try:
+        terrain = load_terrain(npz)
+        title = f"{stem}: A = {terrain.amplitude:.3f} m, P = {terrain.period:.3f} m, mu = {terrain.friction:.2f}"
+        print(render_terrain_png(terrain, out, title=title))
+    except (ValueError, OSError) as e:
+        parser.error(str(e))
+    return 0
+
+
+def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
+    """Add ``terrain generate`` and ``terrain show`` to an argparse subparsers
+    object; each leaf sets ``func`` so the caller runs ``args.func(args)``."""
+    t = subparsers.add_parser("terrain", help="generate and inspect sinusoid terrain sets",
+                              description="Generate and inspect sinusoid terrain sets.")
+    tsub = t.add_subparsers(dest="terrain_command", required=True, metavar="{generate,show}")
+
+    g = tsub.add_parser("generate", help="write a seeded set of sinusoid terrains",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    g.add_argument("--count", type=functools.partial(_int_arg, 1), required=True, help="number of terrains")
+    g.add_argument("--seed", type=functools.partial(_int_arg, 0), default=0, help="seed of the whole set")
+    g.add_argument("--amplitude", type=_range_arg, default=(0.0, 0.2), metavar="LO:HI",
+                   help="amplitude range (m), drawn uniformly per terrain")
+    g.add_argument("--period", type=_positive, default=DEFAULT_PERIOD, help="period (m) in x and y")
+    g.add_argument("--friction", type=_range_arg, default=(0.5, 1.0), metavar="LO:HI",
+                   help="friction coefficient range, drawn uniformly per terrain")
+    g.add_argument("--spacing", type=_positive, default=0.1, help="grid spacing (m)")
+    g.add_argument("--mesh", choices=("stl", "obj"), default="stl", help="mesh file format")
+    g.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    g.set_defaults(func=functools.partial(_generate, parser=g))
+
+    s = tsub.add_parser("show", help="write a PNG heat map of one terrain")
+    s.add_argument("source", metavar="INDEX_OR_NPZ", help="a set's index.json or one terrain .npz")
+    s.add_argument("--index", type=functools.partial(_int_arg, 0), default=0,
+                   help="which terrain of an index (default 0)")
+    s.add_argument("--out", metavar="PNG", help="output image (default: next to the source)")
+    s.set_defaults(func=functools.partial(_show, parser=s))
+    return t
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Standalone entry point: ``python -m skatesim.terrain.cli [terrain] generate|show ...``
+    (the leading ``terrain`` is optional here). Returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("generate", "show"):
+        argv.insert(0, "terrain")
+    parser = argparse.ArgumentParser(prog="skatesim-terrain", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_terrain_commands(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
