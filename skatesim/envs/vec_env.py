@@ -1,0 +1,64 @@
+"""The rsl_rl VecEnv over a batch of skating environments (torch on CPU)."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from skatesim.envs.batch import SkateBatchEnv
+from skatesim.envs.config import EnvConfig
+
+
+class SkateVecEnv(VecEnv):
+    """rsl_rl's two-method interface; finished environments reset inside ``step``.
+
+    ``extras["time_outs"]`` marks truncations (PPO bootstraps them); finished
+    episodes' statistics go to ``extras["log"]`` and to ``completed``, a list the
+    trainer drains for its CSV.
+    """
+
+    def __init__(self, cfg: EnvConfig, device: str = "cpu", terrain=None):
+        self.core = SkateBatchEnv(cfg, terrain=terrain)
+        self.cfg = cfg
+        self.num_envs = cfg.num_envs
+        self.num_actions = self.core.num_actions
+        self.num_obs = self.core.num_obs
+        self.max_episode_length = cfg.episode_length
+        self.device = device
+        self._obs = self.core.observe()
+        self.completed: list[dict] = []
+
+    # rsl_rl may assign a fresh tensor (random initial episode lengths); keep the core in sync
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        return torch.from_numpy(self.core.episode_length)
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self.core.episode_length[:] = np.asarray(value.cpu(), dtype=np.int64)
+
+    def _td(self, obs: np.ndarray) -> TensorDict:
+        return TensorDict({"policy": torch.from_numpy(obs)}, batch_size=[self.num_envs], device=self.device)
+
+    def get_observations(self) -> TensorDict:
+        return self._td(self._obs)
+
+    def step(self, actions: torch.Tensor):
+        a = actions.detach().cpu().numpy()
+        obs, reward, terminated, truncated, info = self.core.step(a)
+        self._obs = obs
+        dones = terminated | truncated
+        extras = {"time_outs": torch.from_numpy(truncated.astype(np.float32))}
+        log = {"diverged_resets": float(self.core.divergence_count)}
+        ep = info.get("episodes")
+        if ep is not None:
+            self.completed.append(ep)
+            log["episode_success"] = float(np.mean(ep["success"]))
+            log["episode_fell"] = float(np.mean(ep["fell"]))
+        extras["log"] = log
+        return (self._td(obs), torch.from_numpy(reward.astype(np.float32)),
+                torch.from_numpy(dones.astype(np.float32)), extras)
+
+    def close(self) -> None:
+        self.core.close()

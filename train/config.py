@@ -1,0 +1,114 @@
+"""Training settings: one PPO configuration for all three systems.
+
+The paper kept its library's defaults (OpenAI Baselines PPO2) to show that the
+action space, not tuning, makes the difference; so do we. Where rsl_rl and
+Baselines name the same knob, the value is Baselines' ``ppo2.learn`` default:
+
+| field | value | source |
+| --- | --- | --- |
+| rollout batch | 2048 env steps per update | ppo2 nsteps = 2048 (one env in the paper) = num_envs x steps_per_env here |
+| epochs | 4 | ppo2 noptepochs |
+| mini-batches | 4 | ppo2 nminibatches |
+| clip | 0.2 | ppo2 cliprange |
+| gamma, lambda | 0.99, 0.95 | ppo2 |
+| learning rate | 3e-4, fixed | ppo2 lr (Baselines anneals linearly; rsl_rl has fixed or adaptive) |
+| value loss coef | 0.5 | ppo2 vf_coef |
+| max grad norm | 0.5 | ppo2 max_grad_norm |
+| entropy coef | 0.01 | rsl_rl's default (ppo2's is 0; a small bonus keeps the discrete policy exploring) |
+| networks | 2 x 64, tanh, actor and critic | the paper (Baselines' default MLP) |
+| observation normalisation | on | Baselines' VecNormalize, used for MuJoCo tasks |
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from skatesim.envs.config import EnvConfig
+
+DISTRIBUTION = "skatesim.train.distribution:TernaryCategorical"
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    steps_per_update: int = 2048
+    num_learning_epochs: int = 4
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    learning_rate: float = 3e-4
+    schedule: str = "fixed"
+    value_loss_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    entropy_coef: float = 0.01
+    hidden_dims: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
+    obs_normalization: bool = True
+
+    def __post_init__(self):
+        if self.steps_per_update < 1 or self.num_learning_epochs < 1 or self.num_mini_batches < 1:
+            raise ValueError("PPOConfig: steps_per_update, num_learning_epochs, num_mini_batches must be >= 1")
+        if not (0 < self.gamma <= 1 and 0 <= self.lam <= 1):
+            raise ValueError(f"PPOConfig: gamma {self.gamma} and lam {self.lam} must lie in (0, 1]")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    env: EnvConfig = field(default_factory=EnvConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    total_steps: int = 100_000  # env steps
+    save_interval: int = 10  # iterations between checkpoints
+    seed: int = 0
+    init_from: str | None = None  # checkpoint whose networks start this run (transfer)
+
+    def __post_init__(self):
+        if self.total_steps < 1:
+            raise ValueError(f"TrainConfig: total_steps = {self.total_steps} must be >= 1")
+        if self.save_interval < 1:
+            raise ValueError(f"TrainConfig: save_interval = {self.save_interval} must be >= 1")
+
+    @property
+    def steps_per_env(self) -> int:
+        return max(1, round(self.ppo.steps_per_update / self.env.num_envs))
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.steps_per_env * self.env.num_envs
+
+    @property
+    def iterations(self) -> int:
+        return max(1, -(-self.total_steps // self.steps_per_iteration))
+
+    def rsl_rl_dict(self) -> dict:
+        """The train_cfg dict rsl-rl-lib 5.5.1's OnPolicyRunner expects."""
+        p = self.ppo
+        model = {"class_name": "MLPModel", "hidden_dims": list(p.hidden_dims), "activation": p.activation,
+                 "obs_normalization": p.obs_normalization}
+        return {
+            "num_steps_per_env": self.steps_per_env,
+            "save_interval": self.save_interval,
+            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+            "check_for_nan": True,
+            "algorithm": {
+                "class_name": "PPO", "num_learning_epochs": p.num_learning_epochs,
+                "num_mini_batches": p.num_mini_batches, "clip_param": p.clip_param, "gamma": p.gamma,
+                "lam": p.lam, "learning_rate": p.learning_rate, "schedule": p.schedule,
+                "value_loss_coef": p.value_loss_coef, "max_grad_norm": p.max_grad_norm,
+                "entropy_coef": p.entropy_coef,
+            },
+            "actor": {**model, "distribution_cfg": {"class_name": DISTRIBUTION}},
+            "critic": dict(model),
+        }
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        env = dict(d["env"])
+        for k in ("friction_range", "shift_range", "terrain_amplitude_range", "goal"):
+            if env.get(k) is not None:
+                env[k] = tuple(env[k])
+        ppo = dict(d["ppo"])
+        ppo["hidden_dims"] = tuple(ppo["hidden_dims"])
+        rest = {k: v for k, v in d.items() if k not in ("env", "ppo")}
+        return cls(env=EnvConfig(**env), ppo=PPOConfig(**ppo), **rest)
