@@ -10,6 +10,10 @@ import os as _os
 
 __version__ = "0.1.0"
 
+# MuJoCo picks its OpenGL platform when first imported; without a screen it
+# needs EGL (or OSMesa). Set before any backend imports mujoco.
+_os.environ.setdefault("MUJOCO_GL", "egl")
+
 # In a source checkout the sibling folders (backends/, robots/, terrain/, train/)
 # are the subpackages skatesim.backends, ... (the build maps them so). When
 # skatesim is imported straight from the checkout (the repo root on sys.path),

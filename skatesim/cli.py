@@ -25,6 +25,56 @@ def _openloop(args) -> int:
     return 0
 
 
+def _train(args) -> int:
+    from skatesim.envs.config import EnvConfig
+    from skatesim.train.config import TrainConfig
+    from skatesim.train.runner import train
+
+    if args.resume:
+        summary = train(None, args.out, resume=True, quiet=args.quiet)
+    else:
+        overrides = {"system": args.system, "backend": args.backend, "num_envs": args.num_envs,
+                     "ik_mode": args.ik, "seed": args.seed}
+        if args.terrain_amplitude is not None:
+            overrides["terrain_amplitude"] = args.terrain_amplitude
+        env = EnvConfig.for_task(args.task, **overrides)
+        cfg = TrainConfig(env=env, total_steps=args.steps, seed=args.seed, init_from=args.init_from,
+                          save_interval=args.save_interval)
+        summary = train(cfg, args.out, quiet=args.quiet)
+    print(json.dumps(summary))
+    return 0
+
+
+def _eval(args) -> int:
+    from skatesim.train.evaluate import evaluate
+
+    res = evaluate(args.checkpoint, backend=args.backend, episodes=args.episodes, terrains=args.terrains,
+                   stochastic=args.stochastic, seed=args.seed)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        succ = f", success {res['success_rate']:.2f}" if "success_rate" in res else ""
+        print(f"{res['episodes']} episodes on {res['backend']}: mean return {res['mean_return']:.2f}, "
+              f"forward speed {res['mean_forward_speed_mps']:.2f} m/s{succ}")
+    return 0
+
+
+def _export(args) -> int:
+    from skatesim.train.export import export_onnx
+
+    print(export_onnx(args.checkpoint, args.onnx))
+    return 0
+
+
+def _play(args) -> int:
+    from skatesim.train.video import play
+
+    res = play(args.checkpoint, backend=args.backend, video=args.video, seconds=args.seconds,
+               stochastic=args.stochastic, system=args.system)
+    print(json.dumps(res))
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         v = int(text)
@@ -47,6 +97,46 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--plot", metavar="PNG", help="plot skate y and phi over the first 15 s")
     o.set_defaults(func=_openloop)
 
+    t = sub.add_parser("train", help="train a policy with rsl_rl PPO")
+    t.add_argument("--task", choices=("skate-straight", "skate-to-goal"), default="skate-straight")
+    t.add_argument("--system", choices=SYSTEMS, default="ss")
+    t.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    t.add_argument("--steps", type=_positive_int, default=100_000, help="env steps in total")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--num-envs", type=_positive_int, default=64)
+    t.add_argument("--ik", choices=("function", "table", "cache"), default="table", help="IK mode (fs-cs)")
+    t.add_argument("--terrain-amplitude", type=float, default=None, help="m (skate-to-goal default 0.1)")
+    t.add_argument("--init-from", metavar="CHECKPOINT", help="start from this policy (transfer, e.g. ss -> fs-cs)")
+    t.add_argument("--save-interval", type=_positive_int, default=10, help="iterations between checkpoints")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    t.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
+    t.add_argument("--out", required=True, metavar="RUN_DIR")
+    t.set_defaults(func=_train)
+
+    e = sub.add_parser("eval", help="evaluate a checkpoint for whole episodes")
+    e.add_argument("--checkpoint", required=True, help="a model_*.pt file or a run directory")
+    e.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    e.add_argument("--episodes", type=_positive_int, default=10)
+    e.add_argument("--terrains", metavar="DIR", help="a terrain set (skatesim terrain generate)")
+    e.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=_eval)
+
+    x = sub.add_parser("export", help="export a policy to ONNX")
+    x.add_argument("--checkpoint", required=True)
+    x.add_argument("--onnx", required=True, metavar="OUT")
+    x.set_defaults(func=_export)
+
+    v = sub.add_parser("play", help="render a policy (or the open-loop gait) to a video")
+    v.add_argument("--checkpoint", help="omit to play the open-loop gait")
+    v.add_argument("--system", choices=("ss", "fs-cs"), default="ss", help="for the open-loop gait")
+    v.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    v.add_argument("--video", required=True, metavar="OUT.mp4")
+    v.add_argument("--seconds", type=float, default=10.0)
+    v.add_argument("--stochastic", action="store_true")
+    v.set_defaults(func=_play)
+
     try:
         from skatesim.terrain.cli import add_terrain_commands
     except ImportError:  # pragma: no cover - terrain module missing
@@ -61,7 +151,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, FileExistsError) as e:
         parser.exit(2, f"skatesim {args.command}: error: {e}\n")
 
 

@@ -42,8 +42,10 @@ def build_terrain(cfg: EnvConfig) -> Terrain:
 class SkateBatchEnv:
     """``num_envs`` environments of one task, system and backend."""
 
-    def __init__(self, cfg: EnvConfig, terrain: Terrain | None = None):
+    def __init__(self, cfg: EnvConfig, terrain: Terrain | None = None, auto_reset: bool = True):
         self.cfg = cfg
+        # rsl_rl resets finished envs inside step; Gymnasium leaves that to the caller
+        self.auto_reset = auto_reset
         self.num_envs = n = cfg.num_envs
         self.robot = load_robot(ROBOT_OF_SYSTEM[cfg.system])
         self.terrain = terrain if terrain is not None else build_terrain(cfg)
@@ -172,7 +174,11 @@ class SkateBatchEnv:
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Returns (obs, reward, terminated, truncated, info); finished envs are reset
         and ``obs`` is already the first observation of their next episode."""
-        targets = self.actions.apply(actions)
+        return self.step_targets(self.actions.apply(actions))
+
+    def step_targets(self, targets: np.ndarray):
+        """One control step with servo targets given directly (the open-loop gait
+        bypasses the action lattice this way); otherwise as :meth:`step`."""
         prev_pos = self.state.base_pos.copy()
         s = self.sim.step(targets)
         self.state = s
@@ -199,7 +205,8 @@ class SkateBatchEnv:
                 self.divergence_count += int(diverged.sum())
                 log.warning("diverged simulation reset in env(s) %s (total %d)",
                             np.flatnonzero(diverged).tolist(), self.divergence_count)
-            self.reset_envs(ids)
+            if self.auto_reset or diverged.any():
+                self.reset_envs(ids if self.auto_reset else np.flatnonzero(diverged))
         return self.observe(), reward, terminated, truncated, info
 
     def close(self) -> None:

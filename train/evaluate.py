@@ -1,0 +1,162 @@
+"""Evaluate a policy (or the open-loop gait) for whole episodes and report figures.
+
+Each environment of a batch contributes its first episode only, so a batch of
+k environments gives exactly k episodes with the same randomisation stream for
+every controller evaluated with the same seed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from skatesim.envs.batch import SkateBatchEnv
+from skatesim.envs.config import EnvConfig
+
+
+@dataclass
+class Episode:
+    ret: float
+    length: int
+    end_position: list
+    success: bool
+    fell: bool
+    forward_speed_mps: float
+
+    def to_dict(self) -> dict:
+        return {"return": self.ret, "length": self.length, "end_position": self.end_position,
+                "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps}
+
+
+def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False) -> tuple[list[Episode], dict]:
+    """Run until every env finished one episode. ``controller(env, obs, t)`` returns
+    ('actions', a) or ('targets', q) for the batch."""
+    n = env.num_envs
+    obs = env.reset()
+    done_once = np.zeros(n, dtype=bool)
+    episodes: list[Episode | None] = [None] * n
+    start_x = env.state.base_pos[:, 0].copy()
+    trace = {"t": [], "skates": []}
+    t = 0
+    while not done_once.all():
+        kind, value = controller(env, obs, t)
+        obs, _, _, _, info = env.step(value) if kind == "actions" else env.step_targets(value)
+        t += 1
+        if record_skates and not done_once[0]:
+            trace["t"].append(t * env.control_dt)
+            trace["skates"].append(env.actions.offsets[0].copy() if hasattr(env.actions, "offsets") else None)
+        ep = info.get("episodes")
+        if ep is None:
+            continue
+        for k, i in enumerate(ep["ids"]):
+            if done_once[i]:
+                continue
+            done_once[i] = True
+            length = int(ep["length"][k])
+            end = ep["end_pos"][k]
+            episodes[i] = Episode(float(ep["return"][k]), length, [float(v) for v in end],
+                                  bool(ep["success"][k]), bool(ep["fell"][k]),
+                                  float((end[0] - start_x[i]) / (length * env.control_dt)))
+            start_x[i] = 0.0
+    return episodes, trace
+
+
+def summarise(episodes: list[Episode], task: str) -> dict:
+    out = {"episodes": len(episodes),
+           "mean_return": float(np.mean([e.ret for e in episodes])),
+           "mean_length": float(np.mean([e.length for e in episodes])),
+           "mean_forward_speed_mps": float(np.mean([e.forward_speed_mps for e in episodes])),
+           "fell_rate": float(np.mean([e.fell for e in episodes]))}
+    if task == "skate-to-goal":
+        out["success_rate"] = float(np.mean([e.success for e in episodes]))
+        out["successes"] = int(sum(e.success for e in episodes))
+    out["per_episode"] = [e.to_dict() for e in episodes]
+    return out
+
+
+def policy_controller(policy, stochastic: bool):
+    def control(env, obs, t):
+        return "actions", policy.act(obs, stochastic=stochastic)
+    return control
+
+
+def gait_controller(gait=None):
+    """The open-loop gait through the env's IK (fs-cs) or slides (ss), ignoring observations."""
+    from skatesim.gait import OpenLoopGait
+
+    gait = gait or OpenLoopGait()
+
+    def control(env, obs, t):
+        off = np.broadcast_to(gait.offsets((t + 1) * env.control_dt), (env.num_envs, 4, 4))
+        if env.cfg.system == "ss":
+            return "targets", off.reshape(env.num_envs, -1).copy()
+        ik = env.actions.ik
+        return "targets", ik.solve(env.nominal_skates[None] + off, exact=False)
+    return control
+
+
+def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: int = 16):
+    """(EnvConfig, Terrain or None) per batch of episodes."""
+    if terrains_dir is None:
+        out, left, k = [], episodes, 0
+        while left > 0:
+            n = min(batch, left)
+            out.append((cfg.replace(num_envs=n, seed=cfg.seed + 1000 * k), None))
+            left -= n
+            k += 1
+        return out
+    from skatesim.terrain import load_terrain_set
+
+    index = Path(terrains_dir)
+    if index.is_dir():
+        index = index / "index.json"
+    terrains = load_terrain_set(index)[:episodes]
+    out = []
+    for k, ter in enumerate(terrains):
+        c = cfg.replace(num_envs=1, seed=cfg.seed + k, friction_range=(ter.friction, ter.friction),
+                        terrain_amplitude=max(ter.amplitude, 1e-6), terrain_amplitude_range=None)
+        out.append((c, ter))
+    return out
+
+
+def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=None,
+             stochastic: bool = False, seed: int = 0, overrides: dict | None = None) -> dict:
+    from skatesim.train.policy import checkpoint_path, load_policy
+
+    path = checkpoint_path(checkpoint)
+    policy = None
+    all_eps: list[Episode] = []
+    for cfg_k, ter in _configs_for(path, backend, episodes, terrains, seed, overrides or {}):
+        from skatesim.envs.vec_env import SkateVecEnv
+
+        vec = SkateVecEnv(cfg_k, terrain=ter)
+        policy, _ = load_policy(path, env=vec) if policy is None else (policy, None)
+        eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic))
+        all_eps += eps
+        vec.close()
+    out = {"checkpoint": str(path), "backend": backend, "system": policy.config.env.system,
+           "task": policy.config.env.task, "deterministic": not stochastic, "seed": seed}
+    out.update(summarise(all_eps, policy.config.env.task))
+    return out
+
+
+def _configs_for(path, backend, episodes, terrains, seed, overrides):
+    from skatesim.train.runner import checkpoint_meta, load_checkpoint
+    from skatesim.train.config import TrainConfig
+
+    cfg = TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path))["config"]).env
+    cfg = cfg.replace(backend=backend, seed=seed, **overrides)
+    return evaluation_configs(cfg, episodes, terrains)
+
+
+def evaluate_gait(cfg: EnvConfig, episodes: int = 10, terrains=None, gait=None) -> dict:
+    eps_all: list[Episode] = []
+    for cfg_k, ter in evaluation_configs(cfg, episodes, terrains):
+        env = SkateBatchEnv(cfg_k, terrain=ter)
+        eps, _ = run_episodes(env, gait_controller(gait))
+        eps_all += eps
+        env.close()
+    out = {"controller": "open-loop gait", "backend": cfg.backend, "system": cfg.system, "task": cfg.task}
+    out.update(summarise(eps_all, cfg.task))
+    return out
