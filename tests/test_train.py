@@ -1,0 +1,134 @@
+"""Training with rsl_rl PPO end to end on CPU: run directory, checkpoints,
+resume after a kill, transfer, evaluation, ONNX export and video."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from skatesim.envs.config import EnvConfig
+from skatesim.envs.vec_env import SkateVecEnv
+from skatesim.train.config import TrainConfig
+from skatesim.train.runner import CheckpointError, SkateRunner, load_checkpoint, train
+
+SMALL = dict(num_envs=16, episode_length=100)
+
+
+@pytest.fixture(scope="module")
+def ss_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "ss"
+    cfg = TrainConfig(env=EnvConfig(**SMALL), total_steps=4096, save_interval=2)
+    train(cfg, out, quiet=True)
+    return out
+
+
+def test_training_writes_run_directory(ss_run):
+    assert (ss_run / "config.yaml").is_file()
+    rows = list(csv.DictReader(open(ss_run / "progress.csv")))
+    assert len(rows) == 2 and int(rows[-1]["env_steps"]) == 4096
+    assert float(rows[-1]["mean_length"]) == 100.0  # time-outs at the configured length
+    assert any(p.name.startswith("events.out.tfevents") for p in (ss_run / "tb").iterdir())
+    ck = sorted((ss_run / "checkpoints").glob("model_*.pt"))
+    assert ck, "no checkpoint written"
+    meta = load_checkpoint(ck[-1])["infos"]["skatesim"]
+    assert meta["system"] == "ss" and meta["env_steps"] == 4096
+
+
+def test_stored_actions_are_exactly_ternary():
+    cfg = TrainConfig(env=EnvConfig(**SMALL), total_steps=512)
+    runner = SkateRunner(SkateVecEnv(cfg.env), cfg, None)
+    runner.learn(1)
+    acts = runner.alg.storage.actions
+    assert acts.numel() > 0
+    assert set(torch.unique(acts).tolist()) <= {-1.0, 0.0, 1.0}
+
+
+def test_killed_run_resumes_and_leaves_no_truncated_checkpoint(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "skatesim.cli", "train", "--steps", "40960", "--num-envs", "16",
+           "--save-interval", "1", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    pointer = out / "checkpoints" / "latest.json"
+    deadline = time.time() + 120
+    while time.time() < deadline and not pointer.is_file():
+        time.sleep(0.2)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert pointer.is_file(), "no checkpoint before the kill"
+    killed_at = json.loads(pointer.read_text())["iteration"]
+    for ck in (out / "checkpoints").glob("model_*.pt"):
+        load_checkpoint(ck)  # every file complete
+    rows_before = list(csv.DictReader(open(out / "progress.csv")))
+    assert killed_at < 19, "the run finished before it was killed"
+    res = subprocess.run([sys.executable, "-m", "skatesim.cli", "train", "--resume", "--quiet", "--out", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader(open(out / "progress.csv")))
+    its = [int(r["iteration"]) for r in rows]
+    assert its == list(range(len(its))), "iterations must continue without a gap or repeat"
+    steps = [int(r["env_steps"]) for r in rows]
+    assert steps == sorted(steps) and steps[-1] == 40960
+    assert len(rows) >= len(rows_before)
+    for ck in (out / "checkpoints").glob("model_*.pt"):
+        load_checkpoint(ck)
+    assert not list((out / "checkpoints").glob(".*tmp*"))
+
+
+def test_onnx_export_matches_torch_policy(ss_run, tmp_path):
+    import onnxruntime as ort
+
+    from skatesim.train.export import export_onnx
+    from skatesim.train.policy import load_policy
+
+    path = export_onnx(ss_run, tmp_path / "policy.onnx")
+    policy, env = load_policy(sorted((ss_run / "checkpoints").glob("model_*.pt"))[-1], num_envs=1)
+    rng = np.random.default_rng(0)
+    base = env.core.observe()
+    obs = (base + rng.normal(0, 0.3, size=(100, base.shape[1]))).astype(np.float32)
+    torch_actions = policy.act(obs)
+    sess = ort.InferenceSession(str(path))
+    name = sess.get_inputs()[0].name
+    onnx_actions = np.concatenate([sess.run(None, {name: obs[i:i + 1]})[0] for i in range(100)])
+    assert set(np.unique(onnx_actions)) <= {-1.0, 0.0, 1.0}
+    np.testing.assert_array_equal(onnx_actions, torch_actions)
+
+
+def test_evaluation_is_reproducible(ss_run):
+    from skatesim.train.evaluate import evaluate
+
+    a = evaluate(ss_run, episodes=3, seed=5)
+    b = evaluate(ss_run, episodes=3, seed=5)
+    assert a == b
+    assert a["episodes"] == 3 and len(a["per_episode"]) == 3
+    for key in ("mean_return", "mean_forward_speed_mps"):
+        assert np.isfinite(a[key])
+
+
+def test_video_is_written_with_non_blank_frames(ss_run, tmp_path):
+    import imageio.v2 as imageio
+
+    from skatesim.train.video import play
+
+    out = play(ss_run, video=tmp_path / "play.mp4", seconds=5.0, width=160, height=120)
+    assert out["seconds"] >= 5.0
+    frames = imageio.mimread(tmp_path / "play.mp4", memtest=False)
+    assert len(frames) >= 250
+    assert float(np.var(np.stack(frames[::25]))) > 50.0
+
+
+def test_transfer_ss_to_fscs_and_refusal_of_another_space(ss_run, tmp_path):
+    ck = sorted((ss_run / "checkpoints").glob("model_*.pt"))[-1]
+    cfg = TrainConfig(env=EnvConfig(system="fs-cs", ik_mode="cache", **SMALL), total_steps=512, init_from=str(ck))
+    summary = train(cfg, tmp_path / "transfer", quiet=True)
+    assert summary["env_steps"] == 512
+    bad = TrainConfig(env=EnvConfig(system="fs-js", **SMALL), total_steps=512, init_from=str(ck))
+    with pytest.raises(CheckpointError, match=r"observation shape \(45,\).*action shape \(8,\).*observation shape \(69,\).*action shape \(28,\)"):
+        train(bad, tmp_path / "refused", quiet=True)
