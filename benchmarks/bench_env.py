@@ -1,0 +1,82 @@
+"""Env steps per second for N environments on each system and backend, beside
+a raw batched physics rollout of the same model and decimation, in one run.
+
+    python benchmarks/bench_env.py [--envs 64] [--steps 100] [--backends mujoco pybullet]
+
+Goals (issue 5): ss and fs-js env at >= 70 % of the raw rate; fs-cs with live IK
+at most 1.3x the cost of fs-js, with the IK table at most 1.05x.
+Raw rollout: MuJoCo's ``rollout`` on the batch's own models with the targets
+held (no servo slew, no observation, no task); on PyBullet, the backend's own
+``step`` (PD torques are part of its physics step).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from skatesim.envs.batch import SkateBatchEnv
+from skatesim.envs.config import EnvConfig
+
+
+def raw_rate(env: SkateBatchEnv, steps: int) -> float:
+    sim = env.sim
+    targets = sim.references.copy()
+    if env.cfg.backend == "mujoco":
+        ctrl = np.repeat(targets[:, None, :], env.cfg.decimation, axis=1)
+        state = sim._state.copy()
+        sim._pool.rollout(sim.models, sim.datas, state, ctrl)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            out, _ = sim._pool.rollout(sim.models, sim.datas, state, ctrl)
+            state = out[:, -1]
+    else:
+        sim.step(targets)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            sim.step(targets)
+    return steps * env.num_envs / (time.perf_counter() - t0)
+
+
+def env_rate(env: SkateBatchEnv, steps: int, seed: int = 0) -> float:
+    rng = np.random.default_rng(seed)
+    acts = [rng.integers(-1, 2, size=(env.num_envs, env.num_actions)) for _ in range(steps + 1)]
+    env.step(acts[0])
+    t0 = time.perf_counter()
+    for a in acts[1:]:
+        env.step(a)
+    return steps * env.num_envs / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envs", type=int, default=64)
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--backends", nargs="+", default=["mujoco", "pybullet"])
+    args = ap.parse_args()
+    cases = [("ss", None), ("fs-js", None), ("fs-cs", "function"), ("fs-cs", "table"), ("fs-cs", "cache")]
+    rows = []
+    for backend in args.backends:
+        steps = args.steps if backend == "mujoco" else max(10, args.steps // 4)
+        for system, ik in cases:
+            cfg = EnvConfig(system=system, backend=backend, num_envs=args.envs, ik_mode=ik or "table")
+            env = SkateBatchEnv(cfg)
+            raw = raw_rate(env, steps)
+            rate = env_rate(env, steps)
+            rows.append({"backend": backend, "system": system, "ik": ik, "env_steps_per_s": round(rate),
+                         "raw_steps_per_s": round(raw), "env_over_raw": round(rate / raw, 3)})
+            env.close()
+            print(f"{backend:<9}{system:<7}{ik or '':<9} env {rate:>9,.0f}/s  raw {raw:>9,.0f}/s  "
+                  f"env/raw {rate / raw:5.2f}", flush=True)
+    for backend in args.backends:
+        by = {(r["system"], r["ik"]): r["env_steps_per_s"] for r in rows if r["backend"] == backend}
+        js = by[("fs-js", None)]
+        for mode in ("function", "table", "cache"):
+            print(f"{backend}: fs-cs ({mode}) costs {js / by[('fs-cs', mode)]:.2f}x fs-js per step")
+    print(json.dumps(rows))
+
+
+if __name__ == "__main__":
+    main()
