@@ -1,0 +1,536 @@
+"""PyBullet batch: one DIRECT client per environment, built from the description.
+
+Nothing is loaded from files: every robot is a ``createMultiBody`` with one
+collision shape array per link, made at run time from the same
+:class:`~skatesim.description.Scene` the MuJoCo backend compiles. The choices
+that make the two engines comparable, and the places where PyBullet cannot say
+what MuJoCo says:
+
+Bodies and joints
+    A description body with one joint is one PyBullet link; a body with no
+    joint is a fixed link (so contacts still tell which body touched). A body
+    with several joints (the simple robot's slide x, y, z) becomes a chain of
+    links: every joint but the last moves a near-massless *joint link* (mass
+    and principal moments 1e-6, no geometry, at the body origin) and the last
+    moves the link that carries the body's inertial, geoms and sites. The
+    chain composes exactly like MuJoCo's joints at one body origin.
+
+Inertials
+    PyBullet wants principal moments plus an inertial frame orientation, so
+    the description's inertia matrix is diagonalised (``numpy.linalg.eigh``)
+    and the moments set with ``changeDynamics(localInertiaDiagonal=...)``.
+    PyBullet reports a link's (and the base's) pose at its inertial frame;
+    everything here converts to the description's body frame (the joint frame,
+    ``worldLinkFrame*`` of ``getLinkState``), so the base pose is the root
+    body frame origin, as in MuJoCo.
+
+Armature
+    PyBullet has no armature. A hinge's armature ``a`` is added to the inertia
+    of the link that hinge moves, as ``a n n^T`` about its COM (``n`` the
+    axis): a flywheel fixed to the link. This is exact for the joint's own
+    diagonal entry of the mass matrix, but unlike MuJoCo's (diagonal-only)
+    armature it also couples into every upstream joint and the floating base
+    whose motion turns that link about ``n``: on RoboSimian the 28 flywheels
+    add 5.4 / 5.6 / 6.0 % to the whole-body rotational inertia about x / y / z
+    at the nominal pose. (A geared rotor link with a gear constraint would be
+    closer, but leaves a stiff 1:160 constraint to Bullet's iterative solver;
+    an explicit -a qddot torque is unstable for a much larger than the link
+    inertia, as here.) :func:`armature_augmentation`
+    returns the added matrix; ``mass_properties`` reads back what the engine
+    holds, augmentation included. Slide armature (added mass) cannot be
+    realised without adding weight, so it is refused.
+
+Servo and damping
+    The default velocity motors are switched off (VELOCITY_CONTROL, force 0).
+    At every physics step the shared law :func:`~skatesim.backends.base.pd_torque`
+    is evaluated on the joint state at the start of the step and applied with
+    TORQUE_CONTROL, plus passive damping as an explicit torque ``-d qdot``
+    (MuJoCo's Euler integrator treats joint damping implicitly; the two agree
+    while ``d dt / I`` is small, and every damping in the robots is 0 today).
+
+Contact
+    Friction combines by product in Bullet, so robot links get
+    lateralFriction 1 and the terrain the environment's mu: the product is mu,
+    as MuJoCo's terrain priority makes it. Rolling and spinning friction,
+    restitution and PyBullet's default linear/angular drag (0.04) are 0.
+    Self collision is on (``URDF_USE_SELF_COLLISION``) with MuJoCo's filter:
+    bodies welded together or in parent/child weld groups never collide, nor
+    do the description's ``collision_excludes``. The solver is Bullet's
+    sequential impulse with ``SOLVER_ITERATIONS`` iterations, cone friction
+    (MuJoCo's is elliptic), deterministic pair order, dt from the scene and no
+    substeps. Contact and joint limits are rigid (Bullet's ERP) where MuJoCo's
+    are soft (a saturated servo pushes a MuJoCo limit about 1.5 cm past it):
+    that, and the armature above, are the inherent differences.
+    ``getLinkState`` reports link frames in single precision (about 1e-7).
+
+Terrain
+    Flat ground is a GEOM_PLANE. A grid is a GEOM_HEIGHTFIELD with
+    meshScale (dx, dy, 1), samples along x as PyBullet's "rows", flags
+    GEOM_CONCAVE_INTERNAL_EDGE. Bullet centres the field on its bounding box,
+    so the samples are stored about the grid's mid-range (min + max) / 2 and
+    the body sits at the grid's (x, y) centre plus the environment's shift,
+    at z = scale * mid-range. An amplitude scale rewrites the samples in place
+    (``replaceHeightfieldIndex``): Bullet keeps the bounding box the field was
+    created with, so it is created for scales up to ``AMPLITUDE_CAPACITY``.
+    Re-creating fields per change is not an option: PyBullet never frees a
+    height field once a body used it (about 17 MB each for a 141 x 121 grid).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pybullet as pb
+
+from skatesim.backends.base import Backend, BatchState, SimulationError, pd_torque
+from skatesim.description import Body, Scene, quat_mul, quat_to_matrix
+
+# An upper bound: Bullet stops at its residual threshold first (10, 50 and 100
+# give the same standing robot to 1e-9 m).
+SOLVER_ITERATIONS = 100
+JOINT_LINK_MASS = 1e-6  # mass and principal moments of the links between chained joints
+# A contact point counts as touching when its signed distance is at most this,
+# as MuJoCo's (margin 0); Bullet also keeps speculative points a little apart.
+CONTACT_DISTANCE = 0.0
+RAY_TOP = 50.0
+_RAY_BATCH = 8000
+# Amplitude scales up to this are applied in place (see PybulletBatch._make_terrain).
+AMPLITUDE_CAPACITY = 2.0
+
+_SHAPES = {"box": pb.GEOM_BOX, "sphere": pb.GEOM_SPHERE, "capsule": pb.GEOM_CAPSULE,
+           "cylinder": pb.GEOM_CYLINDER}
+
+
+def _xyzw(q):
+    """(w, x, y, z) -> PyBullet's (x, y, z, w)."""
+    return [q[1], q[2], q[3], q[0]]
+
+
+def _wxyz(q):
+    return np.array([q[3], q[0], q[1], q[2]])
+
+
+def _matrix_to_quat(R: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion (w, x, y, z), stable for any rotation."""
+    t = np.trace(R)
+    if t > 0:
+        s = 2.0 * np.sqrt(1.0 + t)
+        q = [s / 4, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0] * 4
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = s / 4
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def _flywheel(joint) -> np.ndarray:
+    """The inertia ``a n n^T`` that stands in for a hinge's armature ``a``."""
+    if joint is None or joint.kind != "hinge":
+        return np.zeros((3, 3))
+    n = np.asarray(joint.axis)
+    return joint.armature * np.outer(n, n)
+
+
+def armature_augmentation(body: Body) -> np.ndarray:
+    """Inertia (3x3, body frame, about the COM) added to the link that carries
+    ``body``: the armature of the body's last joint (earlier joints of a chain
+    put theirs on their joint links). See the module doc."""
+    return _flywheel(body.joints[-1] if body.joints else None)
+
+
+def _principal(inertia: np.ndarray):
+    """Principal moments and the (w, x, y, z) orientation of their frame."""
+    if not np.any(inertia):
+        return np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
+    moments, V = np.linalg.eigh(inertia)
+    if np.linalg.det(V) < 0:
+        V[:, 2] = -V[:, 2]
+    return moments, _matrix_to_quat(V)
+
+
+class _Link:
+    """One PyBullet link: a description body, or a joint link inside a chain."""
+
+    def __init__(self, body, parent, pos, quat, joint, mass, com, inertia, geoms):
+        self.body, self.parent, self.joint = body, parent, joint
+        self.pos, self.quat = list(pos), tuple(quat)
+        self.mass, self.com = mass, list(com)
+        self.moments, self.iquat = _principal(inertia)
+        self.geoms = geoms
+
+
+def _weld_filter(robot) -> set[frozenset]:
+    """Body pairs MuJoCo never collides (same weld, or parent/child welds), plus
+    the description's excludes."""
+    by_name = {b.name: b for b in robot.bodies}
+    weld = {}
+    for b in robot.bodies:
+        weld[b.name] = b.name if (b.parent is None or b.joints) else weld[b.parent]
+
+    def weld_parent(name):
+        p = by_name[weld[name]].parent
+        return None if p is None else weld[p]
+
+    names = [b.name for b in robot.bodies if b.geoms]
+    out = {frozenset(p) for p in robot.collision_excludes}
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            wa, wb = weld[a], weld[b]
+            if wa == wb or wa == weld_parent(b) or wb == weld_parent(a):
+                out.add(frozenset((a, b)))
+    return out
+
+
+class PybulletBatch(Backend):
+    name = "pybullet"
+
+    def __init__(self, scene: Scene, num_envs: int, solver_iterations: int = SOLVER_ITERATIONS,
+                 num_threads: int | None = None):
+        """``num_threads`` is accepted so that callers can pass MujocoBatch's
+        arguments unchanged; the clients step one after another in this thread."""
+        super().__init__(scene, num_envs)
+        self.solver_iterations = int(solver_iterations)
+        robot = scene.robot
+        root = robot.bodies[0]
+        if root.joints:
+            raise SimulationError(f"root body '{root.name}' carries joints; the PyBullet backend "
+                                  "realises the root as a free base only")
+        if root.inertial is None:
+            raise SimulationError(f"root body '{root.name}' needs an inertial (a massless base is fixed in PyBullet)")
+        self._layout()
+        self.clients: list[int] = []
+        self.robots: list[int] = []
+        self.terrains: list[int] = []
+        self._terrain_shapes: list[int] = []
+        self._terrain_scale = np.full(self.num_envs, np.nan)  # amplitude scale the field holds
+        self._terrain_capacity = np.zeros(self.num_envs)  # largest scale it can hold in place
+        if not scene.terrain.is_flat:
+            h = scene.terrain.heights
+            self._height_mid = (h.min() + h.max()) / 2
+            self._centred_heights = h - self._height_mid
+        self._flags = np.zeros((self.num_envs, 3), dtype=bool)  # torso, nonskate, self
+        try:
+            for _ in range(self.num_envs):
+                self._build_env()
+            self._apply_terrain_params(np.arange(self.num_envs))
+            self.reset()
+        except Exception:
+            self.close()
+            raise
+
+    # -- the description, flattened into PyBullet links --------------------
+    def _layout(self):
+        robot = self.scene.robot
+        links: list[_Link] = []
+        body_link = {robot.bodies[0].name: -1}
+        joint_link = {}
+        for b in robot.bodies[1:]:
+            parent = body_link[b.parent]
+            chain = b.joints or (None,)
+            for k, j in enumerate(chain):
+                last = k == len(chain) - 1
+                if j is not None and j.armature > 0 and j.kind == "slide":
+                    raise SimulationError(f"joint '{j.name}': slide armature has no PyBullet realisation")
+                aug = _flywheel(j)
+                pos, quat = (b.pos, b.quat) if k == 0 else ((0, 0, 0), (1, 0, 0, 0))
+                if last:
+                    inert = b.inertial
+                    mass = 0.0 if inert is None else inert.mass
+                    com = (0, 0, 0) if inert is None else inert.com
+                    I = (np.zeros((3, 3)) if inert is None else inert.matrix) + aug
+                    links.append(_Link(b.name, parent, pos, quat, j, mass, com, I, b.geoms))
+                else:
+                    I = JOINT_LINK_MASS * np.eye(3) + aug
+                    links.append(_Link(None, parent, pos, quat, j, JOINT_LINK_MASS, (0, 0, 0), I, ()))
+                parent = len(links) - 1
+                if j is not None:
+                    joint_link[j.name] = parent
+            body_link[b.name] = parent
+        self._links = links
+        self._body_link = body_link
+        r = robot.bodies[0].inertial
+        self._root_com = np.array(r.com)
+        self._root_moments, self._root_iquat = _principal(r.matrix)
+        self._root_iquat_conj = self._root_iquat * np.array([1.0, -1.0, -1.0, -1.0])
+        self.joint_index = [joint_link[n] for n in self.joint_names]
+        self._act_joints = [self.joint_index[i] for i in self.actuated_index]
+        damp = np.array([j.damping for j in robot.joints])
+        self._damped = np.flatnonzero(damp > 0)
+        self._damping = damp[self._damped]
+        # PyBullet link index + 1 -> description body index (-1: joint link)
+        names = [b.name for b in robot.bodies]
+        self._link_body = np.array([0] + [names.index(l.body) if l.body else -1 for l in links])
+        skate = {names.index(n) for n in robot.skate_bodies}
+        self._link_nonskate = np.array([i >= 0 and i not in skate for i in self._link_body])
+        self._excluded = [(body_link[a], body_link[b]) for a, b in map(tuple, _weld_filter(robot))]
+
+    def _shape(self, cid, geoms) -> int:
+        if not geoms:
+            return -1
+        kw = dict(shapeTypes=[], radii=[], halfExtents=[], lengths=[],
+                  collisionFramePositions=[], collisionFrameOrientations=[])
+        for g in geoms:
+            kw["shapeTypes"].append(_SHAPES[g.kind])
+            kw["radii"].append(g.size[0] if g.kind != "box" else 0.0)
+            kw["halfExtents"].append(list(g.size) if g.kind == "box" else [0.0, 0.0, 0.0])
+            kw["lengths"].append(2 * g.size[1] if g.kind in ("capsule", "cylinder") else 0.0)
+            kw["collisionFramePositions"].append(list(g.pos))
+            kw["collisionFrameOrientations"].append(_xyzw(g.quat))
+        return pb.createCollisionShapeArray(physicsClientId=cid, **kw)
+
+    def _build_env(self):
+        cid = pb.connect(pb.DIRECT)
+        if cid < 0:
+            raise SimulationError("could not open a PyBullet DIRECT client")
+        self.clients.append(cid)
+        sc = self.scene
+        pb.setGravity(*sc.gravity, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(fixedTimeStep=sc.dt, numSubSteps=0,
+                                     numSolverIterations=self.solver_iterations,
+                                     enableConeFriction=1, deterministicOverlappingPairs=1,
+                                     physicsClientId=cid)
+        root = sc.robot.bodies[0]
+        L = self._links
+        rid = pb.createMultiBody(
+            baseMass=root.inertial.mass, baseCollisionShapeIndex=self._shape(cid, root.geoms),
+            baseVisualShapeIndex=-1, basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1],
+            baseInertialFramePosition=list(self._root_com),
+            baseInertialFrameOrientation=_xyzw(self._root_iquat),
+            linkMasses=[l.mass for l in L],
+            linkCollisionShapeIndices=[self._shape(cid, l.geoms) for l in L],
+            linkVisualShapeIndices=[-1] * len(L),
+            linkPositions=[l.pos for l in L], linkOrientations=[_xyzw(l.quat) for l in L],
+            linkInertialFramePositions=[l.com for l in L],
+            linkInertialFrameOrientations=[_xyzw(l.iquat) for l in L],
+            linkParentIndices=[l.parent + 1 for l in L],
+            linkJointTypes=[pb.JOINT_FIXED if l.joint is None else
+                            pb.JOINT_REVOLUTE if l.joint.kind == "hinge" else pb.JOINT_PRISMATIC for l in L],
+            linkJointAxis=[[0, 0, 1] if l.joint is None else list(l.joint.axis) for l in L],
+            flags=pb.URDF_USE_SELF_COLLISION, physicsClientId=cid)
+        if rid < 0:
+            raise SimulationError(f"PyBullet refused robot '{sc.robot.name}'")
+        self.robots.append(rid)
+        # PyBullet silently drops localInertiaDiagonal when it shares a call
+        # with linearDamping, angularDamping or maxJointVelocity: keep them apart.
+        surface = dict(lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0, restitution=0.0)
+        pb.changeDynamics(rid, -1, localInertiaDiagonal=list(self._root_moments), physicsClientId=cid, **surface)
+        pb.changeDynamics(rid, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+        pb.changeDynamics(rid, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=cid)
+        for i, l in enumerate(L):
+            kw = dict(surface, localInertiaDiagonal=list(l.moments))
+            if l.joint is not None:
+                kw["jointDamping"] = 0.0  # damping is applied as an explicit torque
+                if l.joint.range is not None:
+                    kw["jointLowerLimit"], kw["jointUpperLimit"] = l.joint.range
+            pb.changeDynamics(rid, i, physicsClientId=cid, **kw)
+            pb.changeDynamics(rid, i, maxJointVelocity=1e4, physicsClientId=cid)
+        for a, b in self._excluded:
+            pb.setCollisionFilterPair(rid, rid, a, b, 0, physicsClientId=cid)
+        if self.joint_index:
+            pb.setJointMotorControlArray(rid, self.joint_index, pb.VELOCITY_CONTROL,
+                                         forces=[0.0] * len(self.joint_index), physicsClientId=cid)
+        self.terrains.append(-1)
+        self._terrain_shapes.append(-1)
+
+    # -- terrain -----------------------------------------------------------
+    def _heightfield(self, cid, scale, replace=-1) -> int:
+        """The grid's heights about their mid-range, times ``scale``."""
+        t = self.scene.terrain
+        nrow, ncol = t.heights.shape
+        dx, dy = t.spacing
+        data = (scale * self._centred_heights).ravel().tolist()
+        kw = {} if replace < 0 else dict(replaceHeightfieldIndex=replace)
+        return pb.createCollisionShape(
+            pb.GEOM_HEIGHTFIELD, meshScale=[dx, dy, 1.0], heightfieldData=data,
+            numHeightfieldRows=ncol, numHeightfieldColumns=nrow,  # PyBullet's "rows" run along x
+            flags=pb.GEOM_CONCAVE_INTERNAL_EDGE, physicsClientId=cid, **kw)
+
+    def _make_terrain(self, i: int, capacity: float):
+        """(Re)create env i's ground. A height field is built at ``capacity``
+        times the centred heights, which fixes Bullet's bounding box (and its
+        internal-edge table) for every amplitude scale up to ``capacity``;
+        smaller scales then rewrite the samples in place. Growing the capacity
+        leaves the old shape behind (PyBullet keeps a removed body's shape in
+        use), so it doubles each time."""
+        cid, t = self.clients[i], self.scene.terrain
+        if self.terrains[i] >= 0:
+            pb.removeBody(self.terrains[i], physicsClientId=cid)
+        shape = (pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid) if t.is_flat
+                 else self._heightfield(cid, capacity))
+        body = pb.createMultiBody(0, shape, -1, [0, 0, 0], [0, 0, 0, 1], physicsClientId=cid)
+        pb.changeDynamics(body, -1, rollingFriction=0.0, spinningFriction=0.0, restitution=0.0,
+                          physicsClientId=cid)
+        self.terrains[i], self._terrain_shapes[i] = body, shape
+        self._terrain_capacity[i] = capacity
+        self._terrain_scale[i] = capacity
+
+    def _apply_terrain_params(self, ids):
+        t = self.scene.terrain
+        for i in ids:
+            cid = self.clients[i]
+            if t.is_flat:
+                if self.terrains[i] < 0:
+                    self._make_terrain(i, 1.0)
+                pos = [0.0, 0.0, 0.0]
+            else:
+                scale = float(self.amplitude_scale[i])
+                if self.terrains[i] < 0 or scale > self._terrain_capacity[i]:
+                    grown = 2 * self._terrain_capacity[i] if self.terrains[i] >= 0 else AMPLITUDE_CAPACITY
+                    self._make_terrain(i, max(grown, scale))
+                if scale != self._terrain_scale[i]:
+                    self._heightfield(cid, scale, replace=self._terrain_shapes[i])
+                    self._terrain_scale[i] = scale
+                pos = [sum(t.x_range) / 2 + self.shift[i, 0], sum(t.y_range) / 2 + self.shift[i, 1],
+                       scale * self._height_mid]
+            pb.resetBasePositionAndOrientation(self.terrains[i], pos, [0, 0, 0, 1], physicsClientId=cid)
+            pb.changeDynamics(self.terrains[i], -1, lateralFriction=float(self.friction[i]), physicsClientId=cid)
+
+    # -- state -------------------------------------------------------------
+    def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel):
+        for k, i in enumerate(ids):
+            cid, rid = self.clients[i], self.robots[i]
+            c = quat_to_matrix(quat[k]) @ self._root_com
+            pb.resetBasePositionAndOrientation(
+                rid, list(pos[k] + c), _xyzw(quat_mul(quat[k], self._root_iquat)), physicsClientId=cid)
+            pb.resetBaseVelocity(rid, list(lin_vel[k] + np.cross(ang_vel[k], c)), list(ang_vel[k]),
+                                 physicsClientId=cid)
+            for jn, j in enumerate(self.joint_index):
+                pb.resetJointState(rid, j, q[k, jn], qd[k, jn], physicsClientId=cid)
+        self._flags[ids] = False
+
+    def _step(self, refs: np.ndarray) -> BatchState:
+        kp, kd, tmax = self.kp, self.kd, self.tau_max
+        act = np.array(self._act_joints, dtype=int)
+        ai = self.actuated_index
+        joints = self.joint_index
+        torque_joints = sorted(set(act.tolist()) | {joints[d] for d in self._damped})
+        col = {j: n for n, j in enumerate(torque_joints)}
+        act_col = [col[j] for j in act]
+        damp_col = [col[joints[d]] for d in self._damped]
+        for i in range(self.num_envs):
+            cid, rid, tid = self.clients[i], self.robots[i], self.terrains[i]
+            flags = self._flags[i]
+            flags[:] = False
+            for k in range(refs.shape[1]):
+                if torque_joints:
+                    js = pb.getJointStates(rid, joints, physicsClientId=cid)
+                    qv = np.array([s[0] for s in js])
+                    qdv = np.array([s[1] for s in js])
+                    tau = np.zeros(len(torque_joints))
+                    tau[act_col] = pd_torque(refs[i, k], qv[ai], qdv[ai], kp, kd, tmax)
+                    tau[damp_col] -= self._damping * qdv[self._damped]
+                    pb.setJointMotorControlArray(rid, torque_joints, pb.TORQUE_CONTROL, forces=tau.tolist(),
+                                                 physicsClientId=cid)
+                pb.stepSimulation(physicsClientId=cid)
+                self._contacts(cid, rid, tid, flags)
+        return self.state()
+
+    def _contacts(self, cid, rid, tid, flags):
+        for c in pb.getContactPoints(bodyA=rid, physicsClientId=cid):
+            if c[8] > CONTACT_DISTANCE:
+                continue
+            if c[2] == tid:
+                link = c[3] + 1
+                flags[0] |= link == 0
+                flags[1] |= bool(self._link_nonskate[link])
+            elif c[2] == rid:
+                flags[2] = True
+
+    def _base_frames(self, i):
+        """Root body frame (quaternion, origin) from PyBullet's base inertial
+        frame, and the origin's world velocity and the angular velocity."""
+        cid, rid = self.clients[i], self.robots[i]
+        p, q = pb.getBasePositionAndOrientation(rid, physicsClientId=cid)
+        v, w = pb.getBaseVelocity(rid, physicsClientId=cid)
+        quat = np.array(quat_mul(_wxyz(q), self._root_iquat_conj))
+        c = quat_to_matrix(quat) @ self._root_com
+        w = np.array(w)
+        return quat, np.array(p) - c, np.array(v) - np.cross(w, c), w
+
+    def state(self) -> BatchState:
+        n, nj = self.num_envs, len(self.joint_names)
+        pos, quat = np.zeros((n, 3)), np.zeros((n, 4))
+        lv, av = np.zeros((n, 3)), np.zeros((n, 3))
+        jp, jv = np.zeros((n, nj)), np.zeros((n, nj))
+        for i in range(n):
+            quat[i], pos[i], lv[i], av[i] = self._base_frames(i)
+            if nj:
+                js = pb.getJointStates(self.robots[i], self.joint_index, physicsClientId=self.clients[i])
+                jp[i] = [s[0] for s in js]
+                jv[i] = [s[1] for s in js]
+        f = self._flags
+        return BatchState(pos, quat, lv, av, jp, jv, f[:, 0].copy(), f[:, 1].copy(), f[:, 2].copy())
+
+    # -- probes for tests and cross-checks ---------------------------------
+    def _env(self, env_id) -> int:
+        ids = self._ids(env_id)
+        if ids.size != 1:
+            raise SimulationError(f"expected one env id, got {env_id!r}")
+        return int(ids[0])
+
+    def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
+        i = self._env(env_id)
+        cid = self.clients[i]
+        pb.performCollisionDetection(physicsClientId=cid)  # bring AABBs up to date after resets
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        out = np.full(len(xy), np.nan)
+        for s in range(0, len(xy), _RAY_BATCH):
+            chunk = xy[s:s + _RAY_BATCH]
+            hits = pb.rayTestBatch([[x, y, RAY_TOP] for x, y in chunk], [[x, y, -RAY_TOP] for x, y in chunk],
+                                   physicsClientId=cid)
+            for k, h in enumerate(hits):
+                if h[0] == self.terrains[i]:
+                    out[s + k] = h[3][2]
+        return out
+
+    def ground_contacts(self, env_id: int) -> list[str]:
+        """Description bodies touching the terrain now (after the last physics step)."""
+        i = self._env(env_id)
+        names = [b.name for b in self.scene.robot.bodies]
+        cps = pb.getContactPoints(bodyA=self.robots[i], bodyB=self.terrains[i], physicsClientId=self.clients[i])
+        return sorted({names[self._link_body[c[3] + 1]] for c in cps if c[8] <= CONTACT_DISTANCE})
+
+    def mass_properties(self):
+        cid, rid = self.clients[0], self.robots[0]
+        out = {}
+        for b in self.scene.robot.bodies:
+            info = pb.getDynamicsInfo(rid, self._body_link[b.name], physicsClientId=cid)
+            R = quat_to_matrix(_wxyz(info[4]))
+            out[b.name] = (float(info[0]), R @ np.diag(info[2]) @ R.T)
+        return out
+
+    def body_frame(self, env_id: int, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World (R, origin) of a description body's frame."""
+        i = self._env(env_id)
+        link = self._body_link[name]
+        if link < 0:
+            q, p, _, _ = self._base_frames(i)
+            return quat_to_matrix(q), p
+        # getLinkState reports in single precision (about 1e-7 m); renormalise the quaternion
+        ls = pb.getLinkState(self.robots[i], link, computeForwardKinematics=True,
+                             physicsClientId=self.clients[i])
+        q = _wxyz(ls[5])
+        return quat_to_matrix(q / np.linalg.norm(q)), np.array(ls[4])
+
+    def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
+        sites = {s.name: (b.name, s) for b in self.scene.robot.bodies for s in b.sites}
+        out = []
+        for n in names:
+            if n not in sites:
+                raise SimulationError(f"robot '{self.scene.robot.name}' has no site '{n}'")
+            body, s = sites[n]
+            R, p = self.body_frame(env_id, body)
+            out.append((R @ quat_to_matrix(s.quat), p + R @ np.array(s.pos)))
+        return out
+
+    def close(self):
+        for cid in self.clients:
+            try:
+                pb.disconnect(physicsClientId=cid)
+            except pb.error:
+                pass
+        self.clients = []
