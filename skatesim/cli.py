@@ -75,6 +75,22 @@ def _play(args) -> int:
     return 0
 
 
+def _crosscheck(args) -> int:
+    from skatesim.crosscheck import format_table, run_crosscheck
+
+    res = run_crosscheck(args.steps)
+    print(json.dumps(res) if args.json else format_table(res))
+    return 0
+
+
+def _reproduce(args) -> int:
+    from skatesim.train.reproduce import reproduce
+
+    preset = "smoke" if args.smoke else "quick" if args.quick else "full"
+    print(reproduce(args.out, preset, backends=args.backends))
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         v = int(text)
@@ -136,6 +152,20 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--seconds", type=float, default=10.0)
     v.add_argument("--stochastic", action="store_true")
     v.set_defaults(func=_play)
+
+    c = sub.add_parser("crosscheck", help="the physics checks in both engines, side by side")
+    c.add_argument("--steps", type=_positive_int, default=1000, help="open-loop gait control steps")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=_crosscheck)
+
+    r = sub.add_parser("reproduce", help="run the paper's comparison end to end and write DIR/report.md")
+    size = r.add_mutually_exclusive_group()
+    size.add_argument("--quick", action="store_true", help="small sizes (about 15 minutes on 2 cores)")
+    size.add_argument("--smoke", action="store_true", help="tiny sizes, for tests (about a minute)")
+    r.add_argument("--backends", nargs="+", choices=BACKENDS, default=None,
+                   help="engines for the cross-engine part (default both)")
+    r.add_argument("--out", required=True, metavar="DIR")
+    r.set_defaults(func=_reproduce)
 
     try:
         from skatesim.terrain.cli import add_terrain_commands
