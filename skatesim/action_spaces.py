@@ -12,11 +12,10 @@ carries no action: the straight task's box moves only y and phi, 8 actions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from skatesim.description import Robot
+from skatesim.ik import SkateBox
 
 
 class ActionError(ValueError):
@@ -33,56 +32,6 @@ def check_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:
     return a.astype(np.int8)
 
 
-@dataclass(frozen=True)
-class SkateBox:
-    """Offsets (dx, dy, dz, dphi) around the nominal skate state: low, high, eps."""
-
-    lo: tuple[float, float, float, float] = (0.0, -0.1, 0.0, -0.3)
-    hi: tuple[float, float, float, float] = (0.0, 0.1, 0.0, 0.3)
-    eps: tuple[float, float, float, float] = (0.01, 0.01, 0.01, 0.01)
-
-    def __post_init__(self):
-        for f in ("lo", "hi", "eps"):
-            v = np.asarray(getattr(self, f), dtype=float)
-            if v.shape != (4,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"SkateBox: '{f}' = {getattr(self, f)!r} must be 4 finite numbers")
-            object.__setattr__(self, f, tuple(float(x) for x in v))
-        lo, hi, eps = map(np.array, (self.lo, self.hi, self.eps))
-        if np.any(lo > hi):
-            raise ValueError(f"SkateBox: lo {self.lo} must not exceed hi {self.hi}")
-        if np.any(eps <= 0):
-            raise ValueError(f"SkateBox: eps {self.eps} must be positive")
-        for k in range(4):
-            for bound in (lo[k], hi[k]):
-                if abs(bound / eps[k] - round(bound / eps[k])) > 1e-6:
-                    raise ValueError(f"SkateBox: bound {bound} of dimension {k} is not a multiple of eps {eps[k]}")
-
-    @classmethod
-    def wide(cls, eps: float = 0.01) -> "SkateBox":
-        return cls((-0.1, -0.1, -0.1, -0.3), (0.1, 0.1, 0.1, 0.3), (eps,) * 4)
-
-    @classmethod
-    def straight(cls, eps_y: float = 0.01, eps_phi: float = 0.01) -> "SkateBox":
-        return cls((0.0, -0.1, 0.0, -0.3), (0.0, 0.1, 0.0, 0.3), (0.01, eps_y, 0.01, eps_phi))
-
-    @property
-    def active(self) -> np.ndarray:
-        return np.array(self.hi) > np.array(self.lo)
-
-    @property
-    def index_lo(self) -> np.ndarray:
-        return np.rint(np.array(self.lo) / np.array(self.eps)).astype(int)
-
-    @property
-    def index_hi(self) -> np.ndarray:
-        return np.rint(np.array(self.hi) / np.array(self.eps)).astype(int)
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        """Lattice points per dimension."""
-        return tuple(int(h - l + 1) for l, h in zip(self.index_lo, self.index_hi))
-
-
 class SkateActions:
     """Skate-space references (ss and fs-cs). ``ik`` maps absolute skate
     references (N, 4, 4) to joint targets; None means the simple system."""
@@ -95,10 +44,10 @@ class SkateActions:
         self.nominal = nominal
         if ik is not None and nominal is None:
             raise ValueError("the fs-cs action space needs the nominal skate states")
-        self.active = self.box.active
+        self.active = np.array(self.box.hi) > np.array(self.box.lo)
         self.num_actions = 4 * int(self.active.sum())
         self.index = np.zeros((num_envs, 4, 4), dtype=int)  # lattice indices of the offsets
-        self._lo, self._hi = self.box.index_lo, self.box.index_hi
+        self._lo, self._hi = self.box.k_lo, self.box.k_hi
         self._eps = np.array(self.box.eps)
 
     @property
@@ -107,6 +56,8 @@ class SkateActions:
 
     def reset(self, env_ids) -> None:
         self.index[env_ids] = 0
+        if hasattr(self.ik, "reset"):  # live IK restarts its warm start at the nominal pose
+            self.ik.reset(env_ids)
 
     def apply(self, actions) -> np.ndarray:
         a = check_actions(actions, self.num_envs, self.num_actions)

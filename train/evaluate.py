@@ -86,13 +86,17 @@ def gait_controller(gait=None):
     from skatesim.gait import OpenLoopGait
 
     gait = gait or OpenLoopGait()
+    live_ik = {}
 
     def control(env, obs, t):
         off = np.broadcast_to(gait.offsets((t + 1) * env.control_dt), (env.num_envs, 4, 4))
         if env.cfg.system == "ss":
             return "targets", off.reshape(env.num_envs, -1).copy()
-        ik = env.actions.ik
-        return "targets", ik.solve(env.nominal_skates[None] + off, exact=False)
+        if "ik" not in live_ik:  # the gait leaves the action lattice: solve IK live
+            from skatesim.ik import make_ik
+
+            live_ik["ik"] = make_ik(env.robot, "function")
+        return "targets", live_ik["ik"].solve(env.nominal_skates[None] + off)
     return control
 
 

@@ -12,7 +12,8 @@ import logging
 
 import numpy as np
 
-from skatesim.action_spaces import JointActions, SkateActions, SkateBox
+from skatesim.action_spaces import JointActions, SkateActions
+from skatesim.ik import SkateBox
 from skatesim.backends.base import BatchState, make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.envs.config import EnvConfig
@@ -81,7 +82,7 @@ class SkateBatchEnv:
             return SkateActions(self.robot, n, box)
         from skatesim.ik import make_ik
 
-        ik = make_ik(self.robot, cfg.ik_mode, box=box, num_envs=n)
+        ik = make_ik(self.robot, cfg.ik_mode, box=box)
         return SkateActions(self.robot, n, box, ik=ik, nominal=self.nominal_skates)
 
     # -- reset ---------------------------------------------------------------
