@@ -250,7 +250,7 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
              f"{'yes' if ratio > 1 else 'no'} |")
     js_len = final.get("fs-js", (0, math.nan))[1]
     L.append(f"| fs-js episodes end early (self-collision, non-skate contact) | fs-js mean length {js_len:.0f} "
-             f"of {1000} | {'yes' if js_len < 990 else 'no'} |")
+             f"of {rc.episode_length} | {'yes' if js_len < 0.99 * rc.episode_length else 'no'} |")
     walls = {g: v[2] for g, v in final.items()}
     fastest = min(walls, key=walls.get) if walls else "n/a"
     L.append(f"| ss is fastest in wall-clock | per-run wall-clock: "

@@ -47,6 +47,7 @@ class ReproduceConfig:
     sweep_amplitudes: tuple[float, ...] = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25)
     sweep_episodes: int = 10
     num_envs: int = 64
+    episode_length: int = 1000  # control steps, training and evaluation (the paper's 1000)
     backends: tuple[str, ...] = ("mujoco", "pybullet")
 
     @classmethod
@@ -54,15 +55,16 @@ class ReproduceConfig:
         if name == "full":
             return cls()
         if name == "quick":
-            return cls(name="quick", seeds=(0, 1), straight_steps=40_960, ik_mode_steps=20_480,
-                       transfer_steps=10_240, goal_steps=61_440, goal_terrains=10, engine_straight_steps=20_480,
+            # 300-step episodes so that short runs still complete episodes (curves have points)
+            return cls(name="quick", seeds=(0, 1), straight_steps=49_152, ik_mode_steps=24_576,
+                       transfer_steps=20_480, goal_steps=102_400, goal_terrains=10, engine_straight_steps=30_720,
                        engine_goal_steps=20_480, engine_eval_episodes=4, sweep_frictions=(0.3, 0.75, 1.2),
-                       sweep_amplitudes=(0.0, 0.1, 0.25), sweep_episodes=2, num_envs=32)
+                       sweep_amplitudes=(0.0, 0.1, 0.25), sweep_episodes=2, num_envs=32, episode_length=300)
         if name == "smoke":
             return cls(name="smoke", seeds=(0,), straight_steps=1024, ik_mode_steps=512, transfer_steps=512,
                        goal_steps=1024, goal_terrains=2, engine_straight_steps=512, engine_goal_steps=512,
                        engine_eval_episodes=1, sweep_frictions=(0.5, 1.0), sweep_amplitudes=(0.0, 0.2),
-                       sweep_episodes=1, num_envs=8)
+                       sweep_episodes=1, num_envs=8, episode_length=50)
         raise ValueError(f"unknown preset '{name}'; choose smoke, quick or full")
 
 
@@ -97,7 +99,7 @@ def part_straight(out: Path, rc: ReproduceConfig) -> dict:
     for k, (system, ik, seed, steps) in enumerate(jobs):
         name = f"{system}-{ik}_s{seed}" if system == "fs-cs" else f"{system}_s{seed}"
         _say(f"straight {k + 1}/{len(jobs)}: {name}, {steps:,} steps")
-        env = EnvConfig(system=system, ik_mode=ik, num_envs=rc.num_envs)
+        env = EnvConfig(system=system, ik_mode=ik, num_envs=rc.num_envs, episode_length=rc.episode_length)
         cfg = TrainConfig(env=env, total_steps=steps, seed=seed, save_interval=25)
         s = _train_run(out / "straight" / name, cfg)
         runs[name] = {"system": system, "ik": ik if system == "fs-cs" else None, "seed": seed,
@@ -114,7 +116,7 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
     episodes = 8 if rc.name != "smoke" else 1
     on_ss = evaluate(src, episodes=episodes, seed=77)
     on_fs = evaluate(src, episodes=episodes, seed=77, overrides={"system": "fs-cs", "ik_mode": "table"})
-    env = EnvConfig(system="fs-cs", ik_mode="table", num_envs=rc.num_envs)
+    env = EnvConfig(system="fs-cs", ik_mode="table", num_envs=rc.num_envs, episode_length=rc.episode_length)
     cfg = TrainConfig(env=env, total_steps=rc.transfer_steps, seed=rc.seeds[0], init_from=str(src), save_interval=25)
     s = _train_run(out / "transfer" / "ss_to_fs-cs", cfg)
     return {"source": str(src), "ss_policy_on_ss_return": on_ss["mean_return"],
@@ -124,7 +126,7 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
 
 def _goal_cfg(rc: ReproduceConfig, backend: str) -> EnvConfig:
     return EnvConfig.for_task("skate-to-goal", system="fs-cs", ik_mode="table", backend=backend,
-                              num_envs=rc.num_envs)
+                              num_envs=rc.num_envs, episode_length=rc.episode_length)
 
 
 def part_goal(out: Path, rc: ReproduceConfig) -> dict:
@@ -170,7 +172,8 @@ def part_engines(out: Path, rc: ReproduceConfig, goal: dict) -> dict:
         name = f"straight_ss_{backend}"
         _say(f"engines: ss skate-straight trained on {backend}")
         d = out / "engines" / name
-        _train_run(d, TrainConfig(env=EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs),
+        _train_run(d, TrainConfig(env=EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs,
+                                                episode_length=rc.episode_length),
                                   total_steps=rc.engine_straight_steps, save_interval=25))
         policies[name] = d
         name = f"goal_fs-cs_{backend}"

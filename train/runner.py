@@ -94,6 +94,8 @@ class SkateRunner(OnPolicyRunner):
         log_dir = str(run_dir / "tb") if run_dir is not None else None
         with contextlib.redirect_stdout(io.StringIO()):
             super().__init__(env, cfg.rsl_rl_dict(), log_dir=log_dir, device="cpu")
+        # rsl_rl would store the git diff of whatever repository holds its own install
+        self.logger.git_status_repos = []
 
     def meta(self) -> dict:
         e = self.skate_cfg.env
