@@ -1,0 +1,49 @@
+"""The reproduction pipeline end to end at smoke size, killed and restarted."""
+import json
+import signal
+import subprocess
+import sys
+import time
+
+from skatesim.cli import main
+
+
+def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
+    out = tmp_path / "smoke"
+    cmd = [sys.executable, "-m", "skatesim.cli", "reproduce", "--smoke", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    marker = out / "parts" / "straight.json"
+    deadline = time.time() + 300
+    while time.time() < deadline and not marker.is_file() and proc.poll() is None:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert marker.is_file(), "the first part did not finish before the kill"
+    stamp = {p: p.stat().st_mtime_ns for p in (out / "straight").rglob("progress.csv")}
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "straight: already done, skipped" in res.stdout
+    assert {p: p.stat().st_mtime_ns for p in stamp} == stamp, "finished runs were recomputed"
+    report = (out / "report.md").read_text()
+    for fig in ("straight_return_vs_steps.png", "straight_length_vs_steps.png", "straight_return_vs_wallclock.png",
+                "goal_end_positions.png", "skates_policy_vs_gait.png", "crossengine_matrix.png",
+                "mismatch_sweep.png"):
+        assert f"]({fig})" in report
+        assert (out / fig).stat().st_size > 5_000
+    assert "The paper's claims, measured here" in report
+    matrix = json.loads((out / "parts" / "engines.json").read_text())["matrix"]
+    assert len(matrix) == 8  # 2 policies x 2 training engines x 2 evaluation engines
+
+
+def test_crosscheck_reports_both_engines(capsys):
+    assert main(["crosscheck", "--steps", "200", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    for engine in ("mujoco", "pybullet"):
+        assert res["free_fall_rel_error"][engine] < 0.01
+        assert abs(res["slope_acceleration"][engine]["rel_error"]) < 0.05
+        assert res["terrain_height_error_m"][engine] < 0.002 + res["terrain_height_error_m"]["bound_m"]
+    assert res["fk_disagreement_m"] < 1e-6
+    for system in ("ss", "fs-cs"):
+        d = res["openloop_distance_m"][system]
+        assert d["mujoco"] > 0 and d["pybullet"] > 0
+        assert 0.75 < d["ratio_pybullet_over_mujoco"] < 1.25
