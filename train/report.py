@@ -251,10 +251,10 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
     js_len = final.get("fs-js", (0, math.nan))[1]
     L.append(f"| fs-js episodes end early (self-collision, non-skate contact) | fs-js mean length {js_len:.0f} "
              f"of {rc.episode_length} | {'yes' if js_len < 0.99 * rc.episode_length else 'no'} |")
-    walls = {g: v[2] for g, v in final.items()}
-    fastest = min(walls, key=walls.get) if walls else "n/a"
-    L.append(f"| ss is fastest in wall-clock | per-run wall-clock: "
-             + ", ".join(f"{g} {w:.0f} s" for g, w in walls.items()) + f" | {'yes' if fastest == 'ss' else 'no'} |")
+    rates = {g: final[g][3] for g in ("ss", "fs-cs (table)", "fs-js") if g in final}
+    fastest = max(rates, key=rates.get) if rates else "n/a"
+    L.append("| ss is fastest in wall-clock | training env steps/s (same steps for all three): "
+             + ", ".join(f"{g} {r:,.0f}" for g, r in rates.items()) + f" | {'yes' if fastest == 'ss' else 'no'} |")
     t_tab = final.get("fs-cs (table)", (0, 0, 0, math.nan))[3]
     t_fun = final.get("fs-cs (function)", (0, 0, 0, math.nan))[3]
     t_cache = final.get("fs-cs (cache)", (0, 0, 0, math.nan))[3]
