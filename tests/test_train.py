@@ -128,7 +128,9 @@ def test_transfer_ss_to_fscs_and_refusal_of_another_space(ss_run, tmp_path):
     ck = sorted((ss_run / "checkpoints").glob("model_*.pt"))[-1]
     cfg = TrainConfig(env=EnvConfig(system="fs-cs", ik_mode="cache", **SMALL), total_steps=512, init_from=str(ck))
     summary = train(cfg, tmp_path / "transfer", quiet=True)
-    assert summary["env_steps"] == 512
+    assert summary["env_steps"] == cfg.iterations * cfg.steps_per_iteration
+    meta = load_checkpoint(tmp_path / "transfer" / "checkpoints" / "model_0.pt")["infos"]["skatesim"]
+    assert meta["system"] == "fs-cs" and meta["config"]["init_from"] == str(ck)
     bad = TrainConfig(env=EnvConfig(system="fs-js", **SMALL), total_steps=512, init_from=str(ck))
     with pytest.raises(CheckpointError, match=r"observation shape \(45,\).*action shape \(8,\).*observation shape \(69,\).*action shape \(28,\)"):
         train(bad, tmp_path / "refused", quiet=True)
