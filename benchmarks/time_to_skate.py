@@ -100,11 +100,12 @@ def _time_split(n: int = 64, steps: int = 100) -> dict:
         t = time.perf_counter()
         obs, *_ = env.step(a)
         t_env += time.perf_counter() - t
+    physics = phys[0]  # before learn() steps the env again
     t = time.perf_counter()
     runner.learn(1)
     t_learn = time.perf_counter() - t
     per_step = 1.0 / (steps * n)
-    return {"physics_s_per_env_step": phys[0] * per_step, "env_other_s_per_env_step": (t_env - phys[0]) * per_step,
+    return {"physics_s_per_env_step": physics * per_step, "env_other_s_per_env_step": (t_env - physics) * per_step,
             "policy_s_per_env_step": t_policy * per_step,
             "one_iteration_incl_update_s": t_learn, "env_steps_per_iteration": cfg.steps_per_iteration}
 
