@@ -5,9 +5,11 @@ a raw batched physics rollout of the same model and decimation, in one run.
 
 Goals (issue 5): ss and fs-js env at >= 70 % of the raw rate; fs-cs with live IK
 at most 1.3x the cost of fs-js, with the IK table at most 1.05x.
-Raw rollout: MuJoCo's ``rollout`` on the batch's own models with the targets
-held (no servo slew, no observation, no task); on PyBullet, the backend's own
-``step`` (PD torques are part of its physics step).
+Raw rollout: the env run's own servo references, recorded, replayed from the
+same initial state by MuJoCo's ``rollout`` on the batch's models (same motion,
+so the same contact work; no actions, IK, observation or task); on PyBullet
+the backend's ``_step`` with the recorded references (PD torques are part of
+its physics step).
 """
 from __future__ import annotations
 
@@ -21,33 +23,41 @@ from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
 
 
-def raw_rate(env: SkateBatchEnv, steps: int) -> float:
-    sim = env.sim
-    targets = sim.references.copy()
-    if env.cfg.backend == "mujoco":
-        ctrl = np.repeat(targets[:, None, :], env.cfg.decimation, axis=1)
-        state = sim._state.copy()
-        sim._pool.rollout(sim.models, sim.datas, state, ctrl)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            out, _ = sim._pool.rollout(sim.models, sim.datas, state, ctrl)
-            state = out[:, -1]
-    else:
-        sim.step(targets)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            sim.step(targets)
-    return steps * env.num_envs / (time.perf_counter() - t0)
-
-
-def env_rate(env: SkateBatchEnv, steps: int, seed: int = 0) -> float:
+def env_rate(env: SkateBatchEnv, steps: int, seed: int = 0) -> tuple[float, list, object]:
+    """Env steps/s under random actions; also the servo references it sent and its start state."""
     rng = np.random.default_rng(seed)
     acts = [rng.integers(-1, 2, size=(env.num_envs, env.num_actions)) for _ in range(steps + 1)]
     env.step(acts[0])
+    sim = env.sim
+    start = sim._state.copy() if env.cfg.backend == "mujoco" else None
+    recorded = []
+    real = sim._step
+
+    def recording(refs):
+        recorded.append(refs)
+        return real(refs)
+
+    sim._step = recording
     t0 = time.perf_counter()
     for a in acts[1:]:
         env.step(a)
-    return steps * env.num_envs / (time.perf_counter() - t0)
+    rate = steps * env.num_envs / (time.perf_counter() - t0)
+    sim._step = real
+    return rate, recorded, start
+
+
+def raw_rate(env: SkateBatchEnv, refs: list, start) -> float:
+    sim = env.sim
+    t0 = time.perf_counter()
+    if env.cfg.backend == "mujoco":
+        state = start
+        for r in refs:
+            out, _ = sim._pool.rollout(sim.models, sim.datas, state, r)
+            state = out[:, -1]
+    else:
+        for r in refs:
+            sim._step(r)
+    return len(refs) * env.num_envs / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -63,8 +73,8 @@ def main() -> None:
         for system, ik in cases:
             cfg = EnvConfig(system=system, backend=backend, num_envs=args.envs, ik_mode=ik or "table")
             env = SkateBatchEnv(cfg)
-            raw = raw_rate(env, steps)
-            rate = env_rate(env, steps)
+            rate, refs, start = env_rate(env, steps)
+            raw = raw_rate(env, refs, start)
             rows.append({"backend": backend, "system": system, "ik": ik, "env_steps_per_s": round(rate),
                          "raw_steps_per_s": round(raw), "env_over_raw": round(rate / raw, 3)})
             env.close()

@@ -54,6 +54,7 @@ class SkateBatchEnv:
         self.control_dt = self.scene.control_dt
         self.fk = ForwardKinematics(self.robot)
         self.nominal_skates = self.fk.skate_states(self.robot.default_joint_vector())
+        self._chain = self._chain_kinematics()
         self.task = make_task(cfg.task, control_dt=self.control_dt, **(
             {"goal": cfg.goal, "success_radius": cfg.success_radius,
              "goal_z": self.robot.standing_height} if cfg.task == "skate-to-goal" else {}))
@@ -72,6 +73,14 @@ class SkateBatchEnv:
         self.reset_envs(np.arange(n))
 
     # -- construction ------------------------------------------------------
+    def _chain_kinematics(self):
+        from skatesim.ik import SkateKinematics
+
+        try:
+            return SkateKinematics(self.robot)
+        except ValueError:  # not all-hinge chains (the simple system): generic FK
+            return None
+
     def _make_action_space(self):
         cfg, n = self.cfg, self.num_envs
         if cfg.system == "fs-js":
@@ -142,12 +151,23 @@ class SkateBatchEnv:
     # -- observation ---------------------------------------------------------
     def skate_states(self, state: BatchState) -> tuple[np.ndarray, np.ndarray]:
         """Skate (x, y, z, phi) in the body frame and their rates, by forward
-        kinematics of the description (both systems the same way)."""
+        kinematics of the description. Hinge chains (the full robot) use the IK
+        module's chain kinematics and its Jacobian; other chains (the simple
+        system's slides) a central difference along the joint velocity."""
         q, qd = state.joint_pos, state.joint_vel
+        if self._chain is not None:
+            kin = self._chain
+            act = self.sim.actuated_index
+            R, p, J = kin.jacobian(kin.limb_q(q[:, act]))
+            twist = (J @ kin.limb_q(qd[:, act])[..., None])[..., 0]  # (N, 4, 6): v, omega
+            c, s_ = R[..., 0, 0], R[..., 1, 0]
+            w = twist[..., 3:]
+            dphi = w[..., 2] - R[..., 2, 0] * (w[..., 0] * c + w[..., 1] * s_) / (c * c + s_ * s_)
+            states = np.concatenate([p, np.arctan2(s_, c)[..., None]], axis=-1)
+            return states, np.concatenate([twist[..., :3], dphi[..., None]], axis=-1)
         h = 1e-5
-        s0 = self.fk.skate_states(q)
-        s1 = self.fk.skate_states(q + h * qd)
-        return s0, (s1 - s0) / h
+        both = self.fk.skate_states(np.stack([q - h * qd, q + h * qd]))
+        return 0.5 * (both[0] + both[1]), (both[1] - both[0]) / (2 * h)
 
     def observe(self) -> np.ndarray:
         s = self.state
