@@ -33,6 +33,12 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     assert "The paper's claims, measured here" in report
     matrix = json.loads((out / "parts" / "engines.json").read_text())["matrix"]
     assert len(matrix) == 8  # 2 policies x 2 training engines x 2 evaluation engines
+    # a report of the parts finished so far, running nothing
+    (out / "parts" / "engines.json").unlink()
+    assert main(["reproduce", "--smoke", "--out", str(out), "--report-only"]) == 0
+    partial = (out / "report.md").read_text()
+    assert "Not finished yet" in partial and "straight_return_vs_steps.png" in partial
+    assert not (out / "parts" / "engines.json").exists()
 
 
 def test_crosscheck_reports_both_engines(capsys):

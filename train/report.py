@@ -177,13 +177,12 @@ def _fmt(v, nd=2):
     return f"{v:.{nd}f}" if isinstance(v, float) else str(v)
 
 
+PENDING = "*Not finished yet: run the same `skatesim reproduce` command again to complete this part.*"
+
+
 def write_report(out, rc, results: dict, timings: dict) -> Path:
+    """The report from whatever parts have finished (missing ones are marked pending)."""
     out = Path(out)
-    groups = _group(results["straight"])
-    figs = _fig_curves(groups, results.get("transfer"), out)
-    goal_fig = _fig_goal(results["goal"], out)
-    sk_fig = _fig_skates(results["skates"], out)
-    eng_figs = _fig_engines(results["engines"], rc.backends, out)
     L = [f"# skatesim reproduction ({rc.name})", "",
          "Bellegarda and Byl, *Training in Task Space to Speed Up and Guide Reinforcement Learning*, "
          "reproduced with skatesim. Measured values are what they are; where they differ from the paper, the "
@@ -194,8 +193,48 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
     for k, v in timings.items():
         L.append(f"| {k} | {v:.0f} |")
     L.append(f"| total | {sum(timings.values()):.0f} |")
-
+    final: dict = {}
     L += ["", "## 1. Skate straight: sample complexity and wall-clock (paper Figs. 2-4)", ""]
+    if "straight" in results:
+        final = _section_straight(L, results, out)
+    else:
+        L.append(PENDING)
+    tr = results.get("transfer", {})
+    L += ["", "## 2. Transfer ss -> fs-cs (Fig. 2's pink line)", ""]
+    if tr:
+        L += ["| quantity | value |", "| --- | --- |",
+              f"| ss policy on ss, deterministic return | {_fmt(tr.get('ss_policy_on_ss_return'), 1)} |",
+              f"| ss policy on fs-cs before further training | "
+              f"{_fmt(tr.get('ss_policy_on_fscs_return_before_training'), 1)} |",
+              f"| after {rc.transfer_steps:,} more steps (training mean return) | "
+              f"{_fmt(tr.get('final_mean_return'), 1)} |"]
+    else:
+        L.append(PENDING)
+    L += ["", "## 3. Skate to goal under uncertainty (Fig. 5)", ""]
+    goal_counts = _section_goal(L, results["goal"], rc, out) if "goal" in results else None
+    if goal_counts is None:
+        L.append(PENDING)
+    L += ["", "## 4. Learned policy beside the open-loop gait (Fig. 6)", ""]
+    if "skates" in results:
+        sk_fig = _fig_skates(results["skates"], out)
+        L += [f"![{sk_fig}]({sk_fig})", "",
+              f"Open-loop gait speed on fs-cs: {results['skates']['gait_speed_mps']:.2f} m/s."]
+    else:
+        L.append(PENDING)
+    L += ["", "## 5. Cross-engine matrix and mismatch sweep", ""]
+    if "engines" in results:
+        _section_engines(L, results["engines"], rc, out)
+    else:
+        L.append(PENDING)
+    _section_claims(L, final, tr, goal_counts, rc)
+    path = out / "report.md"
+    path.write_text("\n".join(L) + "\n")
+    return path
+
+
+def _section_straight(L, results, out) -> dict:
+    groups = _group(results["straight"])
+    figs = _fig_curves(groups, results.get("transfer"), out)
     L += [f"![{f}]({f})" for f in figs]
     L += ["", "| system | seeds | final mean return (mean +- std) | final mean episode length | "
           "wall-clock per run (s) | env steps/s |", "| --- | --- | --- | --- | --- | --- |"]
@@ -208,26 +247,25 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
         final[g] = (np.nanmean(r_), np.nanmean(l_), np.mean(w_), steps / np.mean(w_))
         L.append(f"| {g} | {len(runs)} | {np.nanmean(r_):.1f} +- {np.nanstd(r_):.1f} | {np.nanmean(l_):.0f} | "
                  f"{np.mean(w_):.0f} | {steps / np.mean(w_):,.0f} |")
-    tr = results.get("transfer", {})
-    L += ["", "## 2. Transfer ss -> fs-cs (Fig. 2's pink line)", "",
-          "| quantity | value |", "| --- | --- |",
-          f"| ss policy on ss, deterministic return | {_fmt(tr.get('ss_policy_on_ss_return'), 1)} |",
-          f"| ss policy on fs-cs before further training | {_fmt(tr.get('ss_policy_on_fscs_return_before_training'), 1)} |",
-          f"| after {rc.transfer_steps:,} more steps (training mean return) | {_fmt(tr.get('final_mean_return'), 1)} |"]
-    goal = results["goal"]
+    return final
+
+
+def _section_goal(L, goal, rc, out) -> tuple[int, int, int]:
+    goal_fig = _fig_goal(goal, out)
     ps, gs = goal["policy"].get("successes", 0), goal["gait"].get("successes", 0)
     n = goal["policy"]["episodes"]
-    L += ["", "## 3. Skate to goal under uncertainty (Fig. 5)", "", f"![{goal_fig}]({goal_fig})", "",
+    L += [f"![{goal_fig}]({goal_fig})", "",
           f"Trained {rc.goal_steps:,} steps on amplitude 0.1 m, period 2 pi m, mu in [0.5, 1], shift in [-1, 1] m; "
           f"evaluated (stochastic policy, as the paper) on {n} held-out terrains with amplitude in [0, 0.2] m and "
           f"mu in [0.5, 1].", "", "| controller | successes | mean return | fell rate |", "| --- | --- | --- | --- |",
           f"| learned fs-cs policy | {ps}/{n} | {goal['policy']['mean_return']:.2f} | {goal['policy']['fell_rate']:.2f} |",
           f"| open-loop gait | {gs}/{goal['gait']['episodes']} | {goal['gait']['mean_return']:.2f} | "
           f"{goal['gait']['fell_rate']:.2f} |"]
-    L += ["", "## 4. Learned policy beside the open-loop gait (Fig. 6)", "", f"![{sk_fig}]({sk_fig})", "",
-          f"Open-loop gait speed on fs-cs: {results['skates']['gait_speed_mps']:.2f} m/s."]
-    eng = results["engines"]
-    L += ["", "## 5. Cross-engine matrix and mismatch sweep", ""] + [f"![{f}]({f})" for f in eng_figs]
+    return ps, gs, n
+
+
+def _section_engines(L, eng, rc, out) -> None:
+    L += [f"![{f}]({f})" for f in _fig_engines(eng, rc.backends, out)]
     L += ["", "| policy | trained on | evaluated on | mean return | forward speed (m/s) | success rate | fell rate |",
           "| --- | --- | --- | --- | --- | --- | --- |"]
     for k, v in eng["matrix"].items():
@@ -241,6 +279,8 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
         name, ev, knob, val = k.split("|")
         L.append(f"| {name} | {ev} | {knob} | {val} | {v['speed']:.2f} | {_fmt(v['success'])} |")
 
+
+def _section_claims(L, final, tr, goal_counts, rc) -> None:
     L += ["", "## The paper's claims, measured here", "", "| paper's claim | measured here | holds? |",
           "| --- | --- | --- |"]
     ss_r, fscs_r, js_r = (final.get(g, (math.nan,) * 4)[0] for g in ("ss", "fs-cs (table)", "fs-js"))
@@ -264,8 +304,9 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
     pre = tr.get("ss_policy_on_fscs_return_before_training")
     L.append(f"| transfer ss -> fs-cs starts well above zero, below ss on ss | {_fmt(pre, 1)} vs "
              f"{_fmt(tr.get('ss_policy_on_ss_return'), 1)} | {'yes' if pre is not None and pre > 0 else 'no'} |")
-    L.append(f"| skate to goal: 57 vs 23 successes of 100 (policy vs open-loop) | {ps} vs {gs} of {n} | "
-             f"{'yes' if ps > gs else 'no'} |")
-    path = out / "report.md"
-    path.write_text("\n".join(L) + "\n")
-    return path
+    if goal_counts is not None:
+        ps, gs, n = goal_counts
+        L.append(f"| skate to goal: 57 vs 23 successes of 100 (policy vs open-loop) | {ps} vs {gs} of {n} | "
+                 f"{'yes' if ps > gs else 'no'} |")
+    else:
+        L.append("| skate to goal: 57 vs 23 successes of 100 (policy vs open-loop) | pending | |")

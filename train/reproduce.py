@@ -209,7 +209,10 @@ def _sweep_value(r: dict) -> dict:
     return {"speed": r["mean_forward_speed_mps"], "success": r.get("success_rate"), "return": r["mean_return"]}
 
 
-def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = None) -> Path:
+def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = None,
+              report_only: bool = False) -> Path:
+    """Run (or finish) a reproduction and write its report; ``report_only``
+    writes the report from the parts finished so far and runs nothing."""
     rc = ReproduceConfig.preset(preset)
     if backends:
         rc = ReproduceConfig(**{**asdict(rc), "backends": tuple(backends)})
@@ -229,6 +232,10 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
              ("engines", lambda: part_engines(out, rc, results["goal"]))]
     for part, fn in steps:
         done = _done(out, part)
+        if report_only:
+            if done is not None:
+                results[part] = done
+            continue
         if done is not None:
             _say(f"{part}: already done, skipped")
             results[part] = done
