@@ -17,15 +17,9 @@ from mujoco import rollout as mj_rollout
 from skatesim.backends.base import Backend, BatchState, SimulationError
 from skatesim.backends.mujoco_compile import compile_scene
 from skatesim.description import Scene
+from skatesim.rotations import rotate, rotate_inverse
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
-
-
-def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (N, 3) by unit quaternions q (N, 4) (w, x, y, z)."""
-    w, u = q[:, :1], q[:, 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
 
 
 class MujocoBatch(Backend):
@@ -76,7 +70,7 @@ class MujocoBatch(Backend):
             d.qpos[c.qpos_index] = q[k]
             d.qvel[:3] = lin_vel[k]
             # MuJoCo's free-joint angular velocity is in the body frame
-            d.qvel[3:6] = _quat_rotate(_conj(quat[k:k + 1]), ang_vel[k:k + 1])[0]
+            d.qvel[3:6] = rotate_inverse(quat[k:k + 1], ang_vel[k:k + 1])[0]
             d.qvel[c.qvel_index] = qd[k]
             state = np.empty(self.nstate)
             mujoco.mj_getState(self.model, d, state, _FULL)
@@ -106,7 +100,7 @@ class MujocoBatch(Backend):
             base_pos=qpos[:, :3].copy(),
             base_quat=quat.copy(),
             base_lin_vel=qvel[:, :3].copy(),
-            base_ang_vel=_quat_rotate(quat, qvel[:, 3:6]),
+            base_ang_vel=rotate(quat, qvel[:, 3:6]),
             joint_pos=qpos[:, c.qpos_index],
             joint_vel=qvel[:, c.qvel_index],
             torso_contact=sens[:, c.sensor_torso] > 0,
@@ -160,6 +154,3 @@ class MujocoBatch(Backend):
             self._pool.close()
             self._pool = None
 
-
-def _conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])

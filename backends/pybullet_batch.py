@@ -81,7 +81,7 @@ import numpy as np
 import pybullet as pb
 
 from skatesim.backends.base import Backend, BatchState, SimulationError, pd_torque
-from skatesim.description import Body, Scene, quat_mul, quat_to_matrix
+from skatesim.description import Body, Scene, quat_from_matrix, quat_mul, quat_to_matrix
 
 # An upper bound: Bullet stops at its residual threshold first (10, 50 and 100
 # give the same standing robot to 1e-9 m).
@@ -108,25 +108,6 @@ def _wxyz(q):
     return np.array([q[3], q[0], q[1], q[2]])
 
 
-def _matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> unit quaternion (w, x, y, z), stable for any rotation."""
-    t = np.trace(R)
-    if t > 0:
-        s = 2.0 * np.sqrt(1.0 + t)
-        q = [s / 4, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        q = [0.0] * 4
-        q[0] = (R[k, j] - R[j, k]) / s
-        q[1 + i] = s / 4
-        q[1 + j] = (R[j, i] + R[i, j]) / s
-        q[1 + k] = (R[k, i] + R[i, k]) / s
-    q = np.array(q)
-    return q / np.linalg.norm(q)
-
-
 def _flywheel(joint) -> np.ndarray:
     """The inertia ``a n n^T`` that stands in for a hinge's armature ``a``."""
     if joint is None or joint.kind != "hinge":
@@ -149,7 +130,7 @@ def _principal(inertia: np.ndarray):
     moments, V = np.linalg.eigh(inertia)
     if np.linalg.det(V) < 0:
         V[:, 2] = -V[:, 2]
-    return moments, _matrix_to_quat(V)
+    return moments, np.array(quat_from_matrix(V))
 
 
 class _Link:

@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from skatesim.description import (Actuator, Body, Geom, Inertial, Joint, Robot, Site,
-                                  quat_from_rpy, quat_mul, quat_to_matrix)
+                                  quat_from_matrix, quat_from_rpy, quat_mul)
 
 PI = math.pi
 FLIP = (0.0, 1.0, 0.0, 0.0)  # quaternion of Rx(pi): URDF torso frame -> z-up body frame
@@ -186,20 +186,11 @@ def _orient_skate_sites(bodies: list[Body], q: dict[str, float]) -> list[Body]:
             x = np.cross(y, up)
             R_site_body = np.column_stack([x, y, up])
             R_local = R_mount.T @ R_site_body
-            quat = _matrix_to_quat(R_local)
+            quat = quat_from_matrix(R_local)
             site = Site(b.sites[0].name, b.sites[0].pos, quat)
             b = Body(b.name, b.parent, b.inertial, b.pos, b.quat, b.joints, b.geoms, (site,), b.visuals)
         out.append(b)
     return out
-
-
-def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    w = math.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    x = math.copysign(math.sqrt(max(0.0, 1 + R[0, 0] - R[1, 1] - R[2, 2])) / 2, R[2, 1] - R[1, 2])
-    y = math.copysign(math.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2, R[0, 2] - R[2, 0])
-    z = math.copysign(math.sqrt(max(0.0, 1 - R[0, 0] - R[1, 1] + R[2, 2])) / 2, R[1, 0] - R[0, 1])
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    return (w / n, x / n, y / n, z / n)
 
 
 def _ranged(bodies: list[Body], q: dict[str, float]) -> list[Body]:

@@ -6,22 +6,17 @@ joints. Nothing here knows which engine runs it.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from skatesim.backends.base import BatchState, make_backend
+from skatesim.backends.base import make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.gait import OpenLoopGait
 from skatesim.robots import load_robot
-from skatesim.rotations import up_z, wrap_angle, yaw_of
+from skatesim.rotations import wrap_angle, yaw_of
+from skatesim.tasks import fallen
 from skatesim.systems import ROBOT_OF_SYSTEM, check_system
-
-
-def fallen(state: BatchState) -> np.ndarray:
-    """The torso touched the ground or the body turned over."""
-    return state.torso_contact | (up_z(state.base_quat) < 0.0)
 
 
 @dataclass
@@ -81,7 +76,7 @@ def run_openloop(system: str = "ss", backend: str = "mujoco", steps: int = 1000,
             t += scene.control_dt
             offsets = gait.offsets(t)[None]
             state = sim.step(skate_targets(system, robot, offsets, ik))
-            fell = fell or bool(fallen(state)[0])
+            fell = fell or bool(fallen(state.torso_contact, state.base_quat)[0])
             if record:
                 traj["t"].append(t)
                 traj["base_pos"].append(state.base_pos[0].copy())

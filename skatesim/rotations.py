@@ -16,11 +16,16 @@ def up_z(quat) -> np.ndarray:
     return 1 - 2 * (x * x + y * y)
 
 
-def rotate_inverse(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Express world vectors v (N, 3) in the frames of quaternions (N, 4)."""
-    w, u = quat[:, :1], -quat[:, 1:]
+def rotate(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (N, 3) by unit quaternions (N, 4): body frame -> world."""
+    w, u = quat[:, :1], quat[:, 1:]
     t = 2.0 * np.cross(u, v)
     return v + w * t + np.cross(u, t)
+
+
+def rotate_inverse(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Express world vectors v (N, 3) in the frames of quaternions (N, 4)."""
+    return rotate(quat * np.array([1.0, -1.0, -1.0, -1.0]), v)
 
 
 def wrap_angle(a):

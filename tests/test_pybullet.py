@@ -201,11 +201,11 @@ def test_joint_limits_hold_and_speeds_are_not_clamped(robots):
 
 
 def test_matrix_to_quaternion_round_trip():
-    from skatesim.backends.pybullet_batch import _matrix_to_quat
+    from skatesim.description import quat_from_matrix
     from skatesim.description import quat_to_matrix
 
     rng = np.random.default_rng(0)
     for q in [*rng.normal(size=(200, 4)), [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 1, 1, 0]]:
         q = np.asarray(q, float) / np.linalg.norm(q)
         R = quat_to_matrix(q)
-        assert np.allclose(quat_to_matrix(_matrix_to_quat(R)), R, atol=1e-12)
+        assert np.allclose(quat_to_matrix(quat_from_matrix(R)), R, atol=1e-12)

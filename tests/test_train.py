@@ -2,12 +2,10 @@
 resume after a kill, transfer, evaluation, ONNX export and video."""
 import csv
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest

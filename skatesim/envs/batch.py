@@ -20,9 +20,8 @@ from skatesim.envs.config import EnvConfig
 from skatesim.envs.observations import ObservationLayout
 from skatesim.kinematics import ForwardKinematics
 from skatesim.robots import load_robot
-from skatesim.rotations import up_z
 from skatesim.systems import ROBOT_OF_SYSTEM
-from skatesim.tasks import make_task
+from skatesim.tasks import fallen, make_task
 
 log = logging.getLogger("skatesim.env")
 
@@ -206,7 +205,7 @@ class SkateBatchEnv:
         diverged = self._diverged(s)
         reward = np.where(diverged, 0.0, self.task.reward(prev_pos, s.base_pos))
         success = self.task.success(s.base_pos) & ~diverged
-        fell = s.torso_contact | (up_z(s.base_quat) < 0.0)
+        fell = fallen(s.torso_contact, s.base_quat)
         if self.cfg.system == "fs-js":
             fell |= s.self_contact | s.nonskate_contact
         terminated = fell | success | diverged
@@ -215,7 +214,7 @@ class SkateBatchEnv:
         truncated = (self.episode_length >= self.max_episode_length) & ~terminated
         done = terminated | truncated
         info = {"success": success, "fell": fell & ~diverged, "diverged": diverged,
-                "time_out": truncated, "final_pos": s.base_pos.copy()}
+                "time_out": truncated}
         if done.any():
             ids = np.flatnonzero(done)
             info["episodes"] = {

@@ -6,7 +6,7 @@ the paper's settings for each task. A run dumps this next to its checkpoints.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 
 from skatesim.systems import SYSTEMS
 

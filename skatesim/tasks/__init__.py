@@ -4,6 +4,13 @@ from __future__ import annotations
 from skatesim.tasks.skate_straight import SkateStraight
 from skatesim.tasks.skate_to_goal import SkateToGoal
 
+def fallen(torso_contact, base_quat):
+    """The torso touched the ground or the body turned over (every system ends an episode so)."""
+    from skatesim.rotations import up_z
+
+    return torso_contact | (up_z(base_quat) < 0.0)
+
+
 TASKS = {"skate-straight": SkateStraight, "skate-to-goal": SkateToGoal}
 
 
