@@ -198,8 +198,12 @@ class Backend(ABC):
         self.close()
 
 
-def make_backend(name: str, scene: Scene, num_envs: int, **kwargs) -> Backend:
-    """Pick an engine by name: 'mujoco' or 'pybullet'."""
+def make_backend(name: str, scene: Scene, num_envs: int, workers: int = 1, **kwargs) -> Backend:
+    """Pick an engine by name: 'mujoco' or 'pybullet'. ``workers`` > 1 spreads the
+    environments over that many processes (:class:`~skatesim.backends.parallel.WorkerBatch`)."""
+    if min(workers, num_envs) > 1:
+        from skatesim.backends.parallel import WorkerBatch
+        return WorkerBatch(name, scene, num_envs, workers=workers, **kwargs)
     if name == "mujoco":
         from skatesim.backends.mujoco_batch import MujocoBatch
         return MujocoBatch(scene, num_envs, **kwargs)

@@ -44,7 +44,10 @@ class EnvConfig:
     max_base_speed: float = 50.0  # m/s
     max_joint_speed: float = 500.0  # rad/s or m/s
     seed: int = 0
-    num_threads: int | None = None
+    num_threads: int | None = None  # MuJoCo rollout threads (None: one per core)
+    # processes stepping the backend; > 1 splits the envs over worker processes
+    # (PyBullet steps on one core otherwise). Same results as 1, bit for bit.
+    num_workers: int = 1
 
     def __post_init__(self):
         from skatesim.tasks import TASKS
@@ -60,7 +63,7 @@ class EnvConfig:
             bad("backend", "must be 'mujoco' or 'pybullet'")
         if self.ik_mode not in IK_MODES:
             bad("ik_mode", f"must be one of {IK_MODES}")
-        for f in ("num_envs", "episode_length", "decimation"):
+        for f in ("num_envs", "episode_length", "decimation", "num_workers"):
             if not (isinstance(getattr(self, f), int) and getattr(self, f) >= 1):
                 bad(f, "must be a positive integer")
         for f in ("dt", "eps_y", "eps_phi", "eps_joint", "box_y", "box_phi", "terrain_period",
