@@ -227,6 +227,7 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
     else:
         L.append(PENDING)
     _section_claims(L, final, tr, goal_counts, rc)
+    _section_goals(L, final, goal_counts, results.get("engines"), timings, rc)
     path = out / "report.md"
     path.write_text("\n".join(L) + "\n")
     return path
@@ -261,6 +262,10 @@ def _section_goal(L, goal, rc, out) -> tuple[int, int, int]:
           f"| learned fs-cs policy | {ps}/{n} | {goal['policy']['mean_return']:.2f} | {goal['policy']['fell_rate']:.2f} |",
           f"| open-loop gait | {gs}/{goal['gait']['episodes']} | {goal['gait']['mean_return']:.2f} | "
           f"{goal['gait']['fell_rate']:.2f} |"]
+    det = goal.get("policy_deterministic")
+    if det:
+        L.insert(len(L) - 1, f"| learned fs-cs policy, deterministic (its mode) | {det['successes']}/{det['episodes']} "
+                             f"| {det['mean_return']:.2f} | {det['fell_rate']:.2f} |")
     return ps, gs, n
 
 
@@ -310,3 +315,39 @@ def _section_claims(L, final, tr, goal_counts, rc) -> None:
                  f"{'yes' if ps > gs else 'no'} |")
     else:
         L.append("| skate to goal: 57 vs 23 successes of 100 (policy vs open-loop) | pending | |")
+
+
+def engine_success_loss(eng: dict, backends) -> dict[str, float]:
+    """Skate-to-goal success points lost when a policy moves from its training engine to the other."""
+    out = {}
+    for trn in backends:
+        home = eng["matrix"].get(f"goal_fs-cs_{trn}|{trn}", {}).get("success_rate")
+        for ev in backends:
+            away = eng["matrix"].get(f"goal_fs-cs_{trn}|{ev}", {}).get("success_rate")
+            if ev != trn and home is not None and away is not None:
+                out[f"{trn} -> {ev}"] = 100 * (home - away)
+    return out
+
+
+def _section_goals(L, final, goal_counts, eng, timings, rc) -> None:
+    """The project's own targets for this reproduction, met or not."""
+    L += ["", "## Project goals for the full run", "", "| goal | measured | met? |", "| --- | --- | --- |"]
+    if goal_counts is not None:
+        ps, gs, n = goal_counts
+        L.append(f"| policy reaches the goal in >= 85 of 100, gait far below | {ps} vs {gs} of {n} | "
+                 f"{'yes' if ps >= 0.85 * n else 'no'} |")
+    js = final.get("fs-js", (math.nan,))[0]
+    cs = {g: final[g][0] for g in ("ss", "fs-cs (table)") if g in final}
+    if cs and js > 0:
+        L.append("| ss and fs-cs returns >= 3x fs-js at the end | " + ", ".join(
+            f"{g} {v / js:.2f}x" for g, v in cs.items()) + f" | {'yes' if min(cs.values()) >= 3 * js else 'no'} |")
+    if eng:
+        loss = engine_success_loss(eng, rc.backends)
+        if loss:
+            L.append("| skate-to-goal policy loses <= 15 success points in the other engine | " + ", ".join(
+                f"{k}: {v:+.0f}" for k, v in loss.items()) + f" | {'yes' if max(loss.values()) <= 15 else 'no'} |")
+    total = sum(timings.values())
+    finished = all(p in timings for p in ("straight", "transfer", "goal", "skates", "engines"))
+    L.append(f"| full reproduction within 90 minutes | {total / 60:.0f} min (sum of parts"
+             f"{'' if finished else ' finished so far'}) | "
+             f"{('yes' if total <= 5400 else 'no') if finished else ('no' if total > 5400 else 'pending')} |")

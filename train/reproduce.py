@@ -17,6 +17,7 @@ not recomputed; a killed training run resumes from its last checkpoint):
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -42,13 +43,19 @@ class ReproduceConfig:
     goal_terrain_seed: int = 10_000  # held out: training uses terrain_seed 0
     engine_straight_steps: int = 1_000_000
     engine_goal_steps: int = 2_000_000
-    engine_eval_episodes: int = 20
+    engine_eval_episodes: int = 50
     sweep_frictions: tuple[float, ...] = (0.3, 0.5, 0.75, 1.0, 1.2)
     sweep_amplitudes: tuple[float, ...] = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25)
     sweep_episodes: int = 10
     num_envs: int = 64
     episode_length: int = 1000  # control steps, training and evaluation (the paper's 1000)
     backends: tuple[str, ...] = ("mujoco", "pybullet")
+    # processes per PyBullet batch (None: one per core); results do not depend on it
+    pybullet_workers: int | None = None
+
+    @property
+    def workers(self) -> int:
+        return int(self.pybullet_workers or os.cpu_count() or 1)
 
     @classmethod
     def preset(cls, name: str) -> "ReproduceConfig":
@@ -141,10 +148,11 @@ def part_goal(out: Path, rc: ReproduceConfig) -> dict:
         generate_terrain_set(index.parent, rc.goal_terrains, rc.goal_terrain_seed, amplitude=(0.0, 0.2),
                              friction=(0.5, 1.0), mesh_format="obj")
     _say(f"goal: evaluating policy and open-loop gait on {rc.goal_terrains} held-out terrains")
-    pol = evaluate(run, episodes=rc.goal_terrains, terrains=index, stochastic=True, seed=0)
+    pol = evaluate(run, episodes=rc.goal_terrains, terrains=index, stochastic=True, seed=0)  # as the paper
+    det = evaluate(run, episodes=rc.goal_terrains, terrains=index, stochastic=False, seed=0)  # its mode
     gait = evaluate_gait(_goal_cfg(rc, "mujoco").replace(seed=0), episodes=rc.goal_terrains, terrains=index)
     return {"run_dir": str(run), "train_wall_clock_s": s["wall_clock_s"], "terrains": str(index),
-            "policy": pol, "gait": gait}
+            "policy": pol, "policy_deterministic": det, "gait": gait}
 
 
 def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
@@ -164,45 +172,57 @@ def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
             "gait_speed_mps": gait.mean_speed_mps}
 
 
-def part_engines(out: Path, rc: ReproduceConfig, goal: dict) -> dict:
+def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> dict:
     from skatesim.train.evaluate import evaluate
+
+    def workers(backend):  # PyBullet steps on one core: spread its batches over processes
+        return {"num_workers": rc.workers if backend == "pybullet" else 1}
 
     policies = {}
     for backend in rc.backends:
         name = f"straight_ss_{backend}"
-        _say(f"engines: ss skate-straight trained on {backend}")
-        d = out / "engines" / name
-        _train_run(d, TrainConfig(env=EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs,
-                                                episode_length=rc.episode_length),
-                                  total_steps=rc.engine_straight_steps, save_interval=25))
-        policies[name] = d
+        same = f"ss_s{rc.seeds[0]}"
+        if backend == "mujoco" and rc.engine_straight_steps == rc.straight_steps and same in straight["runs"]:
+            # the very same run (config, seed, steps) as part 1's first ss seed: reuse it
+            policies[name] = Path(straight["runs"][same]["run_dir"])
+        else:
+            _say(f"engines: ss skate-straight trained on {backend}")
+            d = out / "engines" / name
+            _train_run(d, TrainConfig(env=EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs,
+                                                    episode_length=rc.episode_length, **workers(backend)),
+                                      total_steps=rc.engine_straight_steps, seed=rc.seeds[0], save_interval=25))
+            policies[name] = d
         name = f"goal_fs-cs_{backend}"
         if backend == "mujoco":
             policies[name] = Path(goal["run_dir"])
             continue
         _say(f"engines: fs-cs skate-to-goal trained on {backend}")
         d = out / "engines" / name
-        _train_run(d, TrainConfig(env=_goal_cfg(rc, backend), total_steps=rc.engine_goal_steps, save_interval=25))
+        _train_run(d, TrainConfig(env=_goal_cfg(rc, backend).replace(**workers(backend)),
+                                  total_steps=rc.engine_goal_steps, save_interval=25))
         policies[name] = d
     matrix = {}
     for name, run in policies.items():
         for backend in rc.backends:
             _say(f"engines: {name} evaluated on {backend}")
-            r = evaluate(run, backend=backend, episodes=rc.engine_eval_episodes, seed=11)
+            r = evaluate(run, backend=backend, episodes=rc.engine_eval_episodes, seed=11, overrides=workers(backend))
             matrix[f"{name}|{backend}"] = {k: r[k] for k in ("mean_return", "mean_forward_speed_mps",
                                                               "success_rate", "fell_rate") if k in r}
     sweep = {}
     for name, run in policies.items():
         for backend in rc.backends:
+            _say(f"engines: {name} on {backend}, friction and amplitude sweep")
             for mu in rc.sweep_frictions:
                 r = evaluate(run, backend=backend, episodes=rc.sweep_episodes, seed=21,
-                             overrides={"friction_range": (mu, mu)})
+                             overrides={"friction_range": (mu, mu), **workers(backend)})
                 sweep[f"{name}|{backend}|friction|{mu}"] = _sweep_value(r)
             for amp in rc.sweep_amplitudes:
                 r = evaluate(run, backend=backend, episodes=rc.sweep_episodes, seed=21,
-                             overrides={"terrain_amplitude": max(amp, 1e-6), "terrain_amplitude_range": None})
+                             overrides={"terrain_amplitude": max(amp, 1e-6), "terrain_amplitude_range": None,
+                                        **workers(backend)})
                 sweep[f"{name}|{backend}|amplitude|{amp}"] = _sweep_value(r)
-    return {"policies": {k: str(v) for k, v in policies.items()}, "matrix": matrix, "sweep": sweep}
+    return {"policies": {k: str(v) for k, v in policies.items()}, "matrix": matrix, "sweep": sweep,
+            "pybullet_workers": rc.workers}
 
 
 def _sweep_value(r: dict) -> dict:
@@ -229,7 +249,7 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
              ("transfer", lambda: part_transfer(out, rc, results["straight"])),
              ("goal", lambda: part_goal(out, rc)),
              ("skates", lambda: part_skates(out, rc, results["straight"])),
-             ("engines", lambda: part_engines(out, rc, results["goal"]))]
+             ("engines", lambda: part_engines(out, rc, results["straight"], results["goal"]))]
     for part, fn in steps:
         done = _done(out, part)
         if report_only:
