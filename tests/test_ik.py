@@ -222,6 +222,27 @@ def test_wide_box_edges_at_fine_steps(robot, fk):
     assert worst < 0.1, worst
 
 
+def test_wide_box_worst_fine_step_is_beyond_any_ik(robot):
+    """The acceptance bound (< 0.05 rad between 1 cm neighbours) cannot hold in
+    the wide box's corner: at the worst pair of the fine wide lattice (found by
+    benchmarks/ik_wide_steps.py: skate 2, x -0.1, z -0.1, phi -0.3, y 0.09 ->
+    0.10) every pair of solutions on the two self-motion curves differs by more
+    than 0.05 rad in some joint. Our IK's step there is within 1.4x that bound."""
+    from skatesim.redundancy import smallest_step
+
+    ik = FunctionIK(robot, SkateBox.wide(), tol=1e-12)
+    kin = ik.kin
+    offsets = [np.array([-0.1, y, -0.1, -0.3]) for y in np.linspace(0.0, 0.1, 11)]
+    solutions = [ik.solve_limbs((kin.nominal_states + off)[None])[0] for off in offsets]  # walked out
+    s = 2
+    qa, qb = solutions[-2][s], solutions[-1][s]
+    ours = np.abs(qb - qa).max()
+    bound = smallest_step(robot, s, kin.nominal_states[s] + offsets[-2], qa,
+                          kin.nominal_states[s] + offsets[-1], qb, step=1e-3)
+    assert ours > STEP_TOL and bound > STEP_TOL, (ours, bound)
+    assert ours < 1.4 * bound, (ours, bound)
+
+
 # -- the three modes agree -----------------------------------------------------------
 
 def serpentine(box: SkateBox) -> np.ndarray:

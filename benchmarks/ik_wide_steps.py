@@ -1,0 +1,64 @@
+"""Joint steps between 1 cm / 0.01 rad neighbours over the whole fine wide box
+(x, y, z +-0.1 m, phi +-0.3 rad), and what any IK could do at the worst ones.
+
+    python benchmarks/ik_wide_steps.py [--sample 30]
+
+Builds the wide-box table at eps 0.01 (21 x 21 x 21 x 61 targets per skate,
+about two minutes here; cached on disk), prints per lattice axis the largest
+per-joint step and the share of neighbour pairs above 0.05 rad, then for the
+worst pairs and a random sample of the pairs above 0.05 the lower bound that
+any solution of the same family must take (skatesim.redundancy.smallest_step).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from skatesim.ik import SkateBox, make_ik
+from skatesim.redundancy import smallest_step
+from skatesim.robots import load_robot
+
+LIMIT = 0.05
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sample", type=int, default=30, help="random pairs above the limit to bound")
+    args = ap.parse_args()
+    robot = load_robot("robosimian")
+    t0 = time.perf_counter()
+    ik = make_ik(robot, "table", box=SkateBox.wide())
+    print(f"wide table {ik.table.shape} ready in {time.perf_counter() - t0:.0f} s", flush=True)
+    Q, offsets, nominal = ik.table, ik.box.offsets(), ik.kin.nominal_states
+    out = {"limit_rad": LIMIT, "axes": {}}
+    for axis, name in enumerate(("x", "y", "z", "phi"), start=1):
+        d = np.abs(np.diff(Q, axis=axis)).max(-1)
+        out["axes"][name] = {"worst_rad": float(d.max()), "share_above_limit": float((d > LIMIT).mean())}
+        print(f"{name:>3}: worst step {d.max():.4f} rad, {100 * (d > LIMIT).mean():.2f} % of pairs above {LIMIT}",
+              flush=True)
+    d = np.abs(np.diff(Q, axis=2)).max(-1)  # y: the axis with most pairs above the limit
+    above = np.argwhere(d > LIMIT)
+    rng = np.random.default_rng(0)
+    worst = above[np.argsort(-d[tuple(above.T)])[:4]]
+    picks = [("worst", p) for p in worst] + [("random", p) for p in above[rng.choice(len(above), args.sample, False)]]
+    rows = []
+    for kind, (s, i, j, k, m) in picks:
+        a, b = (s, i, j, k, m), (s, i, j + 1, k, m)
+        bound = smallest_step(robot, int(s), nominal[s] + offsets[a[1:]], Q[a], nominal[s] + offsets[b[1:]], Q[b])
+        rows.append({"kind": kind, "skate": int(s), "offset": offsets[a[1:]].round(3).tolist(),
+                     "ours_rad": float(d[a]), "lower_bound_rad": bound})
+    for kind in ("worst", "random"):
+        r = [x for x in rows if x["kind"] == kind]
+        lb = np.array([x["lower_bound_rad"] for x in r])
+        print(f"{kind:>6} {len(r)} y pairs above {LIMIT}: ours {min(x['ours_rad'] for x in r):.4f}-"
+              f"{max(x['ours_rad'] for x in r):.4f} rad, lower bound {lb.min():.4f}-{lb.max():.4f} rad, "
+              f"{int((lb > LIMIT).sum())} of {len(r)} beyond any IK")
+    out["pairs"] = rows
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
