@@ -32,9 +32,13 @@ def _train(args) -> int:
 
     if args.resume:
         summary = train(None, args.out, resume=True, quiet=args.quiet)
+    elif args.config:  # repeat a run exactly as its config.yaml says
+        from skatesim.train.runner import read_config
+
+        summary = train(read_config(args.config), args.out, quiet=args.quiet)
     else:
         overrides = {"system": args.system, "backend": args.backend, "num_envs": args.num_envs,
-                     "ik_mode": args.ik, "seed": args.seed}
+                     "ik_mode": args.ik, "seed": args.seed, "num_workers": args.workers}
         if args.terrain_amplitude is not None:
             overrides["terrain_amplitude"] = args.terrain_amplitude
         env = EnvConfig.for_task(args.task, **overrides)
@@ -49,7 +53,7 @@ def _eval(args) -> int:
     from skatesim.train.evaluate import evaluate
 
     res = evaluate(args.checkpoint, backend=args.backend, episodes=args.episodes, terrains=args.terrains,
-                   stochastic=args.stochastic, seed=args.seed)
+                   stochastic=args.stochastic, seed=args.seed, overrides={"num_workers": args.workers})
     if args.json:
         print(json.dumps(res))
     else:
@@ -124,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--terrain-amplitude", type=float, default=None, help="m (skate-to-goal default 0.1)")
     t.add_argument("--init-from", metavar="CHECKPOINT", help="start from this policy (transfer, e.g. ss -> fs-cs)")
     t.add_argument("--save-interval", type=_positive_int, default=10, help="iterations between checkpoints")
+    t.add_argument("--workers", type=_positive_int, default=1,
+                   help="processes stepping the simulator (PyBullet runs on one core otherwise)")
+    t.add_argument("--config", metavar="CONFIG_YAML", help="repeat a run from its config.yaml (other settings ignored)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     t.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     t.add_argument("--out", required=True, metavar="RUN_DIR")
@@ -136,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--terrains", metavar="DIR", help="a terrain set (skatesim terrain generate)")
     e.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--workers", type=_positive_int, default=1, help="processes stepping the simulator")
     e.add_argument("--json", action="store_true")
     e.set_defaults(func=_eval)
 

@@ -80,6 +80,19 @@ def test_killed_run_resumes_and_leaves_no_truncated_checkpoint(tmp_path):
     assert not list((out / "checkpoints").glob(".*tmp*"))
 
 
+def test_train_config_repeats_a_run_exactly(ss_run, tmp_path):
+    """`skatesim train --config RUN/config.yaml` repeats the run: same config, same curve (same seed, backend)."""
+    out = tmp_path / "again"
+    res = subprocess.run([sys.executable, "-m", "skatesim.cli", "train", "--config", str(ss_run / "config.yaml"),
+                          "--quiet", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert (out / "config.yaml").read_text() == (ss_run / "config.yaml").read_text()
+    cols = ("env_steps", "mean_return", "mean_length")
+    first = [[r[c] for c in cols] for r in csv.DictReader(open(ss_run / "progress.csv"))]
+    again = [[r[c] for c in cols] for r in csv.DictReader(open(out / "progress.csv"))]
+    assert again == first
+
+
 def test_onnx_export_matches_torch_policy(ss_run, tmp_path):
     import onnxruntime as ort
 
