@@ -93,6 +93,16 @@ def test_train_config_repeats_a_run_exactly(ss_run, tmp_path):
     assert again == first
 
 
+def test_resuming_a_finished_run_trains_nothing_and_returns_its_summary(ss_run):
+    """reproduce resumes every run of a part after a kill, finished ones included."""
+    rows = (ss_run / "progress.csv").read_text()
+    first = dict(list(csv.DictReader(open(ss_run / "progress.csv")))[-1])
+    summary = train(None, ss_run, resume=True, quiet=True)
+    assert (ss_run / "progress.csv").read_text() == rows
+    assert summary["env_steps"] == 4096 and summary["wall_clock_s"] == float(first["wall_clock_s"])
+    assert summary["mean_return"] == float(first["mean_return"])
+
+
 def test_onnx_export_matches_torch_policy(ss_run, tmp_path):
     import onnxruntime as ort
 

@@ -242,4 +242,20 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False) 
         with contextlib.redirect_stdout(sys.stderr if quiet else sys.stdout):
             runner.learn(remaining, init_at_random_ep_len=False)
     env.close()
+    if not last:  # nothing left to train (a finished run resumed): its last logged iteration
+        last = _last_row(csv_path)
     return {"run_dir": str(run_dir), "iterations": total_it, **last}
+
+
+def _last_row(csv_path: Path) -> dict:
+    with open(csv_path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+
+    def num(v):
+        try:
+            return int(v) if v.lstrip("-").isdigit() else float(v)
+        except ValueError:
+            return v
+    return {k: num(v) for k, v in rows[-1].items()}
