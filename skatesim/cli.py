@@ -91,7 +91,7 @@ def _reproduce(args) -> int:
     from skatesim.train.reproduce import reproduce
 
     preset = "smoke" if args.smoke else "quick" if args.quick else "full"
-    print(reproduce(args.out, preset, backends=args.backends, report_only=args.report_only))
+    print(reproduce(args.out, preset, backends=args.backends, report_only=args.report_only, jobs=args.jobs))
     return 0
 
 
@@ -172,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     size.add_argument("--smoke", action="store_true", help="tiny sizes, for tests (about a minute)")
     r.add_argument("--backends", nargs="+", choices=BACKENDS, default=None,
                    help="engines for the cross-engine part (default both)")
+    r.add_argument("--jobs", type=_positive_int, default=None,
+                   help="train part 1's runs this many at a time, one core each (default 1)")
     r.add_argument("--report-only", action="store_true",
                    help="write DIR/report.md from the parts finished so far; run nothing")
     r.add_argument("--out", required=True, metavar="DIR")

@@ -53,3 +53,28 @@ def test_crosscheck_reports_both_engines(capsys):
         d = res["openloop_distance_m"][system]
         assert d["mujoco"] > 0 and d["pybullet"] > 0
         assert 0.75 < d["ratio_pybullet_over_mujoco"] < 1.25
+
+
+def test_parallel_training_jobs_finish_in_order_and_resume(tmp_path):
+    """Part 1's runs trained two at a time (one core each): every run completes,
+    summaries come back in job order, and calling again trains nothing."""
+    import csv
+
+    from skatesim.envs.config import EnvConfig
+    from skatesim.train.config import TrainConfig
+    from skatesim.train.reproduce import _train_many
+
+    jobs = [(tmp_path / name, TrainConfig(env=EnvConfig(system=system, num_envs=8, episode_length=50),
+                                          total_steps=2048, seed=seed))
+            for name, system, seed in (("a", "ss", 0), ("b", "fs-js", 1), ("c", "ss", 2))]
+    out = _train_many(jobs, processes=2)
+    assert [o["run_dir"] for o in out] == [str(d) for d, _ in jobs]
+    assert all(o["env_steps"] == 2048 for o in out)
+    for d, _ in jobs:
+        assert "num_threads: 1" in (d / "config.yaml").read_text()
+    logs = [(d / "progress.csv").read_text() for d, _ in jobs]
+    again = _train_many(jobs, processes=2)
+    assert [(d / "progress.csv").read_text() for d, _ in jobs] == logs
+    assert [a["mean_return"] for a in again] == [o["mean_return"] for o in out]
+    rows = list(csv.DictReader(open(tmp_path / "b" / "progress.csv")))
+    assert len(rows) == 1

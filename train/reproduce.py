@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +52,10 @@ class ReproduceConfig:
     backends: tuple[str, ...] = ("mujoco", "pybullet")
     # processes per PyBullet batch (None: one per core); results do not depend on it
     pybullet_workers: int | None = None
+    # part 1's independent runs trained this many at a time, each on one core; 1: one
+    # after another, each using every core for physics (the wall-clock figure then
+    # compares runs that each had the machine to themselves)
+    jobs: int = 1
 
     @property
     def workers(self) -> int:
@@ -90,9 +94,29 @@ def _train_run(run_dir: Path, cfg: TrainConfig) -> dict:
     """Train, or resume a run a kill interrupted, or return a finished run's summary."""
     resume = latest_checkpoint(run_dir) is not None
     t0 = time.perf_counter()
-    summary = train(cfg, run_dir, resume=resume, quiet=False)
+    summary = train(cfg, run_dir, resume=resume, quiet=False, label=Path(run_dir).name)
     summary["session_wall_s"] = time.perf_counter() - t0
     return summary
+
+
+def _train_job(run_dir: str, cfg: TrainConfig) -> dict:
+    """One run in a worker process of its own, on one core (one torch and one MuJoCo thread)."""
+    import torch
+
+    torch.set_num_threads(1)
+    return _train_run(Path(run_dir), cfg)
+
+
+def _train_many(jobs: list[tuple[Path, TrainConfig]], processes: int) -> list[dict]:
+    """Independent runs, ``processes`` at a time (each on one core), or one after another."""
+    if processes <= 1 or len(jobs) <= 1:
+        return [_train_run(d, c) for d, c in jobs]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(processes, mp_context=mp.get_context("spawn")) as pool:
+        futures = [pool.submit(_train_job, str(d), replace(c, env=c.env.replace(num_threads=1))) for d, c in jobs]
+        return [f.result() for f in futures]
 
 
 def _say(msg: str) -> None:
@@ -100,19 +124,21 @@ def _say(msg: str) -> None:
 
 
 def part_straight(out: Path, rc: ReproduceConfig) -> dict:
-    runs = {}
-    jobs = [(s, "table", seed, rc.straight_steps) for s in ("ss", "fs-cs", "fs-js") for seed in rc.seeds]
-    jobs += [("fs-cs", mode, rc.seeds[0], rc.ik_mode_steps) for mode in ("function", "cache")]
-    for k, (system, ik, seed, steps) in enumerate(jobs):
+    specs = [(s, "table", seed, rc.straight_steps) for s in ("ss", "fs-cs", "fs-js") for seed in rc.seeds]
+    specs += [("fs-cs", mode, rc.seeds[0], rc.ik_mode_steps) for mode in ("function", "cache")]
+    names, jobs = [], []
+    for system, ik, seed, steps in specs:
         name = f"{system}-{ik}_s{seed}" if system == "fs-cs" else f"{system}_s{seed}"
-        _say(f"straight {k + 1}/{len(jobs)}: {name}, {steps:,} steps")
         env = EnvConfig(system=system, ik_mode=ik, num_envs=rc.num_envs, episode_length=rc.episode_length)
-        cfg = TrainConfig(env=env, total_steps=steps, seed=seed, save_interval=25)
-        s = _train_run(out / "straight" / name, cfg)
+        names.append(name)
+        jobs.append((out / "straight" / name, TrainConfig(env=env, total_steps=steps, seed=seed, save_interval=25)))
+    _say(f"straight: {len(jobs)} runs ({', '.join(names)}), {rc.jobs} at a time")
+    runs = {}
+    for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, _train_many(jobs, rc.jobs)):
         runs[name] = {"system": system, "ik": ik if system == "fs-cs" else None, "seed": seed,
-                      "run_dir": str(out / "straight" / name), "wall_clock_s": s["wall_clock_s"],
+                      "run_dir": str(d), "wall_clock_s": s["wall_clock_s"],
                       "final_mean_return": s["mean_return"], "final_mean_length": s["mean_length"]}
-    return {"runs": runs}
+    return {"runs": runs, "jobs": rc.jobs}
 
 
 def part_transfer(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
@@ -230,12 +256,17 @@ def _sweep_value(r: dict) -> dict:
 
 
 def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = None,
-              report_only: bool = False) -> Path:
+              report_only: bool = False, jobs: int | None = None) -> Path:
     """Run (or finish) a reproduction and write its report; ``report_only``
-    writes the report from the parts finished so far and runs nothing."""
+    writes the report from the parts finished so far and runs nothing;
+    ``jobs`` trains part 1's runs that many at a time."""
     rc = ReproduceConfig.preset(preset)
     if backends:
-        rc = ReproduceConfig(**{**asdict(rc), "backends": tuple(backends)})
+        rc = replace(rc, backends=tuple(backends))
+    if jobs is not None:
+        if not (isinstance(jobs, int) and jobs >= 1):
+            raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+        rc = replace(rc, jobs=jobs)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     prev = out / "reproduce_config.json"

@@ -159,8 +159,9 @@ def _truncate_csv(path: Path, last_iteration: int) -> None:
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
-def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False) -> dict:
-    """Train (or resume) a run; returns a summary dict of the final iteration."""
+def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, label: str | None = None) -> dict:
+    """Train (or resume) a run; returns a summary dict of the final iteration.
+    ``label`` names the run in progress lines (default: system and task)."""
     run_dir = Path(run_dir)
     ckpt = latest_checkpoint(run_dir)
     if resume:
@@ -232,7 +233,7 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False) 
         if not quiet:
             eta = (total_it - it - 1) * elapsed / max(it + 1 - start_it, 1)
             succ = f" | success {row['success_rate']:.2f}" if cfg.env.task == "skate-to-goal" else ""
-            print(f"[{cfg.env.system} {cfg.env.task}] it {it + 1}/{total_it} | steps {row['env_steps']:,} | "
+            print(f"[{label or f'{cfg.env.system} {cfg.env.task}'}] it {it + 1}/{total_it} | steps {row['env_steps']:,} | "
                   f"{rate:,.0f} steps/s | return {row['mean_return']:.2f} | len {row['mean_length']:.0f}{succ} | "
                   f"ETA {_fmt_eta(eta)}", flush=True)
 
