@@ -78,3 +78,27 @@ def test_parallel_training_jobs_finish_in_order_and_resume(tmp_path):
     assert [a["mean_return"] for a in again] == [o["mean_return"] for o in out]
     rows = list(csv.DictReader(open(tmp_path / "b" / "progress.csv")))
     assert len(rows) == 1
+
+
+def test_claims_table_judges_from_the_numbers():
+    """The 'holds?' column follows the measured values, signs included."""
+    from skatesim.train.report import _section_claims
+    from skatesim.train.reproduce import ReproduceConfig
+
+    rc = ReproduceConfig.preset("smoke")
+
+    def claims(final, tr):
+        L = []
+        _section_claims(L, final, tr, (57, 23, 100), rc)
+        return {row.split(" | ")[0].lstrip("| "): row.rsplit(" | ", 1)[1].rstrip(" |") for row in L[4:]}
+
+    row = "returns much higher in Cartesian space (ss, fs-cs) than joint space (fs-js)"
+    mixed = {"ss": (5.0, 50, 1, 900), "fs-cs (table)": (-3.0, 50, 1, 700), "fs-js": (-1.0, 20, 1, 800)}
+    assert claims(mixed, {})[row] == "no"  # fs-cs below fs-js though fs-js is negative
+    good = {"ss": (900.0, 50, 1, 900), "fs-cs (table)": (700.0, 50, 1, 700), "fs-js": (300.0, 35, 1, 800)}
+    c = claims(good, {"ss_policy_on_fscs_return_before_training": 150.0, "ss_policy_on_ss_return": 1400.0})
+    assert c[row] == "yes" and c["transfer ss -> fs-cs starts well above zero, below ss on ss"] == "yes"
+    assert c["fs-js episodes end early (self-collision, non-skate contact)"] == "yes"
+    assert c["ss is fastest in wall-clock"] == "yes"
+    odd = claims(good, {"ss_policy_on_fscs_return_before_training": 2.8, "ss_policy_on_ss_return": -2.0})
+    assert odd["transfer ss -> fs-cs starts well above zero, below ss on ss"] == "above zero, not below ss on ss"

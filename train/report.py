@@ -292,7 +292,7 @@ def _section_claims(L, final, tr, goal_counts, rc) -> None:
     ratio = min(ss_r, fscs_r) / js_r if js_r and js_r > 0 else math.inf
     L.append(f"| returns much higher in Cartesian space (ss, fs-cs) than joint space (fs-js) | final returns "
              f"ss {ss_r:.1f}, fs-cs {fscs_r:.1f}, fs-js {js_r:.1f} (min CS / JS = {_fmt(ratio)}) | "
-             f"{'yes' if ratio > 1 else 'no'} |")
+             f"{'yes' if ss_r > js_r and fscs_r > js_r else 'no'} |")
     js_len = final.get("fs-js", (0, math.nan))[1]
     L.append(f"| fs-js episodes end early (self-collision, non-skate contact) | fs-js mean length {js_len:.0f} "
              f"of {rc.episode_length} | {'yes' if js_len < 0.99 * rc.episode_length else 'no'} |")
@@ -306,9 +306,11 @@ def _section_claims(L, final, tr, goal_counts, rc) -> None:
     L.append(f"| IK table overhead small, live IK large | fs-cs env steps/s: table {t_tab:,.0f}, cache "
              f"{t_cache:,.0f}, function {t_fun:,.0f} | "
              f"{'table faster than live IK' if t_tab > t_fun else 'live IK as fast as the table here'} |")
-    pre = tr.get("ss_policy_on_fscs_return_before_training")
+    pre, own = tr.get("ss_policy_on_fscs_return_before_training"), tr.get("ss_policy_on_ss_return")
+    holds = "no" if pre is None or own is None else (
+        "yes" if 0 < pre < own else "above zero, not below ss on ss" if pre > 0 else "no")
     L.append(f"| transfer ss -> fs-cs starts well above zero, below ss on ss | {_fmt(pre, 1)} vs "
-             f"{_fmt(tr.get('ss_policy_on_ss_return'), 1)} | {'yes' if pre is not None and pre > 0 else 'no'} |")
+             f"{_fmt(own, 1)} | {holds} |")
     if goal_counts is not None:
         ps, gs, n = goal_counts
         L.append(f"| skate to goal: 57 vs 23 successes of 100 (policy vs open-loop) | {ps} vs {gs} of {n} | "
