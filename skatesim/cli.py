@@ -173,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--backends", nargs="+", choices=BACKENDS, default=None,
                    help="engines for the cross-engine part (default both)")
     r.add_argument("--jobs", type=_positive_int, default=None,
-                   help="train part 1's runs this many at a time, one core each (default 1)")
+                   help="train part 1's runs this many at a time, one core each (default: one per core)")
     r.add_argument("--report-only", action="store_true",
                    help="write DIR/report.md from the parts finished so far; run nothing")
     r.add_argument("--out", required=True, metavar="DIR")

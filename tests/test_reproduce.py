@@ -102,3 +102,30 @@ def test_claims_table_judges_from_the_numbers():
     assert c["ss is fastest in wall-clock"] == "yes"
     odd = claims(good, {"ss_policy_on_fscs_return_before_training": 2.8, "ss_policy_on_ss_return": -2.0})
     assert odd["transfer ss -> fs-cs starts well above zero, below ss on ss"] == "above zero, not below ss on ss"
+
+
+def test_killing_reproduce_stops_its_training_jobs(tmp_path):
+    """SIGKILL to the parent of parallel training jobs: no orphan keeps writing a
+    run that a restarted reproduce would resume."""
+    script = tmp_path / "jobs.py"
+    script.write_text(f"""
+from pathlib import Path
+from skatesim.envs.config import EnvConfig
+from skatesim.train.config import TrainConfig
+from skatesim.train.reproduce import _train_many
+if __name__ == "__main__":
+    cfg = TrainConfig(env=EnvConfig(num_envs=16, episode_length=100), total_steps=400_000, save_interval=1)
+    _train_many([(Path(r"{tmp_path}") / "a", cfg), (Path(r"{tmp_path}") / "b", cfg)], processes=2)
+""")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    logs = [tmp_path / "a" / "progress.csv", tmp_path / "b" / "progress.csv"]
+    deadline = time.time() + 120
+    while time.time() < deadline and not all(p.is_file() and p.read_text().count("\n") >= 2 for p in logs):
+        time.sleep(0.2)
+    assert all(p.is_file() for p in logs), "the jobs did not start"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    time.sleep(3)  # the watchdog polls every 0.5 s
+    sizes = [p.stat().st_size for p in logs]
+    time.sleep(4)  # an iteration here takes about a second: a live orphan would have logged more
+    assert [p.stat().st_size for p in logs] == sizes, "a training job outlived its parent"

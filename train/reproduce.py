@@ -52,10 +52,13 @@ class ReproduceConfig:
     backends: tuple[str, ...] = ("mujoco", "pybullet")
     # processes per PyBullet batch (None: one per core); results do not depend on it
     pybullet_workers: int | None = None
-    # part 1's independent runs trained this many at a time, each on one core; 1: one
-    # after another, each using every core for physics (the wall-clock figure then
-    # compares runs that each had the machine to themselves)
-    jobs: int = 1
+    # part 1's independent runs trained this many at a time, each on one core (None:
+    # one per core); 1: one after another, each using every core for physics
+    jobs: int | None = None
+
+    @property
+    def processes(self) -> int:
+        return int(self.jobs or os.cpu_count() or 1)
 
     @property
     def workers(self) -> int:
@@ -99,10 +102,22 @@ def _train_run(run_dir: Path, cfg: TrainConfig) -> dict:
     return summary
 
 
-def _train_job(run_dir: str, cfg: TrainConfig) -> dict:
+def _exit_with_parent(parent: int) -> None:
+    """A killed reproduce must not leave runs training on: they would race the resumed one."""
+    import threading
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _train_job(run_dir: str, cfg: TrainConfig, parent: int) -> dict:
     """One run in a worker process of its own, on one core (one torch and one MuJoCo thread)."""
     import torch
 
+    _exit_with_parent(parent)
     torch.set_num_threads(1)
     return _train_run(Path(run_dir), cfg)
 
@@ -115,7 +130,8 @@ def _train_many(jobs: list[tuple[Path, TrainConfig]], processes: int) -> list[di
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(processes, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(_train_job, str(d), replace(c, env=c.env.replace(num_threads=1))) for d, c in jobs]
+        futures = [pool.submit(_train_job, str(d), replace(c, env=c.env.replace(num_threads=1)), os.getpid())
+                   for d, c in jobs]
         return [f.result() for f in futures]
 
 
@@ -132,13 +148,13 @@ def part_straight(out: Path, rc: ReproduceConfig) -> dict:
         env = EnvConfig(system=system, ik_mode=ik, num_envs=rc.num_envs, episode_length=rc.episode_length)
         names.append(name)
         jobs.append((out / "straight" / name, TrainConfig(env=env, total_steps=steps, seed=seed, save_interval=25)))
-    _say(f"straight: {len(jobs)} runs ({', '.join(names)}), {rc.jobs} at a time")
+    _say(f"straight: {len(jobs)} runs ({', '.join(names)}), {rc.processes} at a time")
     runs = {}
-    for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, _train_many(jobs, rc.jobs)):
+    for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, _train_many(jobs, rc.processes)):
         runs[name] = {"system": system, "ik": ik if system == "fs-cs" else None, "seed": seed,
                       "run_dir": str(d), "wall_clock_s": s["wall_clock_s"],
                       "final_mean_return": s["mean_return"], "final_mean_length": s["mean_length"]}
-    return {"runs": runs, "jobs": rc.jobs}
+    return {"runs": runs, "jobs": rc.processes}
 
 
 def part_transfer(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
