@@ -31,8 +31,11 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
         assert f"]({fig})" in report
         assert (out / fig).stat().st_size > 5_000
     assert "The paper's claims, measured here" in report
-    matrix = json.loads((out / "parts" / "engines.json").read_text())["matrix"]
-    assert len(matrix) == 8  # 2 policies x 2 training engines x 2 evaluation engines
+    engines = json.loads((out / "parts" / "engines.json").read_text())
+    assert len(engines["matrix"]) == 8  # 2 policies x 2 training engines x 2 evaluation engines
+    assert len(engines["heldout"]) == 4  # 2 goal policies x 2 engines on part 3's terrains
+    assert all(v["episodes"] == 2 for v in engines["heldout"].values())
+    assert "held-out terrains" in report
     # a report of the parts finished so far, running nothing
     (out / "parts" / "engines.json").unlink()
     assert main(["reproduce", "--smoke", "--out", str(out), "--report-only"]) == 0

@@ -278,6 +278,12 @@ def _section_engines(L, eng, rc, out) -> None:
         pol, trn = name.rsplit("_", 1)
         L.append(f"| {pol} | {trn} | {ev} | {v['mean_return']:.2f} | {v['mean_forward_speed_mps']:.2f} | "
                  f"{_fmt(v.get('success_rate'))} | {v['fell_rate']:.2f} |")
+    if eng.get("heldout"):
+        L += ["", "Skate-to-goal policies on part 3's held-out terrains (stochastic, as part 3):", "",
+              "| policy / trained on | evaluated on | successes | fell rate |", "| --- | --- | --- | --- |"]
+        for k, v in eng["heldout"].items():
+            name, ev = k.split("|")
+            L.append(f"| {name} | {ev} | {v['successes']}/{v['episodes']} | {v['fell_rate']:.2f} |")
     L += ["", "| policy / trained on | evaluated on | knob | value | speed (m/s) | success |",
           "| --- | --- | --- | --- | --- | --- |"]
     for k, v in eng["sweep"].items():
@@ -320,14 +326,18 @@ def _section_claims(L, final, tr, goal_counts, rc) -> None:
 
 
 def engine_success_loss(eng: dict, backends) -> dict[str, float]:
-    """Skate-to-goal success points lost when a policy moves from its training engine to the other."""
+    """Skate-to-goal success points lost when a policy moves from its training engine to the
+    other: on the training distribution (matrix) and on the held-out terrains."""
     out = {}
-    for trn in backends:
-        home = eng["matrix"].get(f"goal_fs-cs_{trn}|{trn}", {}).get("success_rate")
-        for ev in backends:
-            away = eng["matrix"].get(f"goal_fs-cs_{trn}|{ev}", {}).get("success_rate")
-            if ev != trn and home is not None and away is not None:
-                out[f"{trn} -> {ev}"] = 100 * (home - away)
+    held = {k: 100 * v["successes"] / v["episodes"] for k, v in eng.get("heldout", {}).items()}
+    match = {k: 100 * v["success_rate"] for k, v in eng["matrix"].items() if v.get("success_rate") is not None}
+    for label, rates in (("", match), (", held-out", held)):
+        for trn in backends:
+            home = rates.get(f"goal_fs-cs_{trn}|{trn}")
+            for ev in backends:
+                away = rates.get(f"goal_fs-cs_{trn}|{ev}")
+                if ev != trn and home is not None and away is not None:
+                    out[f"{trn} -> {ev}{label}"] = home - away
     return out
 
 

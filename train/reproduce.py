@@ -263,8 +263,17 @@ def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> 
                              overrides={"terrain_amplitude": max(amp, 1e-6), "terrain_amplitude_range": None,
                                         **workers(backend)})
                 sweep[f"{name}|{backend}|amplitude|{amp}"] = _sweep_value(r)
+    heldout = {}  # the goal policies on part 3's held-out terrains, in both engines (one env per terrain)
+    for name, run in policies.items():
+        if name.startswith("goal"):
+            for backend in rc.backends:
+                _say(f"engines: {name} on the {rc.goal_terrains} held-out terrains, {backend}")
+                r = evaluate(run, backend=backend, episodes=rc.goal_terrains, terrains=goal["terrains"],
+                             stochastic=True, seed=0)
+                heldout[f"{name}|{backend}"] = {"successes": r["successes"], "episodes": r["episodes"],
+                                                "fell_rate": r["fell_rate"]}
     return {"policies": {k: str(v) for k, v in policies.items()}, "matrix": matrix, "sweep": sweep,
-            "pybullet_workers": rc.workers}
+            "heldout": heldout, "pybullet_workers": rc.workers}
 
 
 def _sweep_value(r: dict) -> dict:
