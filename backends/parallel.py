@@ -42,12 +42,8 @@ def _serve(conn, name: str, scene: Scene, num_envs: int, kwargs: dict) -> None:
                 sim.close()
                 conn.send(("ok", None))
                 break
-            if cmd == "terrain":
-                ids, friction, shift, scale = args
-                sim.friction[ids], sim.shift[ids], sim.amplitude_scale[ids] = friction, shift, scale
-                sim._apply_terrain_params(ids)
-                out = None
-            elif cmd in ("_reset", "_step", "state", "ray_heights", "mass_properties", "site_poses"):
+            if cmd in ("_reset", "_step", "set_terrain_params", "state", "ray_heights", "mass_properties",
+                       "site_poses"):
                 out = getattr(sim, cmd)(*args)
             else:
                 raise SimulationError(f"unknown worker command '{cmd}'")
@@ -69,7 +65,7 @@ class WorkerBatch(Backend):
 
     def __init__(self, name: str, scene: Scene, num_envs: int, workers: int = 2, **kwargs):
         super().__init__(scene, num_envs)
-        if not (isinstance(workers, (int, np.integer)) and 1 <= workers):
+        if not (isinstance(workers, (int, np.integer)) and workers >= 1):
             raise SimulationError(f"workers must be a positive integer, got {workers!r}")
         workers = min(int(workers), self.num_envs)
         self.name = name
@@ -143,7 +139,7 @@ class WorkerBatch(Backend):
 
     def _apply_terrain_params(self, ids: np.ndarray) -> None:
         ids = np.asarray(ids, dtype=int)
-        self._all("terrain", [None if p is None else
+        self._all("set_terrain_params", [None if p is None else
                               (p[1], self.friction[ids[p[0]]], self.shift[ids[p[0]]],
                                self.amplitude_scale[ids[p[0]]]) for p in self._local(ids)])
 

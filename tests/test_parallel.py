@@ -84,3 +84,6 @@ def test_env_with_workers_gives_the_same_episode():
 def test_num_workers_must_be_positive():
     with pytest.raises(ValueError, match="num_workers"):
         EnvConfig(num_workers=0)
+    for bad in (0, -2, 1.5):
+        with pytest.raises(SimulationError, match="workers must be a positive integer"):
+            make_backend("pybullet", Scene(load_robot("simple")), 2, workers=bad)

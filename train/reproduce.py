@@ -267,9 +267,12 @@ def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> 
     for name, run in policies.items():
         if name.startswith("goal"):
             for backend in rc.backends:
-                _say(f"engines: {name} on the {rc.goal_terrains} held-out terrains, {backend}")
-                r = evaluate(run, backend=backend, episodes=rc.goal_terrains, terrains=goal["terrains"],
-                             stochastic=True, seed=0)
+                if backend == "mujoco" and Path(run) == Path(goal["run_dir"]):
+                    r = goal["policy"]  # part 3 made this very evaluation
+                else:
+                    _say(f"engines: {name} on the {rc.goal_terrains} held-out terrains, {backend}")
+                    r = evaluate(run, backend=backend, episodes=rc.goal_terrains, terrains=goal["terrains"],
+                                 stochastic=True, seed=0)
                 heldout[f"{name}|{backend}"] = {"successes": r["successes"], "episodes": r["episodes"],
                                                 "fell_rate": r["fell_rate"]}
     return {"policies": {k: str(v) for k, v in policies.items()}, "matrix": matrix, "sweep": sweep,
