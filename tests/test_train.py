@@ -133,6 +133,25 @@ def test_evaluation_is_reproducible(ss_run):
         assert np.isfinite(a[key])
 
 
+def test_stochastic_evaluation_does_not_depend_on_torch_global_stream(ss_run):
+    # reproduce evaluates right after training in the same process: a sampled
+    # policy must not inherit whatever torch's global random stream holds then
+    import torch
+
+    from skatesim.train.evaluate import evaluate
+
+    torch.manual_seed(1)
+    a = evaluate(ss_run, episodes=2, seed=5, stochastic=True)
+    torch.manual_seed(2)
+    torch.rand(1000)
+    state = torch.get_rng_state()
+    b = evaluate(ss_run, episodes=2, seed=5, stochastic=True)
+    assert torch.equal(torch.get_rng_state(), state)  # the global stream is left as it was
+    assert a["per_episode"] == b["per_episode"]
+    c = evaluate(ss_run, episodes=2, seed=6, stochastic=True)
+    assert c["per_episode"] != a["per_episode"]  # the seed does pick the samples
+
+
 def test_video_is_written_with_non_blank_frames(ss_run, tmp_path):
     import imageio.v2 as imageio
 

@@ -75,9 +75,23 @@ def summarise(episodes: list[Episode], task: str) -> dict:
     return out
 
 
-def policy_controller(policy, stochastic: bool):
+def policy_controller(policy, stochastic: bool, seed: int = 0):
+    """Sampled actions come from a torch random stream of the controller's own,
+    seeded by ``seed``: an evaluation gives the same episodes whatever ran before
+    it in the process (training, other evaluations), and leaves torch's global
+    stream as it found it."""
+    if not stochastic:
+        return lambda env, obs, t: ("actions", policy.act(obs, stochastic=False))
+    import torch
+
+    stream = [torch.Generator().manual_seed(int(seed)).get_state()]
+
     def control(env, obs, t):
-        return "actions", policy.act(obs, stochastic=stochastic)
+        with torch.random.fork_rng(devices=[]):
+            torch.set_rng_state(stream[0])
+            a = policy.act(obs, stochastic=True)
+            stream[0] = torch.get_rng_state()
+        return "actions", a
     return control
 
 
@@ -136,7 +150,7 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
 
         vec = SkateVecEnv(cfg_k, terrain=ter)
         policy, _ = load_policy(path, env=vec) if policy is None else (policy, None)
-        eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic))
+        eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic, seed=cfg_k.seed))
         all_eps += eps
         vec.close()
     out = {"checkpoint": str(path), "backend": backend, "system": policy.config.env.system,

@@ -39,7 +39,9 @@ def load_policy(checkpoint, env: SkateVecEnv | None = None, **env_overrides) -> 
     if env is None:
         env = SkateVecEnv(cfg.env.replace(**env_overrides))
     check_compatible(meta, env.num_obs, env.num_actions)
-    with contextlib.redirect_stdout(io.StringIO()):
+    # the random initial weights are overwritten below: drawing them must not move
+    # the caller's torch random stream
+    with contextlib.redirect_stdout(io.StringIO()), torch.random.fork_rng(devices=[]):
         runner = SkateRunner(env, cfg, None)
     runner.alg.load(ckpt, {"actor": True, "critic": True, "optimizer": False, "iteration": False}, True)
     model = runner.get_inference_policy()

@@ -204,7 +204,7 @@ def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
 
     ck = latest_checkpoint(Path(straight["runs"][f"fs-cs-table_s{rc.seeds[0]}"]["run_dir"]))
     policy, vec = load_policy(ck, num_envs=1, seed=5)
-    _, trace = run_episodes(vec.core, policy_controller(policy, stochastic=True), record_skates=True)
+    _, trace = run_episodes(vec.core, policy_controller(policy, stochastic=True, seed=5), record_skates=True)
     vec.close()
     gait = run_openloop("fs-cs", "mujoco", 750, record=True)
     t = np.array(trace["t"])

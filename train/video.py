@@ -21,7 +21,7 @@ def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 
 
         policy, vec = load_policy(checkpoint_path(checkpoint), num_envs=1, backend=backend, seed=seed)
         env = vec.core
-        control = policy_controller(policy, stochastic)
+        control = policy_controller(policy, stochastic, seed=seed)
     else:
         env = SkateBatchEnv(EnvConfig(system=system, backend=backend, num_envs=1, seed=seed))
         control = gait_controller()
