@@ -72,3 +72,24 @@ def smallest_step(robot: Robot, skate: int, target_a, q_a, target_b, q_b, step: 
     for chunk in np.array_split(ca, max(1, len(ca) // 500)):
         best = min(best, float(np.abs(chunk[:, None, :] - cb[None]).max(-1).min()))
     return best - step
+
+
+def radial_solution(robot: Robot, skate: int, offset, q_nominal, substeps: int = 60) -> np.ndarray:
+    """Another redundancy resolution, for comparison with skatesim.ik's: walk the
+    straight segment from the nominal skate target to ``nominal + offset`` in
+    ``substeps`` equal steps, each a minimum-norm Newton projection from the
+    previous solution (resolved rate: no self-motion is added on the way).
+    A function of the target alone, so it could fill a table; it does not
+    resolve toward the nominal pose, it drifts from it as little as each step
+    allows. ``q_nominal``: the limb's solution at the nominal target (offset 0).
+    Returns the limb's 7 joints, reaching the target to 1e-9."""
+    kin = _kinematics(robot)
+    consts = kin.consts.take(np.array([skate]))
+    start = kin.nominal_states[skate]
+    q = np.asarray(q_nominal, dtype=float)
+    offset = np.asarray(offset, dtype=float)
+    for k in range(1, substeps + 1):
+        q, err = _project(kin, consts, q, start + offset * k / substeps)
+    if err > 1e-9:
+        raise RuntimeError(f"radial walk lost the target (error {err:.2e}) at offset {offset}")
+    return q

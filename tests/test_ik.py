@@ -243,6 +243,22 @@ def test_wide_box_worst_fine_step_is_beyond_any_ik(robot):
     assert ours < 1.4 * bound, (ours, bound)
 
 
+def test_radial_resolution_reaches_its_target_and_starts_at_the_nominal_solution(robot):
+    from skatesim.ik import _task_error
+    from skatesim.redundancy import radial_solution
+
+    ik = FunctionIK(robot, SkateBox.wide(), tol=1e-12)
+    kin = ik.kin
+    q_nom = ik.solve_limbs(kin.nominal_states[None])[0]
+    s, off = 1, np.array([0.08, -0.1, -0.05, 0.2])
+    np.testing.assert_allclose(radial_solution(robot, s, np.zeros(4), q_nom[s]), q_nom[s], atol=1e-12)
+    q = radial_solution(robot, s, off, q_nom[s])
+    R, p, _ = kin.jacobian(q[None], kin.consts.take(np.array([s])))
+    assert np.abs(_task_error((kin.nominal_states[s] + off)[None], R, p)).max() < 1e-9
+    ours = ik.solve_limbs((kin.nominal_states + off)[None])[0][s]
+    assert np.abs(q - ours).max() > 1e-3  # a different point of the same self-motion
+
+
 # -- the three modes agree -----------------------------------------------------------
 
 def serpentine(box: SkateBox) -> np.ndarray:
