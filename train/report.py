@@ -227,7 +227,7 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
     else:
         L.append(PENDING)
     _section_claims(L, final, tr, goal_counts, rc)
-    _section_goals(L, final, goal_counts, results.get("engines"), timings, rc)
+    _section_goals(L, final, goal_counts, results.get("engines"), timings, rc, results.get("goal"))
     path = out / "report.md"
     path.write_text("\n".join(L) + "\n")
     return path
@@ -341,12 +341,15 @@ def engine_success_loss(eng: dict, backends) -> dict[str, float]:
     return out
 
 
-def _section_goals(L, final, goal_counts, eng, timings, rc) -> None:
+def _section_goals(L, final, goal_counts, eng, timings, rc, goal=None) -> None:
     """The project's own targets for this reproduction, met or not."""
     L += ["", "## Project goals for the full run", "", "| goal | measured | met? |", "| --- | --- | --- |"]
     if goal_counts is not None:
         ps, gs, n = goal_counts
-        L.append(f"| policy reaches the goal in >= 85 of 100, gait far below | {ps} vs {gs} of {n} | "
+        det = (goal or {}).get("policy_deterministic")
+        shown = f"{ps} (deterministic {det['successes']})" if det else f"{ps}"
+        L.append(f"| policy reaches the goal in >= 85 of 100 (stochastic, as the paper), gait far below | "
+                 f"{shown} vs {gs} of {n} | "
                  f"{'yes' if ps >= 0.85 * n else 'no'} |")
     js = final.get("fs-js", (math.nan,))[0]
     cs = {g: final[g][0] for g in ("ss", "fs-cs (table)") if g in final}
