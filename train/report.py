@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,9 @@ def _mean_std(runs: list[dict], key: str) -> tuple[np.ndarray, np.ndarray, np.nd
     n = min(len(r["curve"]["env_steps"]) for r in runs)
     x = runs[0]["curve"]["env_steps"][:n]
     ys = np.stack([r["curve"][key][:n] for r in runs])
-    with np.errstate(invalid="ignore"):
+    # iterations before any run finished an episode are NaN in every run: a gap in the curve
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
         return x, np.nanmean(ys, axis=0), np.nanstd(ys, axis=0)
 
 
