@@ -5,7 +5,8 @@
 
 Builds the wide-box table at eps 0.01 (21 x 21 x 21 x 61 targets per skate,
 about two minutes here; cached on disk), prints per lattice axis the largest
-per-joint step and the share of neighbour pairs above 0.05 rad, then for the
+per-joint step and the share of neighbour pairs above 0.05 rad (and the largest
+step with |y| <= 0.05 m), then for the
 worst pairs and a random sample of the pairs above 0.05 the lower bound that
 any solution of the same family must take (skatesim.redundancy.smallest_step).
 With ``--radial`` it also takes, at the same pairs and at random pairs along
@@ -43,6 +44,12 @@ def main() -> None:
         out["axes"][name] = {"worst_rad": float(d.max()), "share_above_limit": float((d > LIMIT).mean())}
         print(f"{name:>3}: worst step {d.max():.4f} rad, {100 * (d > LIMIT).mean():.2f} % of pairs above {LIMIT}",
               flush=True)
+    ys = offsets[0, :, 0, 0, 1]
+    narrow = Q[:, :, np.abs(ys) <= 0.05 + 1e-9]
+    out["y_within_0.05_worst_rad"] = {name: float(np.abs(np.diff(narrow, axis=axis)).max())
+                                      for axis, name in enumerate(("x", "y", "z", "phi"), start=1)}
+    print("with |y| <= 0.05 m: worst step " + ", ".join(f"{k} {v:.4f}" for k, v in
+                                                        out["y_within_0.05_worst_rad"].items()) + " rad", flush=True)
     d = np.abs(np.diff(Q, axis=2)).max(-1)  # y: the axis with most pairs above the limit
     above = np.argwhere(d > LIMIT)
     rng = np.random.default_rng(0)
