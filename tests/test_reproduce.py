@@ -36,6 +36,9 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     assert len(engines["heldout"]) == 4  # 2 goal policies x 2 engines on part 3's terrains
     assert all(v["episodes"] == 2 for v in engines["heldout"].values())
     assert "held-out terrains" in report
+    goal_row = next(r for r in report.splitlines() if r.startswith("| policy reaches the goal in >= 85"))
+    det = json.loads((out / "parts" / "goal.json").read_text())["policy_deterministic"]["successes"]
+    assert f"(deterministic {det})" in goal_row
     # a report of the parts finished so far, running nothing
     (out / "parts" / "engines.json").unlink()
     assert main(["reproduce", "--smoke", "--out", str(out), "--report-only"]) == 0
