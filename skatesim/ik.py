@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import tempfile
 from dataclasses import dataclass
@@ -66,6 +67,9 @@ __all__ = ["SkateKinematics", "SkateIK", "IKResult", "SkateBox", "SkateIKMode", 
 MODES = ("function", "table", "cache")
 DIM_NAMES = ("x", "y", "z", "phi")
 TABLE_FORMAT = 2  # bump when the solution definition changes (invalidates disk tables)
+STALE_CHECK_POINTS = 32  # lattice points per skate re-solved when a table is loaded from disk
+
+log = logging.getLogger("skatesim.ik")
 LATTICE_TOL = 1e-6  # in lattice units: how far off a multiple of eps a ref may be
 
 
@@ -702,6 +706,13 @@ class TableIK(SkateIKMode):
         self.path = self.cache_dir / f"ik_table_{robot.name}_{self.key}.npz"
         self.loaded_from_disk = False
         self.table = self._load()
+        if self.table is not None and not self._solver_agrees(solver):
+            # the key covers the description and settings, not the code: an IK whose
+            # solution definition changed without a TABLE_FORMAT bump would otherwise
+            # be served from an old table
+            log.warning("IK table %s was not built by this IK (spot check of %d points per skate "
+                        "moved them); rebuilding it", self.path, STALE_CHECK_POINTS)
+            self.table, self.loaded_from_disk = None, False
         if self.table is None:
             self.table = build_table(robot, self.box, solver)
             self._save()
@@ -721,6 +732,18 @@ class TableIK(SkateIKMode):
             return None
         self.loaded_from_disk = True
         return q
+
+    def _solver_agrees(self, solver: SkateIK, tol: float = 1e-6) -> bool:
+        """Seeded sample of lattice points: the current solver, started at the
+        stored solutions, must leave them where they are (they solve its conditions)."""
+        S, J = self.kin.n_skates, self.kin.n_joints
+        flat = self.table.reshape(S, -1, J)
+        rng = np.random.default_rng(0)
+        idx = rng.integers(flat.shape[1], size=(STALE_CHECK_POINTS, S))
+        q0 = flat[np.arange(S)[None, :], idx]  # (P, S, J)
+        targets = self.box.offsets().reshape(-1, 4)[idx] + self.kin.nominal_states
+        q = solver.solve(targets, q0, max_iters=20).q
+        return bool(np.abs(q - q0).max() < tol)
 
     def _save(self) -> None:
         """Atomic write (temp file + rename), so concurrent builders never see half a table."""

@@ -400,6 +400,24 @@ def test_table_is_cached_on_disk(robot, table, cache_dir, monkeypatch, tmp_path)
     assert TableIK(robot).loaded_from_disk
 
 
+def test_table_from_another_ik_is_rebuilt_not_served(robot, table, monkeypatch, tmp_path, caplog):
+    # same key (description, box, settings) but solutions of another redundancy
+    # resolution: what a code change without a TABLE_FORMAT bump would leave on disk
+    monkeypatch.setenv("SKATESIM_CACHE", str(tmp_path))
+    fresh = TableIK(robot)
+    stale = np.array(fresh.table)
+    kin = fresh.kin
+    _, _, J = kin.jacobian(np.moveaxis(stale, 0, -2))  # chains want (..., skate, joint)
+    null = np.moveaxis(np.linalg.svd(J)[2][..., -1, :], -2, 0)
+    moved = stale + 0.05 * null  # along the self-motion: still near the targets, not our solutions
+    np.savez(fresh.path, q=moved, key=np.array(fresh.key), box=np.array("{}"))
+    with caplog.at_level("WARNING", logger="skatesim.ik"):
+        again = TableIK(robot)
+    assert not again.loaded_from_disk and "rebuilding" in caplog.text
+    assert np.array_equal(again.table, table.table)
+    assert TableIK(robot).loaded_from_disk  # the rebuilt table replaced the stale file
+
+
 def test_function_state_and_reset(robot):
     fun = FunctionIK(robot)
     nom = fun.nominal
