@@ -135,3 +135,15 @@ if __name__ == "__main__":
     sizes = [p.stat().st_size for p in logs]
     time.sleep(4)  # an iteration here takes about a second: a live orphan would have logged more
     assert [p.stat().st_size for p in logs] == sizes, "a training job outlived its parent"
+
+
+def test_goal_failures_are_counted_by_how_they_end():
+    from skatesim.train.report import failure_breakdown
+
+    def ep(x, y=0.0, length=1000, fell=False, success=False):
+        return {"end_position": [x, y, 0.8], "length": length, "fell": fell, "success": success}
+
+    eps = [ep(5.0, 0.05, length=240, success=True), ep(7.2), ep(6.0, fell=True, length=300), ep(1.0),
+           ep(5.1, 0.6)]
+    assert failure_breakdown(eps, 1000) == {"failures": 4, "fell": 1, "timed_out": 3, "past": 2, "short": 1,
+                                            "beside": 1}

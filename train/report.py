@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.envs.config import EnvConfig
+
 SYSTEM_LABEL = {"ss": "SS", "fs-cs": "FS in CS", "fs-js": "FS in JS"}
 
 
@@ -94,13 +96,14 @@ def _fig_goal(goal, out: Path) -> str:
         n = goal[key].get("successes", 0)
         ax.scatter(ends[:, 0], ends[:, 1], s=14, color=color, alpha=0.7,
                    label=f"{label}: {n}/{len(ends)} successes")
-    ax.add_patch(plt.Circle((5, 0), 0.2, fill=False, color="k"))
+    cfg = EnvConfig.for_task("skate-to-goal")
+    ax.add_patch(plt.Circle(cfg.goal, cfg.success_radius, fill=False, color="k"))
     ax.plot([0], [0], "k^", label="start")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=8)
-    ax.set_title("skate to goal (5, 0): end positions")
+    ax.set_title(f"skate to goal ({cfg.goal[0]:g}, {cfg.goal[1]:g}): end positions")
     fig.tight_layout()
     fig.savefig(out / "goal_end_positions.png", dpi=120)
     plt.close(fig)
@@ -269,7 +272,29 @@ def _section_goal(L, goal, rc, out) -> tuple[int, int, int]:
     if det:
         L.insert(len(L) - 1, f"| learned fs-cs policy, deterministic (its mode) | {det['successes']}/{det['episodes']} "
                              f"| {det['mean_return']:.2f} | {det['fell_rate']:.2f} |")
+    L += ["", "How the failures end (x measured along the start-goal line):", "",
+          "| controller | failures | fell | timed out | ended past the goal | ended short of it | ended beside it |",
+          "| --- | --- | --- | --- | --- | --- | --- |"]
+    for key, label in (("policy", "learned fs-cs policy"), ("policy_deterministic", "learned, deterministic"),
+                       ("gait", "open-loop gait")):
+        if key in goal:
+            f = failure_breakdown(goal[key]["per_episode"], rc.episode_length)
+            L.append(f"| {label} | {f['failures']} | {f['fell']} | {f['timed_out']} | {f['past']} | "
+                     f"{f['short']} | {f['beside']} |")
     return ps, gs, n
+
+
+def failure_breakdown(episodes: list[dict], episode_length: int) -> dict:
+    """Unsuccessful skate-to-goal episodes by how they ended: fell or ran out of
+    time, and where the body stopped relative to the goal circle."""
+    cfg = EnvConfig.for_task("skate-to-goal")
+    gx, r = cfg.goal[0], cfg.success_radius
+    failed = [e for e in episodes if not e["success"]]
+    x = np.array([e["end_position"][0] for e in failed])
+    return {"failures": len(failed), "fell": sum(bool(e["fell"]) for e in failed),
+            "timed_out": sum(e["length"] >= episode_length and not e["fell"] for e in failed),
+            "past": int((x > gx + r).sum()), "short": int((x < gx - r).sum()),
+            "beside": int((np.abs(x - gx) <= r).sum())}
 
 
 def _section_engines(L, eng, rc, out) -> None:
