@@ -198,11 +198,16 @@ class Backend(ABC):
         self.close()
 
 
+def check_workers(workers) -> int:
+    if not (isinstance(workers, (int, np.integer)) and workers >= 1):
+        raise SimulationError(f"workers must be a positive integer, got {workers!r}")
+    return int(workers)
+
+
 def make_backend(name: str, scene: Scene, num_envs: int, workers: int = 1, **kwargs) -> Backend:
     """Pick an engine by name: 'mujoco' or 'pybullet'. ``workers`` > 1 spreads the
     environments over that many processes (:class:`~skatesim.backends.parallel.WorkerBatch`)."""
-    if not (isinstance(workers, (int, np.integer)) and workers >= 1):
-        raise SimulationError(f"workers must be a positive integer, got {workers!r}")
+    check_workers(workers)
     if min(workers, num_envs) > 1:
         from skatesim.backends.parallel import WorkerBatch
         return WorkerBatch(name, scene, num_envs, workers=workers, **kwargs)

@@ -20,7 +20,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from skatesim.backends.base import Backend, BatchState, SimulationError, make_backend
+from skatesim.backends.base import Backend, BatchState, SimulationError, check_workers, make_backend
 from skatesim.description import Scene
 
 
@@ -65,9 +65,7 @@ class WorkerBatch(Backend):
 
     def __init__(self, name: str, scene: Scene, num_envs: int, workers: int = 2, **kwargs):
         super().__init__(scene, num_envs)
-        if not (isinstance(workers, (int, np.integer)) and workers >= 1):
-            raise SimulationError(f"workers must be a positive integer, got {workers!r}")
-        workers = min(int(workers), self.num_envs)
+        workers = min(check_workers(workers), self.num_envs)
         self.name = name
         bounds = np.linspace(0, self.num_envs, workers + 1).round().astype(int)
         self._slices = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]

@@ -29,11 +29,10 @@ def by_amplitude(result: dict, amplitudes: np.ndarray, edges: np.ndarray) -> lis
 
 
 def main() -> None:
-    from skatesim.envs.config import EnvConfig
-    from skatesim.terrain import generate_terrain_set, load_terrain_set
+    from skatesim.terrain import load_terrain_set
     from skatesim.train.config import TrainConfig
     from skatesim.train.evaluate import evaluate
-    from skatesim.train.reproduce import ReproduceConfig
+    from skatesim.train.reproduce import ReproduceConfig, goal_env_config, heldout_terrain_set
     from skatesim.train.runner import latest_checkpoint, train
 
     rc = ReproduceConfig()
@@ -50,9 +49,7 @@ def main() -> None:
     args = ap.parse_args()
     out = Path(args.out)
     lo, hi = args.amplitude
-    env = EnvConfig.for_task("skate-to-goal", system="fs-cs", ik_mode="table", num_envs=rc.num_envs,
-                             episode_length=rc.episode_length, terrain_amplitude=max(hi, 1e-6),
-                             terrain_amplitude_range=(lo, hi))
+    env = goal_env_config(rc, "mujoco").replace(terrain_amplitude=max(hi, 1e-6), terrain_amplitude_range=(lo, hi))
     run = out / "fs-cs_mujoco"
     print(f"training fs-cs skate-to-goal, amplitude [{lo}, {hi}] m per episode, {args.steps:,} steps", flush=True)
     t0 = time.perf_counter()
@@ -60,10 +57,7 @@ def main() -> None:
                     resume=latest_checkpoint(run) is not None, label="goal-range")
     train_s = time.perf_counter() - t0
 
-    index = Path(args.terrains) / "index.json" if args.terrains else out / "terrains" / "index.json"
-    if not index.is_file():
-        generate_terrain_set(index.parent, rc.goal_terrains, rc.goal_terrain_seed, amplitude=(0.0, 0.2),
-                             friction=(0.5, 1.0), mesh_format="obj")
+    index = heldout_terrain_set(Path(args.terrains) if args.terrains else out / "terrains", rc)
     amps = np.array([t.amplitude for t in load_terrain_set(index)[:args.episodes]])
     edges = np.linspace(0.0, 0.2, 5)
     result = {"train_amplitude_range": [lo, hi], "steps": summary["env_steps"],

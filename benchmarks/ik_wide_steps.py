@@ -75,7 +75,7 @@ def main() -> None:
 
 def compare_radial(robot, ik, picks, d_y, rng, per_axis: int = 40) -> dict:
     Q, offsets = ik.table, ik.box.offsets()
-    center = tuple(int(k) for k in np.argwhere(np.all(np.abs(offsets) < 1e-12, axis=-1))[0])
+    center = tuple(int(c) for c in -ik.box.k_lo)  # the nominal target's lattice index
 
     def radial(s, idx):
         return radial_solution(robot, int(s), offsets[tuple(idx)], Q[(int(s),) + center])

@@ -68,9 +68,9 @@ MODES = ("function", "table", "cache")
 DIM_NAMES = ("x", "y", "z", "phi")
 TABLE_FORMAT = 2  # bump when the solution definition changes (invalidates disk tables)
 STALE_CHECK_POINTS = 32  # lattice points per skate re-solved when a table is loaded from disk
+LATTICE_TOL = 1e-6  # in lattice units: how far off a multiple of eps a ref may be
 
 log = logging.getLogger("skatesim.ik")
-LATTICE_TOL = 1e-6  # in lattice units: how far off a multiple of eps a ref may be
 
 
 # ---------------------------------------------------------------------------

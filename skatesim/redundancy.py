@@ -83,6 +83,8 @@ def radial_solution(robot: Robot, skate: int, offset, q_nominal, substeps: int =
     resolve toward the nominal pose, it drifts from it as little as each step
     allows. ``q_nominal``: the limb's solution at the nominal target (offset 0).
     Returns the limb's 7 joints, reaching the target to 1e-9."""
+    if not (isinstance(substeps, int) and substeps >= 1):
+        raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
     kin = _kinematics(robot)
     consts = kin.consts.take(np.array([skate]))
     start = kin.nominal_states[skate]

@@ -257,6 +257,8 @@ def test_radial_resolution_reaches_its_target_and_starts_at_the_nominal_solution
     assert np.abs(_task_error((kin.nominal_states[s] + off)[None], R, p)).max() < 1e-9
     ours = ik.solve_limbs((kin.nominal_states + off)[None])[0][s]
     assert np.abs(q - ours).max() > 1e-3  # a different point of the same self-motion
+    with pytest.raises(ValueError, match="substeps"):
+        radial_solution(robot, s, off, q_nom[s], substeps=0)
 
 
 # -- the three modes agree -----------------------------------------------------------

@@ -138,6 +138,7 @@ if __name__ == "__main__":
 
 
 def test_goal_failures_are_counted_by_how_they_end():
+    from skatesim.envs.config import EnvConfig
     from skatesim.train.report import failure_breakdown
 
     def ep(x, y=0.0, length=1000, fell=False, success=False):
@@ -145,5 +146,6 @@ def test_goal_failures_are_counted_by_how_they_end():
 
     eps = [ep(5.0, 0.05, length=240, success=True), ep(7.2), ep(6.0, fell=True, length=300), ep(1.0),
            ep(5.1, 0.6)]
-    assert failure_breakdown(eps, 1000) == {"failures": 4, "fell": 1, "timed_out": 3, "past": 2, "short": 1,
+    cfg = EnvConfig.for_task("skate-to-goal", episode_length=1000)  # goal (5, 0), radius 0.2
+    assert failure_breakdown(eps, cfg) == {"failures": 4, "fell": 1, "timed_out": 3, "past": 2, "short": 1,
                                             "beside": 1}

@@ -88,7 +88,13 @@ def _fig_curves(groups, transfer, out: Path) -> list[str]:
     return figs
 
 
-def _fig_goal(goal, out: Path) -> str:
+def _goal_env(rc) -> EnvConfig:
+    from skatesim.train.reproduce import goal_env_config
+
+    return goal_env_config(rc, "mujoco")
+
+
+def _fig_goal(goal, out: Path, rc) -> str:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 5))
     for key, color, label in (("policy", "tab:blue", "learned fs-cs policy"), ("gait", "tab:orange", "open-loop gait")):
@@ -96,7 +102,7 @@ def _fig_goal(goal, out: Path) -> str:
         n = goal[key].get("successes", 0)
         ax.scatter(ends[:, 0], ends[:, 1], s=14, color=color, alpha=0.7,
                    label=f"{label}: {n}/{len(ends)} successes")
-    cfg = EnvConfig.for_task("skate-to-goal")
+    cfg = _goal_env(rc)
     ax.add_patch(plt.Circle(cfg.goal, cfg.success_radius, fill=False, color="k"))
     ax.plot([0], [0], "k^", label="start")
     ax.set_xlabel("x (m)")
@@ -258,7 +264,7 @@ def _section_straight(L, results, out) -> dict:
 
 
 def _section_goal(L, goal, rc, out) -> tuple[int, int, int]:
-    goal_fig = _fig_goal(goal, out)
+    goal_fig = _fig_goal(goal, out, rc)
     ps, gs = goal["policy"].get("successes", 0), goal["gait"].get("successes", 0)
     n = goal["policy"]["episodes"]
     L += [f"![{goal_fig}]({goal_fig})", "",
@@ -278,21 +284,20 @@ def _section_goal(L, goal, rc, out) -> tuple[int, int, int]:
     for key, label in (("policy", "learned fs-cs policy"), ("policy_deterministic", "learned, deterministic"),
                        ("gait", "open-loop gait")):
         if key in goal:
-            f = failure_breakdown(goal[key]["per_episode"], rc.episode_length)
+            f = failure_breakdown(goal[key]["per_episode"], _goal_env(rc))
             L.append(f"| {label} | {f['failures']} | {f['fell']} | {f['timed_out']} | {f['past']} | "
                      f"{f['short']} | {f['beside']} |")
     return ps, gs, n
 
 
-def failure_breakdown(episodes: list[dict], episode_length: int) -> dict:
-    """Unsuccessful skate-to-goal episodes by how they ended: fell or ran out of
-    time, and where the body stopped relative to the goal circle."""
-    cfg = EnvConfig.for_task("skate-to-goal")
+def failure_breakdown(episodes: list[dict], cfg: EnvConfig) -> dict:
+    """Unsuccessful skate-to-goal episodes (run in ``cfg``) by how they ended: fell or
+    ran out of time, and where the body stopped relative to the goal circle."""
     gx, r = cfg.goal[0], cfg.success_radius
     failed = [e for e in episodes if not e["success"]]
     x = np.array([e["end_position"][0] for e in failed])
     return {"failures": len(failed), "fell": sum(bool(e["fell"]) for e in failed),
-            "timed_out": sum(e["length"] >= episode_length and not e["fell"] for e in failed),
+            "timed_out": sum(e["length"] >= cfg.episode_length and not e["fell"] for e in failed),
             "past": int((x > gx + r).sum()), "short": int((x < gx - r).sum()),
             "beside": int((np.abs(x - gx) <= r).sum())}
 

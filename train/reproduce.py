@@ -173,26 +173,36 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
             "run_dir": str(out / "transfer" / "ss_to_fs-cs"), "final_mean_return": s["mean_return"]}
 
 
-def _goal_cfg(rc: ReproduceConfig, backend: str) -> EnvConfig:
+def goal_env_config(rc: ReproduceConfig, backend: str) -> EnvConfig:
+    """Part 3's (and part 5's) skate-to-goal training environment: the paper's terrain."""
     return EnvConfig.for_task("skate-to-goal", system="fs-cs", ik_mode="table", backend=backend,
                               num_envs=rc.num_envs, episode_length=rc.episode_length)
 
 
-def part_goal(out: Path, rc: ReproduceConfig) -> dict:
+def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
+    """Part 3's evaluation terrains (amplitude [0, 0.2] m, mu [0.5, 1], seeds unused in
+    training), made in ``directory`` unless already there; returns its index.json."""
     from skatesim.terrain import generate_terrain_set
+
+    index = Path(directory) / "index.json"
+    if not index.is_file():
+        generate_terrain_set(index.parent, rc.goal_terrains, rc.goal_terrain_seed, amplitude=(0.0, 0.2),
+                             friction=(0.5, 1.0), mesh_format="obj")
+    return index
+
+
+def part_goal(out: Path, rc: ReproduceConfig) -> dict:
     from skatesim.train.evaluate import evaluate, evaluate_gait
 
     _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps")
     run = out / "goal" / "fs-cs_mujoco"
-    s = _train_run(run, TrainConfig(env=_goal_cfg(rc, "mujoco"), total_steps=rc.goal_steps, seed=0, save_interval=25))
-    index = out / "goal" / "terrains" / "index.json"
-    if not index.is_file():
-        generate_terrain_set(index.parent, rc.goal_terrains, rc.goal_terrain_seed, amplitude=(0.0, 0.2),
-                             friction=(0.5, 1.0), mesh_format="obj")
+    s = _train_run(run, TrainConfig(env=goal_env_config(rc, "mujoco"), total_steps=rc.goal_steps, seed=0,
+                                    save_interval=25))
+    index = heldout_terrain_set(out / "goal" / "terrains", rc)
     _say(f"goal: evaluating policy and open-loop gait on {rc.goal_terrains} held-out terrains")
     pol = evaluate(run, episodes=rc.goal_terrains, terrains=index, stochastic=True, seed=0)  # as the paper
     det = evaluate(run, episodes=rc.goal_terrains, terrains=index, stochastic=False, seed=0)  # its mode
-    gait = evaluate_gait(_goal_cfg(rc, "mujoco").replace(seed=0), episodes=rc.goal_terrains, terrains=index)
+    gait = evaluate_gait(goal_env_config(rc, "mujoco").replace(seed=0), episodes=rc.goal_terrains, terrains=index)
     return {"run_dir": str(run), "train_wall_clock_s": s["wall_clock_s"], "terrains": str(index),
             "policy": pol, "policy_deterministic": det, "gait": gait}
 
@@ -240,7 +250,7 @@ def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> 
             continue
         _say(f"engines: fs-cs skate-to-goal trained on {backend}")
         d = out / "engines" / name
-        _train_run(d, TrainConfig(env=_goal_cfg(rc, backend).replace(**workers(backend)),
+        _train_run(d, TrainConfig(env=goal_env_config(rc, backend).replace(**workers(backend)),
                                   total_steps=rc.engine_goal_steps, save_interval=25))
         policies[name] = d
     matrix = {}
