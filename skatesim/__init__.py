@@ -14,16 +14,6 @@ __version__ = "0.1.0"
 # needs EGL (or OSMesa). Set before any backend imports mujoco.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
-# In a source checkout the sibling folders (backends/, robots/, terrain/, train/)
-# are the subpackages skatesim.backends, ... (the build maps them so). When
-# skatesim is imported straight from the checkout (the repo root on sys.path),
-# let the package search the root too so the same names resolve.
-_root = _os.path.dirname(_os.path.dirname(_os.path.abspath(__file__)))
-if _os.path.isfile(_os.path.join(_root, "pyproject.toml")) and _os.path.isdir(
-    _os.path.join(_root, "backends")
-):
-    __path__.append(_root)  # type: ignore[name-defined]
-
 GYM_IDS: dict[str, dict] = {}
 
 
