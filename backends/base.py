@@ -6,6 +6,7 @@ state out, as plain numpy arrays in the description's order.
 """
 from __future__ import annotations
 
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
 
@@ -37,9 +38,11 @@ class BatchState:
     self_contact: np.ndarray  # (N,) two bodies of the robot touched
 
     def copy(self) -> "BatchState":
+        """A deep copy (every array copied)."""
         return BatchState(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
 
     def subset(self, idx) -> "BatchState":
+        """The state of the environments ``idx`` (numpy indexing)."""
         return BatchState(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
 
 
@@ -61,7 +64,16 @@ def pd_torque(ref, q, qd, kp, kd, tau_max):
 
 
 class Backend(ABC):
-    """N environments of one scene. Subclasses: MujocoBatch, PybulletBatch."""
+    """N environments of one scene: the contract every engine implements.
+
+    A subclass sets ``name`` and implements the abstract methods: ``_reset``,
+    ``_step``, ``_apply_terrain_params`` (the base class validates the
+    arguments first and keeps servo references and terrain parameters),
+    ``state``, and the probes ``ray_heights``, ``site_poses`` and
+    ``mass_properties``. Env ids reach a subclass already checked: a batch of
+    ids through :meth:`_ids`, one id through :meth:`env_index`. Subclasses:
+    MujocoBatch, PybulletBatch, WorkerBatch.
+    """
 
     name: str = ""
 
@@ -84,20 +96,44 @@ class Backend(ABC):
         self.friction = np.full(self.num_envs, scene.terrain.friction)
         self.shift = np.zeros((self.num_envs, 2))
         self.amplitude_scale = np.ones(self.num_envs)
+        # what benchmarks read instead of wrapping _step: the servo references of the last
+        # control step (N, decimation, n_actuators) and the wall time spent in physics
+        self.last_references: np.ndarray | None = None
+        self.physics_seconds = 0.0
 
     @property
     def num_actuators(self) -> int:
+        """Number of servo-driven joints (columns of the targets)."""
         return len(self.actuated_joint_names)
 
     def _ids(self, env_ids) -> np.ndarray:
+        """Env ids (None: all; a boolean mask; integers) as checked integer indices."""
         ids = np.arange(self.num_envs) if env_ids is None else np.atleast_1d(np.asarray(env_ids))
         if ids.dtype == bool:
             if ids.shape != (self.num_envs,):
                 raise SimulationError(f"boolean env mask must have shape ({self.num_envs},), got {ids.shape}")
             ids = np.flatnonzero(ids)
+        if ids.size and ids.dtype.kind not in "iu":
+            raise SimulationError(f"env ids must be integers, got {np.asarray(env_ids).tolist()!r}")
         if ids.size and (ids.min() < 0 or ids.max() >= self.num_envs):
             raise SimulationError(f"env ids {ids.tolist()} out of range [0, {self.num_envs})")
         return ids.astype(int)
+
+    def env_index(self, env_id) -> int:
+        """One env id, checked: an integer in [0, num_envs) (no negative indexing)."""
+        ids = self._ids(env_id)
+        if ids.size != 1:
+            raise SimulationError(f"expected one env id, got {env_id!r}")
+        return int(ids[0])
+
+    def _site_names(self, names) -> list[str]:
+        """``names`` as a list, each a site of the robot, or SimulationError naming the one that is not."""
+        known = {s.name for b in self.scene.robot.bodies for s in b.sites}
+        names = [names] if isinstance(names, str) else list(names)
+        for n in names:
+            if n not in known:
+                raise SimulationError(f"robot '{self.scene.robot.name}' has no site '{n}'")
+        return names
 
     def _check_targets(self, targets) -> np.ndarray:
         t = np.asarray(targets, dtype=float)
@@ -164,32 +200,53 @@ class Backend(ABC):
     def step(self, targets) -> BatchState:
         """Hold servo targets (N, n_actuators) for ``decimation`` physics steps."""
         t = self._check_targets(targets)
-        refs = slewed_references(self.references, t, self.vmax, self.scene.dt, self.scene.decimation)
+        return self.step_references(
+            slewed_references(self.references, t, self.vmax, self.scene.dt, self.scene.decimation))
+
+    def step_references(self, refs) -> BatchState:
+        """One control step from explicit servo references (N, decimation, n_actuators),
+        one row per physics step, without the slew (benchmarks replay recorded ones)."""
+        refs = np.asarray(refs, dtype=float)
+        want = (self.num_envs, self.scene.decimation, self.num_actuators)
+        if refs.shape != want:
+            raise SimulationError(f"references must have shape {want}, got {refs.shape}")
         self.references = refs[:, -1].copy()
-        return self._step(refs)
+        self.last_references = refs
+        t0 = time.perf_counter()
+        out = self._step(refs)
+        self.physics_seconds += time.perf_counter() - t0
+        return out
 
     @abstractmethod
-    def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel) -> None: ...
+    def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel) -> None:
+        """Put envs ``ids`` (checked) in the given state, one row per id (world frame)."""
 
     @abstractmethod
-    def _step(self, refs: np.ndarray) -> BatchState: ...
+    def _step(self, refs: np.ndarray) -> BatchState:
+        """Run ``refs.shape[1]`` physics steps, the PD law on row k at step k; the new state."""
 
     @abstractmethod
-    def _apply_terrain_params(self, ids: np.ndarray) -> None: ...
+    def _apply_terrain_params(self, ids: np.ndarray) -> None:
+        """Make envs ``ids`` hold ``self.friction``, ``self.shift``, ``self.amplitude_scale``."""
 
     @abstractmethod
-    def state(self) -> BatchState: ...
+    def state(self) -> BatchState:
+        """The current state of all N environments."""
 
     @abstractmethod
     def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
         """Ground height under each (x, y), by a downward ray cast in the engine."""
 
     @abstractmethod
+    def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World (rotation matrix, position) of each named site of env ``env_id``."""
+
+    @abstractmethod
     def mass_properties(self) -> dict[str, tuple[float, np.ndarray]]:
         """Per body: (mass, inertia matrix about the COM in the body frame), read back from the engine."""
 
     def close(self) -> None:
-        pass
+        """Release the engine's resources (clients, thread pools, worker processes)."""
 
     def __enter__(self):
         return self
@@ -199,6 +256,7 @@ class Backend(ABC):
 
 
 def check_workers(workers) -> int:
+    """``workers`` as a positive int, or SimulationError."""
     if not (isinstance(workers, (int, np.integer)) and workers >= 1):
         raise SimulationError(f"workers must be a positive integer, got {workers!r}")
     return int(workers)

@@ -15,7 +15,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from skatesim.backends.base import Backend, BatchState, SimulationError
-from skatesim.backends.mujoco_compile import compile_scene
+from skatesim.backends.mujoco_compile import compile_scene, place_terrain
 from skatesim.description import Scene
 from skatesim.rotations import rotate, rotate_inverse
 
@@ -23,6 +23,8 @@ _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 class MujocoBatch(Backend):
+    """N MuJoCo model copies stepped together by ``mujoco.rollout`` on ``num_threads`` threads."""
+
     name = "mujoco"
 
     def __init__(self, scene: Scene, num_envs: int, num_threads: int | None = None):
@@ -53,13 +55,7 @@ class MujocoBatch(Backend):
         for i in ids:
             m = self.models[i]
             m.geom_friction[c.terrain_geom_id, 0] = self.friction[i]
-            pos = c.terrain_pos0.copy()
-            pos[:2] += self.shift[i]
-            if c.hfield_id >= 0:
-                s = self.amplitude_scale[i]
-                m.hfield_size[c.hfield_id, 2] = max(c.hfield_elevation * s, 1e-9)
-                pos[2] = c.hfield_zmin * s
-            m.geom_pos[c.terrain_geom_id] = pos
+            place_terrain(m, c, self.shift[i], self.amplitude_scale[i])
 
     # -- state -------------------------------------------------------------
     def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel):
@@ -90,6 +86,7 @@ class MujocoBatch(Backend):
         return self.state()
 
     def state(self) -> BatchState:
+        """All environments' state, read from the full-physics state vectors."""
         c = self.compiled
         s = self._state
         qpos = s[:, 1:1 + self._nq]
@@ -110,14 +107,16 @@ class MujocoBatch(Backend):
 
     def data_for(self, env_id: int) -> mujoco.MjData:
         """An MjData holding environment ``env_id``'s current state (forward-computed)."""
-        d = mujoco.MjData(self.models[env_id])
-        mujoco.mj_setState(self.models[env_id], d, self._state[env_id], _FULL)
-        mujoco.mj_forward(self.models[env_id], d)
+        i = self.env_index(env_id)
+        d = mujoco.MjData(self.models[i])
+        mujoco.mj_setState(self.models[i], d, self._state[i], _FULL)
+        mujoco.mj_forward(self.models[i], d)
         return d
 
     # -- probes for tests and cross-checks ---------------------------------
     def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
-        m = self.models[env_id]
+        """Ground height under each (x, y) of env ``env_id`` by ``mj_ray`` (NaN off the terrain)."""
+        m = self.models[self.env_index(env_id)]
         d = mujoco.MjData(m)
         mujoco.mj_forward(m, d)
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
@@ -135,6 +134,7 @@ class MujocoBatch(Backend):
         return out
 
     def mass_properties(self):
+        """Per body: (mass, COM inertia in the body frame) from the compiled model."""
         m = self.model
         out = {}
         for b in self.scene.robot.bodies:
@@ -146,10 +146,13 @@ class MujocoBatch(Backend):
         return out
 
     def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World (R, p) of each named site of env ``env_id``."""
+        names = self._site_names(names)
         d = self.data_for(env_id)
         return [(d.site(n).xmat.reshape(3, 3).copy(), d.site(n).xpos.copy()) for n in names]
 
     def close(self):
+        """Stop the rollout thread pool."""
         if self._pool is not None:
             self._pool.close()
             self._pool = None

@@ -215,6 +215,9 @@ def compile_scene(scene: Scene) -> CompiledScene:
     qpos_index = np.array([model.jnt_qposadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
     qvel_index = np.array([model.jnt_dofadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
     tgid = model.geom(TERRAIN_GEOM).id
+    # A geom compiled at its body's origin gets geom_sameframe, and MuJoCo then ignores
+    # geom_pos: the per-environment shift would silently do nothing.
+    model.geom_sameframe[tgid] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
     hid, zmin, elev = -1, 0.0, 0.0
     if not scene.terrain.is_flat:
         hid = model.hfield("terrain_hfield").id
@@ -235,3 +238,14 @@ def compile_scene(scene: Scene) -> CompiledScene:
         sensor_nonskate=np.array([sadr(f"ground_{n}") for n in nonskate], dtype=int),
         sensor_self=sadr("self"),
     )
+
+
+def place_terrain(model: mujoco.MjModel, compiled: CompiledScene, shift, amplitude_scale: float) -> None:
+    """Shift (dx, dy) and scale the heights of ``compiled``'s terrain in ``model`` (a copy
+    of ``compiled.model``) without recompiling: geom position and height-field elevation."""
+    pos = compiled.terrain_pos0.copy()
+    pos[:2] += shift
+    if compiled.hfield_id >= 0:
+        model.hfield_size[compiled.hfield_id, 2] = max(compiled.hfield_elevation * amplitude_scale, 1e-9)
+        pos[2] = compiled.hfield_zmin * amplitude_scale
+    model.geom_pos[compiled.terrain_geom_id] = pos

@@ -15,11 +15,13 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from skatesim.backends.base import BatchState  # noqa: E402
-from skatesim.backends.mujoco_compile import compile_scene  # noqa: E402
+from skatesim.backends.mujoco_compile import compile_scene, place_terrain  # noqa: E402
 from skatesim.description import Scene  # noqa: E402
 
 
 class SceneRenderer:
+    """Draws one environment of a :class:`BatchState` with MuJoCo's offscreen renderer."""
+
     def __init__(self, scene: Scene, width: int = 640, height: int = 480):
         self.compiled = compile_scene(scene)
         self.model = self.compiled.model
@@ -37,13 +39,9 @@ class SceneRenderer:
         key = (tuple(np.round(shift, 9)), round(float(amplitude_scale), 9))
         if key == self._terrain:
             return
-        pos = c.terrain_pos0.copy()
-        pos[:2] += shift
-        if c.hfield_id >= 0:
-            m.hfield_size[c.hfield_id, 2] = max(c.hfield_elevation * amplitude_scale, 1e-9)
-            pos[2] = c.hfield_zmin * amplitude_scale
+        place_terrain(m, c, shift, amplitude_scale)
+        if c.hfield_id >= 0:  # the GPU holds its own copy of the elevations
             mujoco.mjr_uploadHField(m, self.renderer._mjr_context, c.hfield_id)
-        m.geom_pos[c.terrain_geom_id] = pos
         self._terrain = key
 
     def render(self, state: BatchState, shift=(0.0, 0.0), amplitude_scale: float = 1.0) -> np.ndarray:
@@ -59,4 +57,5 @@ class SceneRenderer:
         return self.renderer.render().copy()
 
     def close(self):
+        """Free the OpenGL context."""
         self.renderer.close()

@@ -114,7 +114,7 @@ class WorkerBatch(Backend):
         return out
 
     def _owner(self, env_id: int) -> tuple[int, int]:
-        env_id = int(self._ids(env_id)[0])
+        env_id = self.env_index(env_id)
         for k, (a, b) in enumerate(self._slices):
             if a <= env_id < b:
                 return k, env_id - a
@@ -142,6 +142,7 @@ class WorkerBatch(Backend):
                                self.amplitude_scale[ids[p[0]]]) for p in self._local(ids)])
 
     def state(self) -> BatchState:
+        """All environments' state, joined in env order."""
         return self._join(self._all("state", [() for _ in self._slices]))
 
     def _one(self, env_id: int, cmd: str, *args):
@@ -149,15 +150,19 @@ class WorkerBatch(Backend):
         return self._all(cmd, [(local, *args) if j == k else None for j in range(len(self._slices))])[0]
 
     def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
+        """The owning worker's :meth:`Backend.ray_heights`."""
         return self._one(env_id, "ray_heights", xy)
 
     def site_poses(self, env_id: int, names):
+        """The owning worker's :meth:`Backend.site_poses`."""
         return self._one(env_id, "site_poses", names)
 
     def mass_properties(self):
+        """Worker 0's :meth:`Backend.mass_properties` (every worker holds the same scene)."""
         return self._all("mass_properties", [()] + [None] * (len(self._slices) - 1))[0]
 
     def close(self) -> None:
+        """Close every worker's backend and join the processes."""
         for c in getattr(self, "_conns", []):
             try:
                 c.send(("close", ()))

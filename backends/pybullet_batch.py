@@ -167,12 +167,11 @@ def _weld_filter(robot) -> set[frozenset]:
 
 
 class PybulletBatch(Backend):
+    """N PyBullet DIRECT clients, stepped one after another in the calling thread."""
+
     name = "pybullet"
 
-    def __init__(self, scene: Scene, num_envs: int, solver_iterations: int = SOLVER_ITERATIONS,
-                 num_threads: int | None = None):
-        """``num_threads`` is accepted so that callers can pass MujocoBatch's
-        arguments unchanged; the clients step one after another in this thread."""
+    def __init__(self, scene: Scene, num_envs: int, solver_iterations: int = SOLVER_ITERATIONS):
         super().__init__(scene, num_envs)
         self.solver_iterations = int(solver_iterations)
         robot = scene.robot
@@ -242,6 +241,11 @@ class PybulletBatch(Backend):
         damp = np.array([j.damping for j in robot.joints])
         self._damped = np.flatnonzero(damp > 0)
         self._damping = damp[self._damped]
+        # joints that get an explicit torque (servo or damping), and where each lands in it
+        self._torque_joints = sorted(set(self._act_joints) | {self.joint_index[d] for d in self._damped})
+        col = {j: n for n, j in enumerate(self._torque_joints)}
+        self._act_col = [col[j] for j in self._act_joints]
+        self._damp_col = [col[self.joint_index[d]] for d in self._damped]
         # PyBullet link index + 1 -> description body index (-1: joint link)
         names = [b.name for b in robot.bodies]
         self._link_body = np.array([0] + [names.index(l.body) if l.body else -1 for l in links])
@@ -385,13 +389,8 @@ class PybulletBatch(Backend):
 
     def _step(self, refs: np.ndarray) -> BatchState:
         kp, kd, tmax = self.kp, self.kd, self.tau_max
-        act = np.array(self._act_joints, dtype=int)
-        ai = self.actuated_index
-        joints = self.joint_index
-        torque_joints = sorted(set(act.tolist()) | {joints[d] for d in self._damped})
-        col = {j: n for n, j in enumerate(torque_joints)}
-        act_col = [col[j] for j in act]
-        damp_col = [col[joints[d]] for d in self._damped]
+        ai, joints = self.actuated_index, self.joint_index
+        torque_joints, act_col, damp_col = self._torque_joints, self._act_col, self._damp_col
         for i in range(self.num_envs):
             cid, rid, tid = self.clients[i], self.robots[i], self.terrains[i]
             flags = self._flags[i]
@@ -433,6 +432,7 @@ class PybulletBatch(Backend):
         return quat, np.array(p) - c, np.array(v) - np.cross(w, c), w
 
     def state(self) -> BatchState:
+        """All environments' state, read from each client."""
         n, nj = self.num_envs, len(self.joint_names)
         pos, quat = np.zeros((n, 3)), np.zeros((n, 4))
         lv, av = np.zeros((n, 3)), np.zeros((n, 3))
@@ -447,14 +447,9 @@ class PybulletBatch(Backend):
         return BatchState(pos, quat, lv, av, jp, jv, f[:, 0].copy(), f[:, 1].copy(), f[:, 2].copy())
 
     # -- probes for tests and cross-checks ---------------------------------
-    def _env(self, env_id) -> int:
-        ids = self._ids(env_id)
-        if ids.size != 1:
-            raise SimulationError(f"expected one env id, got {env_id!r}")
-        return int(ids[0])
-
     def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
-        i = self._env(env_id)
+        """Ground height under each (x, y) of env ``env_id`` by ``rayTestBatch`` (NaN off the terrain)."""
+        i = self.env_index(env_id)
         cid = self.clients[i]
         pb.performCollisionDetection(physicsClientId=cid)  # bring AABBs up to date after resets
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
@@ -470,12 +465,13 @@ class PybulletBatch(Backend):
 
     def ground_contacts(self, env_id: int) -> list[str]:
         """Description bodies touching the terrain now (after the last physics step)."""
-        i = self._env(env_id)
+        i = self.env_index(env_id)
         names = [b.name for b in self.scene.robot.bodies]
         cps = pb.getContactPoints(bodyA=self.robots[i], bodyB=self.terrains[i], physicsClientId=self.clients[i])
         return sorted({names[self._link_body[c[3] + 1]] for c in cps if c[8] <= CONTACT_DISTANCE})
 
     def mass_properties(self):
+        """Per body: (mass, COM inertia in the body frame) as PyBullet holds them."""
         cid, rid = self.clients[0], self.robots[0]
         out = {}
         for b in self.scene.robot.bodies:
@@ -486,7 +482,7 @@ class PybulletBatch(Backend):
 
     def body_frame(self, env_id: int, name: str) -> tuple[np.ndarray, np.ndarray]:
         """World (R, origin) of a description body's frame."""
-        i = self._env(env_id)
+        i = self.env_index(env_id)
         link = self._body_link[name]
         if link < 0:
             q, p, _, _ = self._base_frames(i)
@@ -498,17 +494,17 @@ class PybulletBatch(Backend):
         return quat_to_matrix(q / np.linalg.norm(q)), np.array(ls[4])
 
     def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World (R, p) of each named site of env ``env_id``."""
         sites = {s.name: (b.name, s) for b in self.scene.robot.bodies for s in b.sites}
         out = []
-        for n in names:
-            if n not in sites:
-                raise SimulationError(f"robot '{self.scene.robot.name}' has no site '{n}'")
+        for n in self._site_names(names):
             body, s = sites[n]
             R, p = self.body_frame(env_id, body)
             out.append((R @ quat_to_matrix(s.quat), p + R @ np.array(s.pos)))
         return out
 
     def close(self):
+        """Disconnect every client."""
         for cid in self.clients:
             try:
                 pb.disconnect(physicsClientId=cid)

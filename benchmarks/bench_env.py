@@ -8,7 +8,7 @@ at most 1.3x the cost of fs-js, with the IK table at most 1.05x.
 Raw rollout: the env run's own servo references, recorded, replayed from the
 same initial state by MuJoCo's ``rollout`` on the batch's models (same motion,
 so the same contact work; no actions, IK, observation or task); on PyBullet
-the backend's ``_step`` with the recorded references (PD torques are part of
+the backend's ``step_references`` with the recorded references (PD torques are part of
 its physics step).
 """
 from __future__ import annotations
@@ -31,18 +31,11 @@ def env_rate(env: SkateBatchEnv, steps: int, seed: int = 0) -> tuple[float, list
     sim = env.sim
     start = sim._state.copy() if env.cfg.backend == "mujoco" else None
     recorded = []
-    real = sim._step
-
-    def recording(refs):
-        recorded.append(refs)
-        return real(refs)
-
-    sim._step = recording
     t0 = time.perf_counter()
     for a in acts[1:]:
         env.step(a)
+        recorded.append(sim.last_references)
     rate = steps * env.num_envs / (time.perf_counter() - t0)
-    sim._step = real
     return rate, recorded, start
 
 
@@ -56,7 +49,7 @@ def raw_rate(env: SkateBatchEnv, refs: list, start) -> float:
             state = out[:, -1]
     else:
         for r in refs:
-            sim._step(r)
+            sim.step_references(r)
     return len(refs) * env.num_envs / (time.perf_counter() - t0)
 
 

@@ -82,16 +82,7 @@ def _time_split(n: int = 64, steps: int = 100) -> dict:
     obs = env.get_observations()
     t_policy = t_env = 0.0
     sim = env.core.sim
-    phys = [0.0]
-    real = sim._step
-
-    def timed(refs):
-        t = time.perf_counter()
-        r = real(refs)
-        phys[0] += time.perf_counter() - t
-        return r
-
-    sim._step = timed
+    phys0 = sim.physics_seconds
     for _ in range(steps):
         t = time.perf_counter()
         with torch.inference_mode():
@@ -100,7 +91,7 @@ def _time_split(n: int = 64, steps: int = 100) -> dict:
         t = time.perf_counter()
         obs, *_ = env.step(a)
         t_env += time.perf_counter() - t
-    physics = phys[0]  # before learn() steps the env again
+    physics = sim.physics_seconds - phys0  # before learn() steps the env again
     t = time.perf_counter()
     runner.learn(1)
     t_learn = time.perf_counter() - t

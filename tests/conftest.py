@@ -1,3 +1,50 @@
+"""Shared fixtures: the engines every contract test runs on, and the probe scenes
+(sinusoid terrain, free ball) the backend and terrain tests build on."""
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from skatesim.backends.base import BACKENDS  # noqa: E402
+from skatesim.robots.probes import free_ball  # noqa: E402
+from skatesim.terrain import sinusoid_heightfield  # noqa: E402
+
+# One seed for the probe terrain: its phase is drawn from it (see sinusoid_heightfield).
+TERRAIN_SEED = 3
+
+
+@pytest.fixture(params=BACKENDS)
+def backend_name(request) -> str:
+    """Each engine in turn: a new backend joins every contract test by joining BACKENDS."""
+    return request.param
+
+
+@pytest.fixture
+def sinusoid():
+    """Builds the probe sinusoid terrain (seeded phase) at a given amplitude (m)."""
+    def make(amplitude: float = 0.1, **kwargs):
+        return sinusoid_heightfield(amplitude, seed=TERRAIN_SEED, **kwargs)
+    return make
+
+
+@pytest.fixture
+def ball():
+    """A free 1 kg sphere of radius 0.1 m (I = 0.004 kg m^2), the single-body probe."""
+    return free_ball(mass=1.0, radius=0.1)
+
+
+@pytest.fixture
+def probe_xy():
+    """Draws n (x, y) in the task region x in [-3, 9], y in [-5, 5], outside the robot's
+    footprint at the origin (|x| < 1 and |y| < 1.2), where a downward ray would hit it."""
+    def draw(n: int, seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        pts = np.empty((0, 2))
+        while len(pts) < n:
+            cand = np.column_stack([rng.uniform(-3, 9, 4 * n), rng.uniform(-5, 5, 4 * n)])
+            keep = (np.abs(cand[:, 0]) >= 1.0) | (np.abs(cand[:, 1]) >= 1.2)
+            pts = np.vstack([pts, cand[keep]])
+        return pts[:n]
+    return draw

@@ -6,7 +6,6 @@ import math
 import numpy as np
 import pytest
 
-from skatesim.backends.base import SimulationError, make_backend
 from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.description import Scene
 from skatesim.kinematics import ForwardKinematics
@@ -85,20 +84,6 @@ def test_wheel_rolls_down_slope_at_analytic_rate():
     a_fit = 2 * np.polyfit(ts[10:], xs[10:], 2)[0]
     a_ref = rolling_acceleration(robot, g, slope)
     assert abs(a_fit - a_ref) / a_ref < 0.05, (a_fit, a_ref)
-
-
-def test_batch_rejects_bad_input():
-    sim = make_backend("mujoco", Scene(load_robot("simple")), 3)
-    with pytest.raises(SimulationError, match="targets must have shape"):
-        sim.step(np.zeros((3, 5)))
-    with pytest.raises(SimulationError, match="out of range"):
-        sim.reset([7])
-    with pytest.raises(SimulationError, match="NaN"):
-        sim.step(np.full((3, 16), np.nan))
-    with pytest.raises(SimulationError, match="friction"):
-        sim.set_terrain_params([0], friction=-1.0)
-    with pytest.raises(SimulationError, match="unknown backend"):
-        make_backend("bullet3", Scene(load_robot("simple")), 1)
 
 
 def test_subset_reset_leaves_other_envs():

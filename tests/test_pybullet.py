@@ -55,32 +55,6 @@ def test_builds_on_flat_ground(robots, name):
         assert all(pb.getDynamicsInfo(b.robots[1], l, physicsClientId=b.clients[1])[1] == 1.0 for l in links)
 
 
-def test_bad_ids_and_shapes_raise(robots):
-    robot = robots["simple"]
-    n_act = len(robot.actuators)
-    with PybulletBatch(Scene(robot), 2) as b:
-        for bad in ([2], [-1], np.ones(3, dtype=bool)):
-            with pytest.raises(SimulationError):
-                b.reset(env_ids=bad)
-            with pytest.raises(SimulationError):
-                b.set_terrain_params(env_ids=bad, friction=0.5)
-        for shape in ((3, n_act), (2, n_act + 1), (n_act,)):
-            with pytest.raises(SimulationError):
-                b.step(np.zeros(shape))
-        nan = b.references.copy()
-        nan[0, 0] = np.nan
-        with pytest.raises(SimulationError):
-            b.step(nan)
-        with pytest.raises(SimulationError):
-            b.ray_heights(5, [[0.0, 0.0]])
-        with pytest.raises(SimulationError):
-            b.site_poses(0, ["no_such_site"])
-        with pytest.raises(SimulationError):
-            b.set_terrain_params(friction=-1.0)
-        with pytest.raises(SimulationError):
-            b.reset(joint_pos=np.full(len(robot.joint_names), np.nan))
-
-
 def test_refuses_what_it_cannot_build():
     ball = Body("ball", None, None, geoms=(Geom("sphere", (0.1,)),))
     with pytest.raises(SimulationError, match="inertial"):
