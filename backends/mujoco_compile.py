@@ -215,11 +215,12 @@ def compile_scene(scene: Scene) -> CompiledScene:
     qpos_index = np.array([model.jnt_qposadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
     qvel_index = np.array([model.jnt_dofadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
     tgid = model.geom(TERRAIN_GEOM).id
-    # A geom compiled at its body's origin gets geom_sameframe, and MuJoCo then ignores
-    # geom_pos: the per-environment shift would silently do nothing.
-    model.geom_sameframe[tgid] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
     hid, zmin, elev = -1, 0.0, 0.0
     if not scene.terrain.is_flat:
+        # A geom compiled at its body's origin gets geom_sameframe, and MuJoCo then ignores
+        # geom_pos: the per-environment shift would silently do nothing. (The flat plane is
+        # infinite: a shift does not move it in either engine.)
+        model.geom_sameframe[tgid] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
         hid = model.hfield("terrain_hfield").id
         norm, zmin, elev = _terrain_normalised(scene.terrain)
         nrow, ncol = norm.shape
