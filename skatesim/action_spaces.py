@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from skatesim.description import Robot
-from skatesim.ik import SkateBox
+from skatesim.ik import SkateBox, SkateIKMode
 
 
 class ActionError(ValueError):
@@ -36,7 +36,7 @@ class SkateActions:
     """Skate-space references (ss and fs-cs). ``ik`` maps absolute skate
     references (N, 4, 4) to joint targets; None means the simple system."""
 
-    def __init__(self, robot: Robot, num_envs: int, box: SkateBox | None = None, ik=None,
+    def __init__(self, robot: Robot, num_envs: int, box: SkateBox | None = None, ik: SkateIKMode | None = None,
                  nominal: np.ndarray | None = None):
         self.robot, self.num_envs = robot, num_envs
         self.box = box or SkateBox()
@@ -56,7 +56,7 @@ class SkateActions:
 
     def reset(self, env_ids) -> None:
         self.index[env_ids] = 0
-        if hasattr(self.ik, "reset"):  # live IK restarts its warm start at the nominal pose
+        if self.ik is not None:  # a live IK restarts its warm start at the nominal pose
             self.ik.reset(env_ids)
 
     def apply(self, actions) -> np.ndarray:

@@ -15,14 +15,14 @@ from __future__ import annotations
 import numpy as np
 
 from skatesim.description import Robot
-from skatesim.ik import _kinematics, _task_error
+from skatesim.ik import chain_kinematics, task_error
 
 
 def _project(kin, consts, q, target, iters: int = 30, tol: float = 1e-12):
     """Newton (minimum-norm) back onto f(q) = target."""
     for _ in range(iters):
         R, p, J = kin.jacobian(q[None], consts)
-        e = _task_error(target[None], R, p)[0]
+        e = task_error(target[None], R, p)[0]
         if np.abs(e).max() < tol:
             return q, float(np.abs(e).max())
         q = q + np.linalg.lstsq(J[0], e, rcond=None)[0]
@@ -35,7 +35,7 @@ def self_motion_curve(robot: Robot, skate: int, target, q_start, step: float = 1
     traced from the solution ``q_start`` both ways along the self-motion, every
     ``step`` rad (max-norm), until a joint limit or the curve closes.
     Returns (M, 7), every row reaching the target to 1e-9."""
-    kin = _kinematics(robot)
+    kin = chain_kinematics(robot)
     consts = kin.consts.take(np.array([skate]))
     lo, hi = kin.lower[skate], kin.upper[skate]
     target = np.asarray(target, dtype=float)
@@ -85,7 +85,7 @@ def radial_solution(robot: Robot, skate: int, offset, q_nominal, substeps: int =
     Returns the limb's 7 joints, reaching the target to 1e-9."""
     if not (isinstance(substeps, int) and substeps >= 1):
         raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-    kin = _kinematics(robot)
+    kin = chain_kinematics(robot)
     consts = kin.consts.take(np.array([skate]))
     start = kin.nominal_states[skate]
     q = np.asarray(q_nominal, dtype=float)

@@ -244,7 +244,7 @@ def test_wide_box_worst_fine_step_is_beyond_any_ik(robot):
 
 
 def test_radial_resolution_reaches_its_target_and_starts_at_the_nominal_solution(robot):
-    from skatesim.ik import _task_error
+    from skatesim.ik import task_error
     from skatesim.redundancy import radial_solution
 
     ik = FunctionIK(robot, SkateBox.wide(), tol=1e-12)
@@ -254,7 +254,7 @@ def test_radial_resolution_reaches_its_target_and_starts_at_the_nominal_solution
     np.testing.assert_allclose(radial_solution(robot, s, np.zeros(4), q_nom[s]), q_nom[s], atol=1e-12)
     q = radial_solution(robot, s, off, q_nom[s])
     R, p, _ = kin.jacobian(q[None], kin.consts.take(np.array([s])))
-    assert np.abs(_task_error((kin.nominal_states[s] + off)[None], R, p)).max() < 1e-9
+    assert np.abs(task_error((kin.nominal_states[s] + off)[None], R, p)).max() < 1e-9
     ours = ik.solve_limbs((kin.nominal_states + off)[None])[0][s]
     assert np.abs(q - ours).max() > 1e-3  # a different point of the same self-motion
     with pytest.raises(ValueError, match="substeps"):
@@ -418,6 +418,27 @@ def test_table_from_another_ik_is_rebuilt_not_served(robot, table, monkeypatch, 
     assert not again.loaded_from_disk and "rebuilding" in caplog.text
     assert np.array_equal(again.table, table.table)
     assert TableIK(robot).loaded_from_disk  # the rebuilt table replaced the stale file
+
+
+@pytest.mark.parametrize("corruption", ["truncated", "empty", "byte_flipped"])
+def test_unreadable_table_file_is_rebuilt_with_a_warning(robot, table, corruption, tmp_path, caplog):
+    """A cache file that cannot be read (a killed write on a full disk, a bad sector) is
+    rebuilt, with a warning naming it, instead of failing every fs-cs run until deleted."""
+    path = tmp_path / table.path.name
+    data = table.path.read_bytes()
+    if corruption == "truncated":
+        data = data[:len(data) // 2]
+    elif corruption == "empty":
+        data = b""
+    else:  # one byte in the middle of the stored solutions
+        mid = len(data) // 2
+        data = data[:mid] + bytes([data[mid] ^ 0x01]) + data[mid + 1:]
+    path.write_bytes(data)
+    with caplog.at_level("WARNING", logger="skatesim.ik"):
+        rebuilt = TableIK(robot, cache_dir=tmp_path)
+    assert not rebuilt.loaded_from_disk and str(path) in caplog.text and "rebuilding" in caplog.text
+    assert np.array_equal(rebuilt.table, table.table)
+    assert TableIK(robot, cache_dir=tmp_path).loaded_from_disk  # the rebuilt table replaced the bad file
 
 
 def test_function_state_and_reset(robot):

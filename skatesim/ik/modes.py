@@ -1,0 +1,320 @@
+"""The three IK modes behind one interface, and the table's disk cache.
+
+Every mode maps absolute skate references (N, n_skates, 4) to joint targets
+(N, n_actuated) by :meth:`SkateIKMode.solve`; a mode with per-environment warm
+starts restarts them in :meth:`SkateIKMode.reset` (a no-op for the table).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from skatesim.description import Robot
+from skatesim.ik.chain import SkateKinematics, _matvec, chain_kinematics
+from skatesim.ik.lattice import SkateBox, build_table, check_refs, flat_index, lattice_index
+from skatesim.ik.solver import IKResult, SkateIK
+
+MODES = ("function", "table", "cache")
+TABLE_FORMAT = 2  # bump when the solution definition changes (invalidates disk tables)
+STALE_CHECK_POINTS = 32  # lattice points per skate re-solved when a table is loaded from disk
+
+log = logging.getLogger("skatesim.ik")
+
+
+class SkateIKMode(ABC):
+    """Common interface: ``solve(refs (N, n_skates, 4)) -> (N, n_actuated)``, ``reset``."""
+
+    mode: str = ""
+
+    def __init__(self, robot: Robot, box: SkateBox):
+        self.robot = robot
+        self.box = box
+        self.kin = chain_kinematics(robot)
+        self.nominal = self.kin.nominal_states
+        self.skate_names = list(robot.skate_sites)
+
+    @abstractmethod
+    def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
+        """Like :meth:`solve` but (N, S, J) per-skate joint vectors."""
+
+    def solve(self, refs: np.ndarray) -> np.ndarray:
+        """Joint targets (N, n_actuated), in ``robot.actuated_joint_names`` order."""
+        return self.kin.actuated(self.solve_limbs(refs))
+
+    def reset(self, env_ids=None, q_actuated: np.ndarray | None = None) -> None:
+        """Restart the warm starts of some (default all) envs; modes without any ignore it."""
+
+    def lattice_index(self, refs: np.ndarray) -> np.ndarray:
+        """Integer lattice coordinates (N, n_skates, 4) of ``refs`` (see :func:`lattice_index`)."""
+        return lattice_index(self.box, self.nominal, refs, self.skate_names)
+
+    def _flat_index(self, k: np.ndarray) -> np.ndarray:
+        return flat_index(self.box, k)
+
+
+class WarmStarts:
+    """Per-environment last solutions (N, S, J), their references and sensitivities.
+
+    They start at the nominal pose, and restart there when the number of
+    environments changes or on :meth:`reset`.
+    """
+
+    def __init__(self, kin: SkateKinematics):
+        self.kin = kin
+        self.q: np.ndarray | None = None  # (N, S, J) last solutions
+        self.refs: np.ndarray | None = None  # (N, S, 4) their references
+        self.sens: np.ndarray | None = None  # (N, S, J, 4) their sensitivities
+
+    def get(self, n: int) -> np.ndarray:
+        """The warm starts of ``n`` envs (the nominal pose after a change of n)."""
+        if self.q is None or self.q.shape[0] != n:
+            self.set(np.tile(self.kin.nominal_q, (n, 1, 1)))
+        return self.q
+
+    def set(self, q_limbs: np.ndarray) -> None:
+        """Warm starts (N, S, J) without a predictor (zero sensitivity)."""
+        self.q = np.array(q_limbs, dtype=float)
+        self.refs = np.zeros(self.q.shape[:-1] + (4,))
+        self.sens = np.zeros(self.q.shape + (4,))
+
+    def reset(self, env_ids=None, q_actuated: np.ndarray | None = None) -> None:
+        """Some (default all) envs back to the nominal pose or to given actuated joints."""
+        if self.q is None:
+            return
+        ids = slice(None) if env_ids is None else np.asarray(env_ids)
+        self.q[ids] = self.kin.nominal_q if q_actuated is None else self.kin.limb_q(q_actuated)
+        self.sens[ids] = 0.0
+
+    def predict(self, refs: np.ndarray) -> np.ndarray:
+        """First-order predictor: last solution + sensitivity x change of reference, in range."""
+        return np.clip(self.q + _matvec(self.sens, refs - self.refs), self.kin.lower, self.kin.upper)
+
+
+class FunctionIK(SkateIKMode):
+    """Solve every call, warm-started from each environment's last solution.
+
+    The warm start is a first-order predictor (continuation): the last
+    solution plus its sensitivity d q / d ref times the change of reference,
+    which is the first Newton step at the last solution without paying for its
+    kinematics. Per-environment state starts at the nominal pose, and restarts
+    there when the number of environments changes or on :meth:`reset`.
+    """
+
+    mode = "function"
+
+    def __init__(self, robot: Robot, box: SkateBox | None = None, tol: float = 1e-9,
+                 max_iters: int = 50, predictor: bool = True, **solver_kw):
+        super().__init__(robot, box or SkateBox())
+        self.solver = SkateIK(robot, tol=tol, max_iters=max_iters, **solver_kw)
+        self.predictor = bool(predictor)
+        self.warm = WarmStarts(self.kin)
+        self.last: IKResult | None = None
+
+    @property
+    def q(self) -> np.ndarray | None:
+        """The last solutions (N, S, J), or None before the first solve."""
+        return self.warm.q
+
+    def reset(self, env_ids=None, q_actuated: np.ndarray | None = None) -> None:
+        """Restart the warm start of some (default all) envs at the nominal pose
+        or at given actuated joint positions (e.g. the robot's measured pose)."""
+        self.warm.reset(env_ids, q_actuated)
+
+    def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
+        """Per-skate joint vectors (N, S, J), solved from the predicted warm starts."""
+        r = check_refs(refs, self.kin.n_skates, self.skate_names)
+        q0 = self.warm.get(r.shape[0])
+        if self.predictor:
+            q0 = self.warm.predict(r)
+        res = self.solver.solve(r, q0, sensitivity=self.predictor)
+        self.warm.q, self.warm.refs, self.last = res.q, r.copy(), res
+        if self.predictor:
+            self.warm.sens = res.sensitivity
+        return res.q.copy()
+
+
+def _describe_key(robot: Robot, box: SkateBox, solver: SkateIK) -> str:
+    """What a table depends on: the whole description, the lattice, the solution definition."""
+    return "\n".join([f"format={TABLE_FORMAT}", repr(robot), repr(box),
+                      f"posture={solver.posture.tolist()!r}", f"tol={solver.tol!r}"])
+
+
+def default_cache_dir() -> Path:
+    """``$SKATESIM_CACHE/ik`` if set, else ``~/.cache/skatesim/ik``."""
+    root = os.environ.get("SKATESIM_CACHE")
+    return (Path(root) if root else Path.home() / ".cache" / "skatesim") / "ik"
+
+
+class TableIK(SkateIKMode):
+    """Lookup in a table precomputed over the action lattice (built once, kept on disk)."""
+
+    mode = "table"
+
+    def __init__(self, robot: Robot, box: SkateBox | None = None,
+                 cache_dir: str | os.PathLike | None = None, **solver_kw):
+        super().__init__(robot, box or SkateBox())
+        solver_kw.setdefault("tol", 1e-12)
+        solver_kw.setdefault("max_iters", 200)
+        solver = SkateIK(robot, **solver_kw)
+        key = _describe_key(robot, self.box, solver)
+        self.key = hashlib.sha256(key.encode()).hexdigest()[:20]
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        self.path = self.cache_dir / f"ik_table_{robot.name}_{self.key}.npz"
+        self.loaded_from_disk = False
+        self.table = self._load()
+        if self.table is not None and not self._solver_agrees(solver):
+            # the key covers the description and settings, not the code: an IK whose
+            # solution definition changed without a TABLE_FORMAT bump would otherwise
+            # be served from an old table
+            log.warning("IK table %s was not built by this IK (spot check of %d points per skate "
+                        "moved them); rebuilding it", self.path, STALE_CHECK_POINTS)
+            self.table, self.loaded_from_disk = None, False
+        if self.table is None:
+            self.table = build_table(robot, self.box, solver)
+            self._save()
+        self.table.setflags(write=False)
+        S, J = self.kin.n_skates, self.kin.n_joints
+        self._flat = self.table.reshape(S, -1, J)
+        self._skate = np.arange(S)[None, :]
+
+    def _load(self) -> np.ndarray | None:
+        """The table on disk, or None if there is none, it is another table's, or unreadable."""
+        if not self.path.exists():
+            return None
+        try:
+            with np.load(self.path) as f:
+                q, key = f["q"], str(f["key"])
+        except Exception as e:  # noqa: BLE001 - any unreadable file (truncated, flipped bytes) is rebuilt
+            log.warning("IK table %s cannot be read (%s: %s); rebuilding it", self.path, type(e).__name__, e)
+            return None
+        expect = (self.kin.n_skates,) + self.box.shape + (self.kin.n_joints,)
+        if key != self.key or q.shape != expect or not np.all(np.isfinite(q)):
+            log.warning("IK table %s holds another table (key, shape or non-finite values); rebuilding it",
+                        self.path)
+            return None
+        self.loaded_from_disk = True
+        return q
+
+    def _solver_agrees(self, solver: SkateIK, tol: float = 1e-6) -> bool:
+        """Seeded sample of lattice points: the current solver, started at the
+        stored solutions, must leave them where they are (they solve its conditions)."""
+        S, J = self.kin.n_skates, self.kin.n_joints
+        flat = self.table.reshape(S, -1, J)
+        rng = np.random.default_rng(0)
+        idx = rng.integers(flat.shape[1], size=(STALE_CHECK_POINTS, S))
+        q0 = flat[np.arange(S)[None, :], idx]  # (P, S, J)
+        targets = self.box.offsets().reshape(-1, 4)[idx] + self.kin.nominal_states
+        q = solver.solve(targets, q0, max_iters=20).q
+        return bool(np.abs(q - q0).max() < tol)
+
+    def _save(self) -> None:
+        """Atomic write (temp file + rename), so concurrent builders never see half a table."""
+        try:
+            self.cache_dir.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=self.cache_dir, suffix=".tmp")
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, q=self.table, key=np.array(self.key),
+                         box=np.array(json.dumps(self.box.__dict__)))
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, self.path)
+        except OSError:
+            pass  # a read-only cache only costs a rebuild next time
+
+    def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
+        """Per-skate joint vectors (N, S, J), looked up."""
+        flat = self._flat_index(self.lattice_index(refs))
+        return self._flat[self._skate, flat]
+
+
+class CacheIK(SkateIKMode):
+    """Lattice-keyed memo of the function solver, filled on demand.
+
+    A miss is solved (to ``tol``, default 1e-10: an entry is reused many
+    times), warm-started from that environment's last solution, so stored
+    entries are the same solutions a table holds. ``hits``, ``misses`` and
+    ``hit_rate`` count skate lookups (N x n_skates per call).
+    """
+
+    mode = "cache"
+
+    def __init__(self, robot: Robot, box: SkateBox | None = None, tol: float = 1e-10,
+                 max_iters: int = 50, **solver_kw):
+        super().__init__(robot, box or SkateBox())
+        self.solver = SkateIK(robot, tol=tol, max_iters=max_iters, **solver_kw)
+        self.warm = WarmStarts(self.kin)
+        S, J = self.kin.n_skates, self.kin.n_joints
+        self._flat = np.zeros((S, self.box.size, J))
+        self._filled = np.zeros((S, self.box.size), dtype=bool)
+        self._skate = np.broadcast_to(np.arange(S)[None, :], (1, S))
+        self.hits = 0
+        self.misses = 0
+
+    @property
+    def lookups(self) -> int:
+        """Skate lookups so far (hits + misses)."""
+        return self.hits + self.misses
+
+    @property
+    def hit_rate(self) -> float:
+        """Fraction of lookups served from the memo (0 before any)."""
+        return self.hits / self.lookups if self.lookups else 0.0
+
+    @property
+    def filled(self) -> int:
+        """Lattice entries solved so far, over all skates."""
+        return int(self._filled.sum())
+
+    def reset_stats(self) -> None:
+        """Zero the hit and miss counters (the memo stays)."""
+        self.hits = self.misses = 0
+
+    def reset(self, env_ids=None, q_actuated: np.ndarray | None = None) -> None:
+        """Restart the warm starts the misses are solved from (see :meth:`WarmStarts.reset`)."""
+        self.warm.reset(env_ids, q_actuated)
+
+    def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
+        """Per-skate joint vectors (N, S, J): memo hits, and misses solved and stored."""
+        r = np.asarray(refs, dtype=float)
+        flat = self._flat_index(self.lattice_index(r))
+        n = r.shape[0]
+        skate = np.broadcast_to(self._skate, (n, self.kin.n_skates))
+        hit = self._filled[skate, flat]
+        warm = self.warm.get(n)
+        out = self._flat[skate, flat]
+        miss = ~hit
+        n_miss = int(miss.sum())
+        if n_miss:
+            res = self.solver.solve(r[miss], warm[miss], skate_index=skate[miss])
+            out[miss] = res.q
+            self._flat[skate[miss], flat[miss]] = res.q
+            self._filled[skate[miss], flat[miss]] = True
+        self.warm.set(out)
+        self.hits += hit.size - n_miss
+        self.misses += n_miss
+        return out
+
+
+def make_ik(robot: Robot, mode: str = "function", box: SkateBox | None = None,
+            eps: float | Sequence[float] | None = None,
+            cache_dir: str | os.PathLike | None = None, **solver_kw) -> SkateIKMode:
+    """One interface for the three modes; ``eps`` (a number or one per
+    (x, y, z, phi)) overrides the box's lattice step; ``cache_dir`` is where
+    the table mode keeps its tables (default :func:`default_cache_dir`)."""
+    if mode not in MODES:
+        raise ValueError(f"unknown IK mode '{mode}'; choose one of {MODES}")
+    box = box or SkateBox()
+    if eps is not None:
+        box = box.with_eps(eps)
+    if mode == "function":
+        return FunctionIK(robot, box, **solver_kw)
+    if mode == "table":
+        return TableIK(robot, box, cache_dir=cache_dir, **solver_kw)
+    return CacheIK(robot, box, **solver_kw)
