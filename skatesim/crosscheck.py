@@ -16,6 +16,7 @@ from skatesim.robots import load_robot
 from skatesim.robots.probes import free_ball, free_wheel, rolling_acceleration
 
 ENGINES = ("mujoco", "pybullet")
+G = 9.81  # m/s^2, the scenes' default gravity
 
 
 def mass_error(engine: str, robot_name: str) -> float:
@@ -74,41 +75,53 @@ def terrain_errors(n: int = 200, seed: int = 0) -> dict:
     return out
 
 
-def free_fall_error(engine: str, height: float = 0.5) -> float:
-    """Relative error of the fallen distance against 0.5 g t^2 at the last step before
-    contact (the integrators' first-order error is dt/t, 0.6 % there at dt = 2 ms)."""
+def free_fall(engine: str, height: float = 0.5) -> dict[str, np.ndarray]:
+    """A free ball dropped with its bottom ``height`` above flat ground, every physics step
+    until the last one before the analytic contact time: time t (s), distance fallen (m),
+    vertical velocity (m/s) and whether the ball touched the ground, one entry per step."""
     robot = free_ball()
-    g = 9.81
     with make_backend(engine, Scene(robot, decimation=1), 1) as sim:
         z0 = robot.standing_height + height
         sim.reset([0], base_pos=(0, 0, z0))
-        err, t = 0.0, 0.0
-        while True:
+        dt = sim.scene.dt
+        steps = int(math.sqrt(2 * height / G) / dt) - 1
+        out = {k: np.empty(steps) for k in ("t", "fallen", "vz")}
+        out["touched"] = np.zeros(steps, dtype=bool)
+        for k in range(steps):
             s = sim.step(np.zeros((1, 0)))
-            t += sim.scene.dt
-            fallen = z0 - s.base_pos[0, 2]
-            if fallen >= height * 0.98:
-                break
-            err = abs(fallen - 0.5 * g * t * t) / (0.5 * g * t * t)
-    return err
+            out["t"][k] = (k + 1) * dt
+            out["fallen"][k] = z0 - s.base_pos[0, 2]
+            out["vz"][k] = s.base_lin_vel[0, 2]
+            out["touched"][k] = s.torso_contact[0]
+    return out
+
+
+def free_fall_error(engine: str, height: float = 0.5) -> float:
+    """Relative error of the fallen distance against 0.5 g t^2 at the last step before
+    the ball has fallen 98 % of the height (the integrators' first-order error is dt/t,
+    0.6 % there at dt = 2 ms)."""
+    f = free_fall(engine, height)
+    k = int(np.flatnonzero(f["fallen"] < 0.98 * height)[-1])
+    exact = 0.5 * G * f["t"][k] ** 2
+    return float(abs(f["fallen"][k] - exact) / exact)
 
 
 def slope_acceleration(engine: str, slope_deg: float = 10.0) -> tuple[float, float]:
     """(measured, analytic) acceleration (m/s^2) of the wheel rolling down a slope."""
     slope = math.radians(slope_deg)
-    g = 9.81
     robot = free_wheel()
-    gravity = (g * math.sin(slope), 0.0, -g * math.cos(slope))
+    gravity = (G * math.sin(slope), 0.0, -G * math.cos(slope))  # the ground flat, gravity tilted
     with make_backend(engine, Scene(robot, gravity=gravity, decimation=5), 1) as sim:
         ts, xs = [], []
         for k in range(100):
             s = sim.step(np.zeros((1, 0)))
             ts.append((k + 1) * sim.scene.control_dt)
             xs.append(s.base_pos[0, 0])
-    return float(2 * np.polyfit(ts[10:], xs[10:], 2)[0]), rolling_acceleration(robot, g, slope)
+    return float(2 * np.polyfit(ts[10:], xs[10:], 2)[0]), rolling_acceleration(robot, G, slope)
 
 
 def openloop_distances(steps: int = 1000) -> dict:
+    """Distance (m) the open-loop gait covers on each engine, per skate system, and their ratio."""
     from skatesim.openloop import run_openloop
 
     out = {}
@@ -120,6 +133,7 @@ def openloop_distances(steps: int = 1000) -> dict:
 
 
 def run_crosscheck(steps: int = 1000) -> dict:
+    """Every check above on both engines, as one dict (what ``skatesim crosscheck --json`` prints)."""
     res = {"mass_rel_error": {f"{r}/{e}": mass_error(e, r) for r in ("simple", "robosimian") for e in ENGINES},
            "fk_disagreement_m": fk_disagreement(),
            "terrain_height_error_m": terrain_errors(),
@@ -132,6 +146,7 @@ def run_crosscheck(steps: int = 1000) -> dict:
 
 
 def format_table(res: dict) -> str:
+    """:func:`run_crosscheck`'s results as an aligned text table."""
     rows = [("check", "mujoco", "pybullet", "reference")]
     for r in ("simple", "robosimian"):
         rows.append((f"mass/inertia rel. error ({r})", f"{res['mass_rel_error'][f'{r}/mujoco']:.1e}",

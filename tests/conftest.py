@@ -48,3 +48,24 @@ def probe_xy():
             pts = np.vstack([pts, cand[keep]])
         return pts[:n]
     return draw
+
+
+# Figures the physics tests measure (errors against the analytic answers and between
+# engines), printed in the terminal summary of every run that recorded any.
+_FIGURES = pytest.StashKey[dict]()
+
+
+@pytest.fixture
+def record_figure(request):
+    """Records one measured figure, ``record_figure(name, value)``, for the terminal summary."""
+    figures = request.config.stash.setdefault(_FIGURES, {})
+    return figures.__setitem__
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """Print the figures the tests of this run recorded, sorted by name."""
+    figures = config.stash.get(_FIGURES, {})
+    if figures:
+        terminalreporter.section("figures measured by the physics tests")
+        for name, value in sorted(figures.items()):
+            terminalreporter.write_line(f"{name:60s} {value:.6g}")

@@ -1,8 +1,8 @@
 """The same description in MuJoCo and PyBullet: the physics has to agree.
 
 Each check compares both engines with the description (or an analytic
-answer), never one engine with itself. The figures these tests measure are in
-``test_report_figures``'s output (run pytest with ``-s`` to see them).
+answer), never one engine with itself. The figures these tests measure are
+printed in pytest's terminal summary (``record_figure`` in conftest.py).
 """
 from __future__ import annotations
 
@@ -11,15 +11,16 @@ import math
 import numpy as np
 import pytest
 
+from skatesim.backends.base import make_backend
 from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.backends.pybullet_batch import PybulletBatch, armature_augmentation
-from skatesim.description import Body, Geom, Inertial, Robot, Scene, Terrain, quat_to_matrix
+from skatesim.crosscheck import G, free_fall, slope_acceleration
+from skatesim.description import Scene, quat_to_matrix
 from skatesim.kinematics import ForwardKinematics
 from skatesim.robots import load_robot
+from skatesim.terrain import analytic_height, interpolation_bound
 
-G = 9.81
-ENGINES = (MujocoBatch, PybulletBatch)
-FIGURES: dict[str, float] = {}
+ENGINES = (MujocoBatch, PybulletBatch)  # the pairwise comparisons below
 
 
 def _rel(a, b):
@@ -30,17 +31,16 @@ def _rel(a, b):
 
 # -- (a) masses and inertias read back from the engines ---------------------
 @pytest.mark.parametrize("robot_name", ["simple", "robosimian"])
-@pytest.mark.parametrize("engine", ENGINES, ids=lambda e: e.name)
-def test_mass_properties_match_description(engine, robot_name):
+def test_mass_properties_match_description(backend_name, robot_name, record_figure):
     robot = load_robot(robot_name)
-    with engine(Scene(robot), 1) as batch:
+    with make_backend(backend_name, Scene(robot), 1) as batch:
         props = batch.mass_properties()
     worst = 0.0
     for b in robot.bodies:
         mass, inertia = props[b.name]
         want_m = 0.0 if b.inertial is None else b.inertial.mass
         want_I = np.zeros((3, 3)) if b.inertial is None else b.inertial.matrix
-        if engine is PybulletBatch:
+        if backend_name == "pybullet":
             # the engine holds the armature as extra link inertia (see pybullet_batch)
             inertia = inertia - armature_augmentation(b)
         assert mass == pytest.approx(want_m, rel=1e-9, abs=1e-12), b.name
@@ -51,7 +51,7 @@ def test_mass_properties_match_description(engine, robot_name):
             err = _rel(inertia, want_I)
             assert err < 1e-9, (b.name, inertia, want_I)
             worst = max(worst, err)
-    FIGURES[f"inertia rel. error {engine.name}/{robot_name}"] = worst
+    record_figure(f"inertia rel. error {backend_name}/{robot_name}", worst)
 
 
 def test_armature_augmentation_is_what_pybullet_adds():
@@ -78,7 +78,7 @@ def _random_quat(rng):
 
 
 @pytest.mark.parametrize("robot_name", ["simple", "robosimian"])
-def test_forward_kinematics_agree(robot_name):
+def test_forward_kinematics_agree(robot_name, record_figure):
     """100 random joint configurations (root at identity for half of them, at a
     random pose for the rest): every site and body frame agrees between the
     engines and with the description's own FK."""
@@ -112,14 +112,13 @@ def test_forward_kinematics_agree(robot_name):
     finally:
         mj.close()
         pyb.close()
-    FIGURES[f"FK max position error {robot_name} (m)"] = worst_pos
-    FIGURES[f"FK max rotation entry error {robot_name}"] = worst_rot
+    record_figure(f"FK max position error {robot_name} (m)", worst_pos)
+    record_figure(f"FK max rotation entry error {robot_name}", worst_rot)
     assert worst_pos < 1e-6
     assert worst_rot < 1e-6
 
 
-@pytest.mark.parametrize("engine", ENGINES, ids=lambda e: e.name)
-def test_state_round_trip(engine):
+def test_state_round_trip(backend_name):
     """The base state given to reset comes back from state(): the root body
     frame origin (not its COM), (w, x, y, z), world-frame velocities."""
     robot = load_robot("robosimian")
@@ -129,7 +128,7 @@ def test_state_round_trip(engine):
     pos, quat = np.array([0.3, -0.2, 1.5]), _random_quat(rng)
     quat *= np.sign(quat[0])
     v, w = np.array([0.4, -0.1, 0.2]), np.array([0.3, 0.5, -0.7])
-    with engine(Scene(robot), 2) as b:
+    with make_backend(backend_name, Scene(robot), 2) as b:
         b.reset(env_ids=[1], base_pos=pos, base_quat=quat, joint_pos=q, joint_vel=qd,
                 base_lin_vel=v, base_ang_vel=w)
         s = b.state()
@@ -140,137 +139,81 @@ def test_state_round_trip(engine):
 
 
 # -- (c) terrain heights ----------------------------------------------------
-A, SPACING, PHASE = 0.1, 0.1, (0.3, 1.1)
 SHIFT, SCALE = (0.5, -0.3), 1.5
 
 
-def _sinusoid(x, y):
-    return A / 2 * (np.sin(x + PHASE[0]) + np.sin(y + PHASE[1]))
-
-
-def _sinusoid_terrain():
-    x = np.arange(-4.0, 10.0 + 1e-9, SPACING)
-    y = np.arange(-6.0, 6.0 + 1e-9, SPACING)
-    X, Y = np.meshgrid(x, y)  # rows run along y, columns along x
-    return Terrain(heights=_sinusoid(X, Y), x_range=(-4.0, 10.0), y_range=(-6.0, 6.0),
-                   kind="sinusoid", amplitude=A, phase=PHASE)
-
-
-def _probes(rng, n):
-    pts = []
-    while len(pts) < n:
-        x, y = rng.uniform(-3.4, 9.4), rng.uniform(-5.4, 5.4)
-        if abs(x) < 1.0 and abs(y) < 1.2:
-            continue  # the robot stands there; the rays would hit it
-        pts.append((x, y))
-    return np.array(pts)
-
-
-def test_terrain_heights_agree():
+def test_terrain_heights_agree(sinusoid, probe_xy, record_figure):
     """Ray-cast heights at 200 random points, env 0 as built and env 1 shifted
     by (0.5, -0.3) with amplitude x1.5, against h = A/2 (sin(x+px) + sin(y+py)).
 
-    Both engines interpolate linearly on triangles of the grid. On a triangle
-    whose vertices share x or y coordinates pairwise, the interpolant of
-    f(x) + g(y) is the 1-D linear interpolant of each, so the error is at most
-    max|f''| dx^2 / 8 + max|g''| dy^2 / 8 = s A/2 d^2 (1/8 + 1/8) = s A d^2 / 8
-    (1.9e-4 m for s = 1.5). Allowed: 2 mm plus that bound against the formula,
-    2 mm plus twice the bound between engines (their diagonals may differ)."""
-    robot = load_robot("simple")
-    scene = Scene(robot, terrain=_sinusoid_terrain())
-    pts = _probes(np.random.default_rng(3), 200)
+    Both engines interpolate linearly on triangles of the grid, within
+    ``interpolation_bound`` of the formula (s A d^2 / 8 for this separable
+    sinusoid). Allowed: 2 mm plus that bound against the formula, 2 mm plus
+    twice the bound between engines (their diagonals may differ)."""
+    terrain = sinusoid(0.1)
+    scene = Scene(load_robot("simple"), terrain=terrain)
+    pts = probe_xy(200, seed=3)
     heights = {}
     for engine in ENGINES:
         with engine(scene, 2) as b:
             b.set_terrain_params(env_ids=[1], shift=SHIFT, amplitude_scale=SCALE)
             heights[engine.name] = (b.ray_heights(0, pts), b.ray_heights(1, pts))
-    worst = {}
     for env, (s, shift) in enumerate(((1.0, (0.0, 0.0)), (SCALE, SHIFT))):
-        exact = s * _sinusoid(pts[:, 0] - shift[0], pts[:, 1] - shift[1])
-        bound = s * A * SPACING ** 2 / 8
+        exact = analytic_height(terrain, pts[:, 0], pts[:, 1], shift=shift, amplitude_scale=s)
+        bound = interpolation_bound(terrain, s)
         h_mj, h_pb = heights["mujoco"][env], heights["pybullet"][env]
         assert np.all(np.isfinite(h_mj)) and np.all(np.isfinite(h_pb))
         for name, h in (("mujoco", h_mj), ("pybullet", h_pb)):
             err = np.abs(h - exact).max()
-            worst[f"height error {name} env{env} (m)"] = err
+            record_figure(f"height error {name} env{env} (m)", err)
             assert err < 2e-3 + bound, (name, env, err)
         err = np.abs(h_mj - h_pb).max()
-        worst[f"height mujoco-pybullet env{env} (m)"] = err
+        record_figure(f"height mujoco-pybullet env{env} (m)", err)
         assert err < 2e-3 + 2 * bound
-    FIGURES.update(worst)
 
 
-def test_ray_misses_are_nan():
-    scene = Scene(load_robot("simple"), terrain=_sinusoid_terrain())
-    for engine in ENGINES:
-        with engine(scene, 1) as b:
-            h = b.ray_heights(0, [[20.0, 0.0], [0.0, 0.0], [5.0, 2.0]])  # off grid, robot, terrain
-        assert np.isnan(h[0]) and np.isnan(h[1]) and np.isfinite(h[2]), (engine.name, h)
+def test_ray_misses_are_nan(backend_name, sinusoid):
+    scene = Scene(load_robot("simple"), terrain=sinusoid(0.1))
+    with make_backend(backend_name, scene, 1) as b:
+        h = b.ray_heights(0, [[20.0, 0.0], [0.0, 0.0], [5.0, 2.0]])  # off grid, robot, terrain
+    assert np.isnan(h[0]) and np.isnan(h[1]) and np.isfinite(h[2]), (backend_name, h)
 
 
 # -- (d), (e) free bodies ---------------------------------------------------
-def _ball(radius, mass, inertia) -> Robot:
-    body = Body("ball", None, Inertial(mass, (0, 0, 0), inertia), geoms=(Geom("sphere", (radius,), name="ball"),))
-    return Robot("ball", (body,), (), (), ())
-
-
-@pytest.mark.parametrize("engine", ENGINES, ids=lambda e: e.name)
-def test_free_fall(engine):
+def test_free_fall(backend_name, record_figure):
     """A sphere whose bottom starts 0.5 m above flat ground follows 0.5 g t^2
     until contact: within 1 % of the fall height at every step (the
     semi-implicit Euler step of both engines drops 0.5 g dt t more), velocity
     g t exactly."""
-    r, h0 = 0.1, 0.5
-    scene = Scene(_ball(r, 1.0, (0.004, 0.004, 0.004, 0, 0, 0)), decimation=1)
-    t_contact = math.sqrt(2 * h0 / G)
-    with engine(scene, 1) as b:
-        b.reset(base_pos=[0.0, 0.0, h0 + r])
-        t, z, vz = [], [], []
-        for k in range(1, int(t_contact / scene.dt)):
-            s = b.step(np.zeros((1, 0)))
-            t.append(k * scene.dt)
-            z.append(s.base_pos[0, 2])
-            vz.append(s.base_lin_vel[0, 2])
-            assert not s.torso_contact[0]
-    t, z, vz = map(np.array, (t, z, vz))
+    h0 = 0.5
+    f = free_fall(backend_name, h0)
+    t = f["t"]
+    assert len(t) > 100 and not f["touched"].any()
     exact = 0.5 * G * t ** 2
-    err = np.abs((h0 + r - z) - exact)
-    FIGURES[f"free fall max error {engine.name} (% of fall)"] = 100 * err.max() / h0
-    FIGURES[f"free fall error at contact {engine.name} (% of drop)"] = 100 * err[-1] / exact[-1]
+    err = np.abs(f["fallen"] - exact)
+    record_figure(f"free fall max error {backend_name} (% of fall)", 100 * err.max() / h0)
+    record_figure(f"free fall error at contact {backend_name} (% of drop)", 100 * err[-1] / exact[-1])
     assert err.max() < 0.01 * h0
     assert err[-1] < 0.01 * exact[-1]
-    assert np.allclose(vz, -G * t, rtol=1e-6)
+    assert np.allclose(f["vz"], -G * t, rtol=1e-6)
 
 
-@pytest.mark.parametrize("engine", ENGINES, ids=lambda e: e.name)
-def test_wheel_rolls_down_slope(engine):
-    """RoboSimian's wheel (sphere r 0.12, axle the 0.009155 axis, horizontal,
-    across the slope) on a 10 degree slope, made by tilting gravity: the fitted
-    acceleration is g sin(theta) / (1 + I / (m r^2)) within 5 %."""
-    r, m, theta = 0.12, 1.499326, math.radians(10.0)
-    inertia = (0.006378, 0.006377, 0.009155, 0, 0, 0)
-    gravity = (G * math.sin(theta), 0.0, -G * math.cos(theta))  # downhill is +x
-    scene = Scene(_ball(r, m, inertia), decimation=5, gravity=gravity)
-    axle_along_y = (math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0)  # Rx(-90 deg): z -> y
-    with engine(scene, 1) as b:
-        b.reset(base_pos=[0.0, 0.0, r], base_quat=axle_along_y)
-        t, x = [], []
-        for k in range(1, int(1.2 / scene.control_dt) + 1):
-            s = b.step(np.zeros((1, 0)))
-            t.append(k * scene.control_dt)
-            x.append(s.base_pos[0, 0])
-    t, x = np.array(t), np.array(x)
-    fit = t >= 0.2  # about 1 s after the contact has settled
-    a = 2 * np.polyfit(t[fit], x[fit], 2)[0]
-    exact = G * math.sin(theta) / (1 + inertia[2] / (m * r * r))
-    FIGURES[f"slope acceleration {engine.name} (m/s^2)"] = a
-    FIGURES["slope acceleration analytic (m/s^2)"] = exact
+def test_wheel_rolls_down_slope(backend_name, record_figure):
+    """RoboSimian's wheel (sphere r 0.12, axle horizontal across the slope) on a
+    10 degree slope, made by tilting gravity: the fitted acceleration is
+    g sin(theta) / (1 + I / (m r^2)) within 5 %."""
+    a, exact = slope_acceleration(backend_name, 10.0)
+    # the analytic value from RoboSimian's wheel numbers (m 1.499326 kg, axial I 0.009155 kg m^2)
+    assert exact == pytest.approx(G * math.sin(math.radians(10.0)) / (1 + 0.009155 / (1.499326 * 0.12 ** 2)),
+                                  rel=1e-6)
+    record_figure(f"slope acceleration {backend_name} (m/s^2)", a)
+    record_figure("slope acceleration analytic (m/s^2)", exact)
     assert abs(a - exact) < 0.05 * exact, (a, exact)
 
 
 # -- stance: the two engines stand the robots alike ------------------------
 @pytest.mark.parametrize("robot_name", ["simple", "robosimian"])
-def test_standing_height_agrees(robot_name):
+def test_standing_height_agrees(robot_name, record_figure):
     robot = load_robot(robot_name)
     heights = {}
     for engine in ENGINES:
@@ -279,13 +222,13 @@ def test_standing_height_agrees(robot_name):
                 s = b.step(b.references)
             heights[engine.name] = s.base_pos[0, 2]
     diff = abs(heights["mujoco"] - heights["pybullet"])
-    FIGURES[f"standing height mujoco-pybullet {robot_name} (m)"] = diff
+    record_figure(f"standing height mujoco-pybullet {robot_name} (m)", diff)
     assert diff < 0.01, heights
 
 
 # -- whole-robot dynamics -----------------------------------------------------
 @pytest.mark.parametrize("robot_name", ["simple", "robosimian"])
-def test_free_flight_agrees(robot_name):
+def test_free_flight_agrees(robot_name, record_figure):
     """Zero gravity, servos holding the pose, the robot thrown spinning: after
     0.5 s the base state agrees between engines. Exact for the simple robot;
     robosimian's armature adds link inertia in PyBullet (about +5.5 % of the
@@ -301,8 +244,8 @@ def test_free_flight_agrees(robot_name):
     a, c = out["mujoco"], out["pybullet"]
     w_err = np.abs(a.base_ang_vel - c.base_ang_vel).max()
     p_err = np.abs(a.base_pos - c.base_pos).max()
-    FIGURES[f"free flight angular velocity mujoco-pybullet {robot_name} (rad/s)"] = w_err
-    FIGURES[f"free flight position mujoco-pybullet {robot_name} (m)"] = p_err
+    record_figure(f"free flight angular velocity mujoco-pybullet {robot_name} (rad/s)", w_err)
+    record_figure(f"free flight position mujoco-pybullet {robot_name} (m)", p_err)
     tol = 1e-4 if robot_name == "simple" else 1e-2
     assert w_err < tol and p_err < tol
     assert np.abs(a.base_lin_vel - c.base_lin_vel).max() < tol
@@ -310,7 +253,7 @@ def test_free_flight_agrees(robot_name):
 
 @pytest.mark.parametrize("robot_name, steps", [("simple", {"_phi": 0.2, "_y": 0.05}),
                                                 ("robosimian", {"_j7": 0.2, "_j1": 0.1})])
-def test_servo_step_response_agrees(robot_name, steps):
+def test_servo_step_response_agrees(robot_name, steps, record_figure):
     """Standing robot, step changes of some servo targets (slewed at 1 rad/s or
     m/s): the joint trajectories over 1 s agree between engines."""
     robot = load_robot(robot_name)
@@ -326,11 +269,5 @@ def test_servo_step_response_agrees(robot_name, steps):
             final_err = np.abs(traj[engine.name][-1] - target[0]).max()
             assert final_err < 0.02, (engine.name, final_err)
     err = np.abs(traj["mujoco"] - traj["pybullet"]).max()
-    FIGURES[f"servo step response mujoco-pybullet {robot_name} (rad or m)"] = err
+    record_figure(f"servo step response mujoco-pybullet {robot_name} (rad or m)", err)
     assert err < 0.01
-
-
-def test_report_figures():
-    """Print what the tests above measured (pytest -s)."""
-    for k, v in sorted(FIGURES.items()):
-        print(f"{k:55s} {v:.6g}")

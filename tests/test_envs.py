@@ -28,6 +28,7 @@ def test_check_env_passes(env_id, backend):
     env.close()
 
 
+@pytest.mark.slow
 def test_stable_baselines3_ppo_trains_on_registered_env():
     from stable_baselines3 import PPO
 

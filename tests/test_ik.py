@@ -148,7 +148,7 @@ def test_nominal_skate_states_and_pose(robot):
 
 # -- the whole lattice ------------------------------------------------------------
 
-@pytest.mark.parametrize("which", ["table", "wide_table"])
+@pytest.mark.parametrize("which", ["table", pytest.param("wide_table", marks=pytest.mark.slow)])
 def test_lattice_targets_reached_upright_and_in_range(which, robot, fk, request):
     ik = request.getfixturevalue(which)
     refs, q = lattice_refs(ik)
@@ -170,6 +170,7 @@ def test_default_lattice_neighbours_are_smooth(table):
     assert np.all(np.sign(Q[..., 1::2][..., :3]) == np.sign(nominal[..., 1::2][..., :3]))
 
 
+@pytest.mark.slow
 def test_wide_lattice_is_one_family(wide_table):
     """Coarse steps (2 cm, 0.05 rad) stay small everywhere in the wide box: no
     flips. (At 1 cm steps the stretched corner of the wide box needs up to
@@ -190,6 +191,7 @@ def test_wide_lattice_is_one_family(wide_table):
     assert sigma_min.min() > 0.05 and sigma_min[near].min() > 0.05
 
 
+@pytest.mark.slow
 def test_wide_box_edges_at_fine_steps(robot, fk):
     """All 32 edges of the 4-D wide box walked at eps 0.01 (one lattice step
     per call, warm-started): targets reached, and steps bounded."""
@@ -222,6 +224,7 @@ def test_wide_box_edges_at_fine_steps(robot, fk):
     assert worst < 0.1, worst
 
 
+@pytest.mark.slow
 def test_wide_box_worst_fine_step_is_beyond_any_ik(robot):
     """The acceptance bound (< 0.05 rad between 1 cm neighbours) cannot hold in
     the wide box's corner: at the worst pair of the fine wide lattice (found by
@@ -299,6 +302,7 @@ def test_function_agrees_with_table_on_the_lattice(robot, table):
     assert worst < 1e-6, worst
 
 
+@pytest.mark.slow
 def test_cold_jumps_to_wide_corners_match_the_swept_table(robot, wide_table):
     """The solution is a point (the constrained minimiser), not the end of a
     path: one cold solve from the nominal pose lands where the sweep did."""

@@ -1,7 +1,7 @@
 """The MuJoCo backend against independent figures: the reference model's
-numbers, a settled stance, and a wheel rolling down a slope."""
+numbers and a settled stance (the wheel on a slope and the free fall, per engine,
+are in test_crossengine.py)."""
 import json
-import math
 
 import numpy as np
 import pytest
@@ -10,7 +10,6 @@ from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.description import Scene
 from skatesim.kinematics import ForwardKinematics
 from skatesim.robots import load_robot
-from skatesim.robots.probes import free_wheel, rolling_acceleration
 
 
 def test_robosimian_total_mass_matches_reference():
@@ -62,28 +61,9 @@ def test_dropped_robot_settles_on_four_wheels(name, recwarn):
     d = sim.data_for(0)
     for b in robot.skate_bodies:
         assert abs(d.xpos[sim.model.body(b).id][2] - 0.12) < 5e-3
-    assert sum(np.isnan(s.base_pos).sum() for s in [s]) == 0
     for i in range(sim.num_envs):
         assert sim.data_for(i).warning[0].number == 0  # no MuJoCo warnings (NaN, QACC, ...)
     assert not [w for w in recwarn.list if "mujoco" in str(w.message).lower()]
-
-
-def test_wheel_rolls_down_slope_at_analytic_rate():
-    slope = math.radians(10.0)
-    g = 9.81
-    robot = free_wheel()
-    # a 10-degree slope: gravity tilted by 10 degrees about y, the ground flat
-    gravity = (g * math.sin(slope), 0.0, -g * math.cos(slope))
-    sim = MujocoBatch(Scene(robot, gravity=gravity, decimation=5), 1)
-    xs, ts = [], []
-    empty = np.zeros((1, 0))
-    for k in range(100):  # 1 s
-        s = sim.step(empty)
-        xs.append(s.base_pos[0, 0])
-        ts.append((k + 1) * sim.scene.control_dt)
-    a_fit = 2 * np.polyfit(ts[10:], xs[10:], 2)[0]
-    a_ref = rolling_acceleration(robot, g, slope)
-    assert abs(a_fit - a_ref) / a_ref < 0.05, (a_fit, a_ref)
 
 
 def test_subset_reset_leaves_other_envs():

@@ -2,6 +2,8 @@
 parameters and partial resets (real PyBullet, no mocks)."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pybullet as pb
 import pytest
@@ -9,8 +11,9 @@ import pytest
 from skatesim.backends.base import SimulationError, make_backend
 from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.backends.pybullet_batch import AMPLITUDE_CAPACITY, PybulletBatch
-from skatesim.description import Body, Geom, Inertial, Robot, Scene, Terrain
+from skatesim.description import Body, Geom, Robot, Scene
 from skatesim.robots import load_robot
+from skatesim.terrain import analytic_height
 
 ROBOTS = ("simple", "robosimian")
 
@@ -18,18 +21,6 @@ ROBOTS = ("simple", "robosimian")
 @pytest.fixture(scope="module")
 def robots():
     return {n: load_robot(n) for n in ROBOTS}
-
-
-def _wavy_terrain(amplitude=0.1):
-    x = np.arange(-4.0, 10.0 + 1e-9, 0.1)
-    y = np.arange(-6.0, 6.0 + 1e-9, 0.1)
-    X, Y = np.meshgrid(x, y)
-    h = amplitude / 2 * (np.sin(X + 0.3) + np.sin(0.5 * Y + 1.1)) + 0.02 * X  # asymmetric
-    return Terrain(heights=h, x_range=(-4.0, 10.0), y_range=(-6.0, 6.0))
-
-
-def _wavy(x, y, amplitude=0.1):
-    return amplitude / 2 * (np.sin(x + 0.3) + np.sin(0.5 * y + 1.1)) + 0.02 * x
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -101,23 +92,30 @@ def test_contact_flags(robots):
             assert s.self_contact[1], engine.name
 
 
-def test_set_terrain_params_and_subset_reset(robots):
+def test_set_terrain_params_and_subset_reset(robots, sinusoid):
     robot = robots["simple"]
-    scene = Scene(robot, terrain=_wavy_terrain())
+    # raised so that the grid's mid-range is well off zero: PyBullet centres a field on it
+    lift = 0.2
+    base = sinusoid(0.1)
+    scene = Scene(robot, terrain=replace(base, heights=base.heights + lift))
+
+    def height(x, y, scale=1.0, shift=(0.0, 0.0)):
+        return scale * (analytic_height(base, x, y, shift=shift) + lift)
+
     pts = np.array([[3.0, 2.0], [-2.5, -4.0], [7.3, 4.1], [5.55, -2.25]])
     with PybulletBatch(scene, 3) as b:
         b.set_terrain_params(env_ids=[1], friction=0.6, shift=(0.5, -0.3), amplitude_scale=1.5)
         fr = [pb.getDynamicsInfo(b.terrains[i], -1, physicsClientId=b.clients[i])[1] for i in range(3)]
         assert fr == pytest.approx([1.0, 0.6, 1.0])
-        exact0 = _wavy(pts[:, 0], pts[:, 1])
-        exact1 = 1.5 * _wavy(pts[:, 0] - 0.5, pts[:, 1] + 0.3)
+        exact0 = height(pts[:, 0], pts[:, 1])
+        exact1 = height(pts[:, 0], pts[:, 1], 1.5, (0.5, -0.3))
         assert np.allclose(b.ray_heights(0, pts), exact0, atol=2e-3)
         assert np.allclose(b.ray_heights(2, pts), exact0, atol=2e-3)
         assert np.allclose(b.ray_heights(1, pts), exact1, atol=2e-3)
         # past the in-place capacity, then back down, then flat
         for s in (AMPLITUDE_CAPACITY + 1.0, 0.5, 0.0):
             b.set_terrain_params(env_ids=[1], amplitude_scale=s)
-            want = s * _wavy(pts[:, 0] - 0.5, pts[:, 1] + 0.3)
+            want = height(pts[:, 0], pts[:, 1], s, (0.5, -0.3))
             assert np.allclose(b.ray_heights(1, pts), want, atol=2e-3), s
         b.set_terrain_params(env_ids=[1], amplitude_scale=1.0, shift=(0.0, 0.0))
 
@@ -140,13 +138,11 @@ def test_set_terrain_params_and_subset_reset(robots):
 
 
 @pytest.mark.parametrize("scale", [AMPLITUDE_CAPACITY, 0.5])
-def test_ball_rests_on_scaled_field(scale):
+def test_ball_rests_on_scaled_field(scale, sinusoid, ball):
     """A ball dropped on the highest sample of a field scaled in place comes to
     rest on it: the field's bounding box covers every scale it holds."""
-    terrain = _wavy_terrain(amplitude=0.3)
-    ball = Body("ball", None, Inertial(1.0, (0, 0, 0), (0.004, 0.004, 0.004, 0, 0, 0)),
-                geoms=(Geom("sphere", (0.1,)),))
-    scene = Scene(Robot("ball", (ball,), (), (), ()), terrain=terrain)
+    terrain = sinusoid(0.3)
+    scene = Scene(ball, terrain=terrain)
     i, j = np.unravel_index(np.argmax(terrain.heights), terrain.heights.shape)
     x, y = terrain.x_range[0] + 0.1 * j, terrain.y_range[0] + 0.1 * i
     top = scale * terrain.heights[i, j]

@@ -5,9 +5,12 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from skatesim.cli import main
 
 
+@pytest.mark.slow
 def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     out = tmp_path / "smoke"
     cmd = [sys.executable, "-m", "skatesim.cli", "reproduce", "--smoke", "--out", str(out)]
@@ -110,6 +113,7 @@ def test_claims_table_judges_from_the_numbers():
     assert odd["transfer ss -> fs-cs starts well above zero, below ss on ss"] == "above zero, not below ss on ss"
 
 
+@pytest.mark.slow
 def test_killing_reproduce_stops_its_training_jobs(tmp_path):
     """SIGKILL to the parent of parallel training jobs: no orphan keeps writing a
     run that a restarted reproduce would resume."""

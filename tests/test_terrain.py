@@ -17,19 +17,6 @@ from skatesim.terrain.cli import main as terrain_main
 RAY_TOL = 2e-3  # m, on top of the interpolation bound: float32 storage and ray precision
 
 
-def probe_points(n: int, seed: int) -> np.ndarray:
-    """n random (x, y) in the task region x in [-3, 9], y in [-5, 5], outside
-    the robot's footprint (|x| < 1 and |y| < 1.2): the robot stands at the
-    origin and a downward ray hitting it instead of the ground reads NaN."""
-    rng = np.random.default_rng(seed)
-    pts = np.empty((0, 2))
-    while len(pts) < n:
-        cand = np.column_stack([rng.uniform(-3, 9, 4 * n), rng.uniform(-5, 5, 4 * n)])
-        keep = (np.abs(cand[:, 0]) >= 1.0) | (np.abs(cand[:, 1]) >= 1.2)
-        pts = np.vstack([pts, cand[keep]])
-    return pts[:n]
-
-
 def mujoco_batch(terrain: Terrain, num_envs: int) -> MujocoBatch:
     """The simple robot standing at the origin on ``terrain``, in a real MuJoCo batch."""
     return MujocoBatch(Scene(load_robot("simple"), terrain=terrain), num_envs)
@@ -198,10 +185,10 @@ def test_generate_terrain_set_rejects_bad_arguments(tmp_path, kwargs, name):
 
 # -- what MuJoCo sees ----------------------------------------------------------
 
-def test_mujoco_rays_match_the_formula_with_shift_and_scale():
-    terrain = sinusoid_heightfield(0.1, seed=3)
+def test_mujoco_rays_match_the_formula_with_shift_and_scale(sinusoid, probe_xy):
+    terrain = sinusoid(0.1)
     sim = mujoco_batch(terrain, 2)
-    pts = probe_points(200, seed=0)
+    pts = probe_xy(200, seed=0)
     x, y = pts.T
     tol = RAY_TOL + interpolation_bound(terrain)
     got = sim.ray_heights(0, pts)
@@ -222,7 +209,7 @@ def test_mujoco_rays_match_the_formula_with_shift_and_scale():
     assert err0 <= tol, f"env 0 changed after env 1's terrain was shifted: {err0:.2e} m"
 
 
-def test_mujoco_grid_orientation_on_an_asymmetric_terrain():
+def test_mujoco_grid_orientation_on_an_asymmetric_terrain(probe_xy):
     """A coarse ramp with a cross term: a transposed grid, an x or y flip, or
     the other cell diagonal would each be off by centimetres or more."""
     xs, ys = np.linspace(-4, 10, 15), np.linspace(-6, 6, 7)  # 15 columns, 7 rows: not square
@@ -230,7 +217,7 @@ def test_mujoco_grid_orientation_on_an_asymmetric_terrain():
     terrain = Terrain(heights=0.3 + 0.05 * gx + 0.02 * gy + 0.01 * gx * gy,
                       x_range=(-4, 10), y_range=(-6, 6), kind="ramp")
     sim = mujoco_batch(terrain, 1)
-    pts = probe_points(200, seed=1)
+    pts = probe_xy(200, seed=1)
     got = sim.ray_heights(0, pts)
     assert not np.isnan(got).any(), "a ray outside the robot's footprint missed the terrain"
     expected = interpolate_height(terrain, *pts.T)

@@ -13,7 +13,7 @@ import torch
 
 from skatesim.envs.config import EnvConfig
 from skatesim.envs.vec_env import SkateVecEnv
-from skatesim.train.config import TrainConfig
+from skatesim.train.config import PPOConfig, TrainConfig
 from skatesim.train.runner import CheckpointError, SkateRunner, load_checkpoint, train
 
 SMALL = dict(num_envs=16, episode_length=100)
@@ -48,6 +48,7 @@ def test_stored_actions_are_exactly_ternary():
     assert set(torch.unique(acts).tolist()) <= {-1.0, 0.0, 1.0}
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_and_leaves_no_truncated_checkpoint(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "skatesim.cli", "train", "--steps", "40960", "--num-envs", "16",
@@ -166,11 +167,22 @@ def test_video_is_written_with_non_blank_frames(ss_run, tmp_path):
 
 def test_transfer_ss_to_fscs_and_refusal_of_another_space(ss_run, tmp_path):
     ck = sorted((ss_run / "checkpoints").glob("model_*.pt"))[-1]
-    cfg = TrainConfig(env=EnvConfig(system="fs-cs", ik_mode="cache", **SMALL), total_steps=512, init_from=str(ck))
+    # a learning rate so small that the one update moves no weight by more than 1e-9:
+    # the transferred run's networks must then be the source checkpoint's
+    cfg = TrainConfig(env=EnvConfig(system="fs-cs", ik_mode="cache", **SMALL), total_steps=512, init_from=str(ck),
+                      ppo=PPOConfig(learning_rate=1e-12))
     summary = train(cfg, tmp_path / "transfer", quiet=True)
     assert summary["env_steps"] == cfg.iterations * cfg.steps_per_iteration
-    meta = load_checkpoint(tmp_path / "transfer" / "checkpoints" / "model_0.pt")["infos"]["skatesim"]
+    got = load_checkpoint(tmp_path / "transfer" / "checkpoints" / "model_0.pt")
+    meta = got["infos"]["skatesim"]
     assert meta["system"] == "fs-cs" and meta["config"]["init_from"] == str(ck)
+    source = load_checkpoint(ck)
+    for net in ("actor_state_dict", "critic_state_dict"):
+        # the observation normaliser keeps counting on the new system's observations
+        weights = [k for k in source[net] if "normalizer" not in k]
+        assert weights and set(source[net]) == set(got[net])
+        for k in weights:
+            torch.testing.assert_close(got[net][k], source[net][k], rtol=0, atol=1e-9, msg=f"{net}[{k}]")
     bad = TrainConfig(env=EnvConfig(system="fs-js", **SMALL), total_steps=512, init_from=str(ck))
     with pytest.raises(CheckpointError, match=r"observation shape \(45,\).*action shape \(8,\).*observation shape \(69,\).*action shape \(28,\)"):
         train(bad, tmp_path / "refused", quiet=True)
