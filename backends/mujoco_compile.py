@@ -29,6 +29,7 @@ _GEOM_TYPES = {
 
 @dataclass
 class CompiledScene:
+    """A compiled MjModel and the indices a batch needs to read and write it."""
     model: mujoco.MjModel
     qpos_index: np.ndarray  # description joint i -> qpos address
     qvel_index: np.ndarray  # description joint i -> dof address
@@ -70,6 +71,7 @@ def _terrain_normalised(terrain):
 
 
 def build_spec(scene: Scene) -> mujoco.MjSpec:
+    """The scene as an MjSpec: terrain geom (plane or hfield), robot bodies, PD actuators, contact sensors."""
     robot, terrain, contact = scene.robot, scene.terrain, scene.contact
     spec = mujoco.MjSpec()
     spec.modelname = f"skatesim_{robot.name}"
@@ -209,6 +211,7 @@ def build_spec(scene: Scene) -> mujoco.MjSpec:
 
 
 def compile_scene(scene: Scene) -> CompiledScene:
+    """Compile ``scene`` and collect its joint, terrain and sensor addresses."""
     spec = build_spec(scene)
     model = spec.compile()
     robot = scene.robot

@@ -23,6 +23,7 @@ class ActionError(ValueError):
 
 
 def check_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:
+    """Actions as int8 (num_envs, num_actions) in {-1, 0, 1}, or ActionError naming what is wrong."""
     a = np.asarray(actions)
     if a.shape != (num_envs, num_actions):
         raise ActionError(f"actions must have shape ({num_envs}, {num_actions}), got {a.shape}")
@@ -52,20 +53,24 @@ class SkateActions:
 
     @property
     def offsets(self) -> np.ndarray:
+        """Skate offsets (N, 4, 4) from nominal: lattice index times eps."""
         return self.index * self._eps
 
     def reset(self, env_ids) -> None:
+        """Envs ``env_ids`` back to the nominal skate references (and the IK's warm start)."""
         self.index[env_ids] = 0
         if self.ik is not None:  # a live IK restarts its warm start at the nominal pose
             self.ik.reset(env_ids)
 
     def apply(self, actions) -> np.ndarray:
+        """Move each lattice index by the action, clipped to the box; the new targets."""
         a = check_actions(actions, self.num_envs, self.num_actions)
         self.index[:, :, self.active] += a.reshape(self.num_envs, 4, -1)
         np.clip(self.index, self._lo, self._hi, out=self.index)
         return self.targets()
 
     def targets(self) -> np.ndarray:
+        """Servo targets (N, n_actuators): the offsets (ss) or their IK solution (fs-cs)."""
         off = self.offsets
         if self.ik is None:
             # the simple system's actuators: slide x, y, z and yaw per skate, in skate order
@@ -90,13 +95,16 @@ class JointActions:
         self.references = np.tile(self.start, (num_envs, 1))
 
     def reset(self, env_ids) -> None:
+        """Envs ``env_ids`` back to the default joint references."""
         self.references[env_ids] = self.start
 
     def apply(self, actions) -> np.ndarray:
+        """Move each joint reference by eps x action, within the joint limits; the new targets."""
         a = check_actions(actions, self.num_envs, self.num_actions)
         self.references += self.eps * a
         np.clip(self.references, self.low, self.high, out=self.references)
         return self.references.copy()
 
     def targets(self) -> np.ndarray:
+        """The current joint references (N, 28), a copy."""
         return self.references.copy()
