@@ -29,6 +29,7 @@ _GEOM_TYPES = {
 
 @dataclass
 class CompiledScene:
+    """A compiled MjModel and the indices a batch needs to read and write it."""
     model: mujoco.MjModel
     qpos_index: np.ndarray  # description joint i -> qpos address
     qvel_index: np.ndarray  # description joint i -> dof address
@@ -70,6 +71,7 @@ def _terrain_normalised(terrain):
 
 
 def build_spec(scene: Scene) -> mujoco.MjSpec:
+    """The scene as an MjSpec: terrain geom (plane or hfield), robot bodies, PD actuators, contact sensors."""
     robot, terrain, contact = scene.robot, scene.terrain, scene.contact
     spec = mujoco.MjSpec()
     spec.modelname = f"skatesim_{robot.name}"
@@ -209,6 +211,7 @@ def build_spec(scene: Scene) -> mujoco.MjSpec:
 
 
 def compile_scene(scene: Scene) -> CompiledScene:
+    """Compile ``scene`` and collect its joint, terrain and sensor addresses."""
     spec = build_spec(scene)
     model = spec.compile()
     robot = scene.robot
@@ -217,6 +220,10 @@ def compile_scene(scene: Scene) -> CompiledScene:
     tgid = model.geom(TERRAIN_GEOM).id
     hid, zmin, elev = -1, 0.0, 0.0
     if not scene.terrain.is_flat:
+        # A geom compiled at its body's origin gets geom_sameframe, and MuJoCo then ignores
+        # geom_pos: the per-environment shift would silently do nothing. (The flat plane is
+        # infinite: a shift does not move it in either engine.)
+        model.geom_sameframe[tgid] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
         hid = model.hfield("terrain_hfield").id
         norm, zmin, elev = _terrain_normalised(scene.terrain)
         nrow, ncol = norm.shape
@@ -235,3 +242,14 @@ def compile_scene(scene: Scene) -> CompiledScene:
         sensor_nonskate=np.array([sadr(f"ground_{n}") for n in nonskate], dtype=int),
         sensor_self=sadr("self"),
     )
+
+
+def place_terrain(model: mujoco.MjModel, compiled: CompiledScene, shift, amplitude_scale: float) -> None:
+    """Shift (dx, dy) and scale the heights of ``compiled``'s terrain in ``model`` (a copy
+    of ``compiled.model``) without recompiling: geom position and height-field elevation."""
+    pos = compiled.terrain_pos0.copy()
+    pos[:2] += shift
+    if compiled.hfield_id >= 0:
+        model.hfield_size[compiled.hfield_id, 2] = max(compiled.hfield_elevation * amplitude_scale, 1e-9)
+        pos[2] = compiled.hfield_zmin * amplitude_scale
+    model.geom_pos[compiled.terrain_geom_id] = pos

@@ -148,7 +148,7 @@ def test_nominal_skate_states_and_pose(robot):
 
 # -- the whole lattice ------------------------------------------------------------
 
-@pytest.mark.parametrize("which", ["table", "wide_table"])
+@pytest.mark.parametrize("which", ["table", pytest.param("wide_table", marks=pytest.mark.slow)])
 def test_lattice_targets_reached_upright_and_in_range(which, robot, fk, request):
     ik = request.getfixturevalue(which)
     refs, q = lattice_refs(ik)
@@ -170,6 +170,7 @@ def test_default_lattice_neighbours_are_smooth(table):
     assert np.all(np.sign(Q[..., 1::2][..., :3]) == np.sign(nominal[..., 1::2][..., :3]))
 
 
+@pytest.mark.slow
 def test_wide_lattice_is_one_family(wide_table):
     """Coarse steps (2 cm, 0.05 rad) stay small everywhere in the wide box: no
     flips. (At 1 cm steps the stretched corner of the wide box needs up to
@@ -190,6 +191,7 @@ def test_wide_lattice_is_one_family(wide_table):
     assert sigma_min.min() > 0.05 and sigma_min[near].min() > 0.05
 
 
+@pytest.mark.slow
 def test_wide_box_edges_at_fine_steps(robot, fk):
     """All 32 edges of the 4-D wide box walked at eps 0.01 (one lattice step
     per call, warm-started): targets reached, and steps bounded."""
@@ -222,6 +224,7 @@ def test_wide_box_edges_at_fine_steps(robot, fk):
     assert worst < 0.1, worst
 
 
+@pytest.mark.slow
 def test_wide_box_worst_fine_step_is_beyond_any_ik(robot):
     """The acceptance bound (< 0.05 rad between 1 cm neighbours) cannot hold in
     the wide box's corner: at the worst pair of the fine wide lattice (found by
@@ -244,7 +247,7 @@ def test_wide_box_worst_fine_step_is_beyond_any_ik(robot):
 
 
 def test_radial_resolution_reaches_its_target_and_starts_at_the_nominal_solution(robot):
-    from skatesim.ik import _task_error
+    from skatesim.ik import task_error
     from skatesim.redundancy import radial_solution
 
     ik = FunctionIK(robot, SkateBox.wide(), tol=1e-12)
@@ -254,7 +257,7 @@ def test_radial_resolution_reaches_its_target_and_starts_at_the_nominal_solution
     np.testing.assert_allclose(radial_solution(robot, s, np.zeros(4), q_nom[s]), q_nom[s], atol=1e-12)
     q = radial_solution(robot, s, off, q_nom[s])
     R, p, _ = kin.jacobian(q[None], kin.consts.take(np.array([s])))
-    assert np.abs(_task_error((kin.nominal_states[s] + off)[None], R, p)).max() < 1e-9
+    assert np.abs(task_error((kin.nominal_states[s] + off)[None], R, p)).max() < 1e-9
     ours = ik.solve_limbs((kin.nominal_states + off)[None])[0][s]
     assert np.abs(q - ours).max() > 1e-3  # a different point of the same self-motion
     with pytest.raises(ValueError, match="substeps"):
@@ -299,6 +302,7 @@ def test_function_agrees_with_table_on_the_lattice(robot, table):
     assert worst < 1e-6, worst
 
 
+@pytest.mark.slow
 def test_cold_jumps_to_wide_corners_match_the_swept_table(robot, wide_table):
     """The solution is a point (the constrained minimiser), not the end of a
     path: one cold solve from the nominal pose lands where the sweep did."""
@@ -418,6 +422,27 @@ def test_table_from_another_ik_is_rebuilt_not_served(robot, table, monkeypatch, 
     assert not again.loaded_from_disk and "rebuilding" in caplog.text
     assert np.array_equal(again.table, table.table)
     assert TableIK(robot).loaded_from_disk  # the rebuilt table replaced the stale file
+
+
+@pytest.mark.parametrize("corruption", ["truncated", "empty", "byte_flipped"])
+def test_unreadable_table_file_is_rebuilt_with_a_warning(robot, table, corruption, tmp_path, caplog):
+    """A cache file that cannot be read (a killed write on a full disk, a bad sector) is
+    rebuilt, with a warning naming it, instead of failing every fs-cs run until deleted."""
+    path = tmp_path / table.path.name
+    data = table.path.read_bytes()
+    if corruption == "truncated":
+        data = data[:len(data) // 2]
+    elif corruption == "empty":
+        data = b""
+    else:  # one byte in the middle of the stored solutions
+        mid = len(data) // 2
+        data = data[:mid] + bytes([data[mid] ^ 0x01]) + data[mid + 1:]
+    path.write_bytes(data)
+    with caplog.at_level("WARNING", logger="skatesim.ik"):
+        rebuilt = TableIK(robot, cache_dir=tmp_path)
+    assert not rebuilt.loaded_from_disk and str(path) in caplog.text and "rebuilding" in caplog.text
+    assert np.array_equal(rebuilt.table, table.table)
+    assert TableIK(robot, cache_dir=tmp_path).loaded_from_disk  # the rebuilt table replaced the bad file
 
 
 def test_function_state_and_reset(robot):
