@@ -24,13 +24,19 @@ if _os.path.isfile(_os.path.join(_root, "pyproject.toml")) and _os.path.isdir(
 ):
     __path__.append(_root)  # type: ignore[name-defined]
 
-GYM_IDS: dict[str, dict] = {}
-
 
 def register_envs() -> None:
-    """Register the Gymnasium ids (idempotent); envs are built lazily."""
+    """Register the Gymnasium ids (idempotent; ``import skatesim`` already did)."""
     try:
+        import gymnasium  # noqa: F401
+
         from skatesim.envs.registration import register_all
-    except ImportError:  # envs not present in this build
+    except ImportError:  # no Gymnasium installed: nothing to register with
         return
     register_all()
+
+
+# Like ale_py and gymnasium_robotics: importing the package registers its ids
+# (`gym.register_envs(skatesim)` then only keeps the import from looking unused).
+# The ids point at entry-point strings, so torch and the simulators stay unloaded.
+register_envs()

@@ -63,6 +63,9 @@ class SkateBatchEnv:
         self.num_obs = self.layout.size
         self.max_episode_length = cfg.episode_length
         self.rng = np.random.default_rng(cfg.seed)
+        # one generator per env instead of the shared ``rng`` (Gymnasium's vector env
+        # seeds each env like a lone one); None: all envs draw from ``rng``
+        self.env_rngs: list[np.random.Generator] | None = None
         kwargs = {"num_threads": cfg.num_threads} if cfg.backend == "mujoco" and cfg.num_threads else {}
         self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
         self.episode_length = np.zeros(n, dtype=np.int64)
@@ -105,12 +108,10 @@ class SkateBatchEnv:
         h = np.nan_to_num(h) * scale[:, None]
         return h.max(axis=1) + self.robot.standing_height + 0.01
 
-    def reset_envs(self, ids: np.ndarray) -> None:
-        """Start new episodes in ``ids`` with freshly drawn randomisation."""
-        ids = np.asarray(ids, dtype=int)
-        if ids.size == 0:
-            return
-        cfg, k, rng = self.cfg, len(ids), self.rng
+    def _draw_episodes(self, rng: np.random.Generator, k: int):
+        """Friction, terrain shift, amplitude scale, joint and velocity noise of k
+        new episodes, drawn from ``rng`` in this order."""
+        cfg = self.cfg
         friction = rng.uniform(*cfg.friction_range, size=k)
         if self.terrain.is_flat:
             shift, scale = np.zeros((k, 2)), np.ones(k)
@@ -121,6 +122,22 @@ class SkateBatchEnv:
                 scale = rng.uniform(*cfg.terrain_amplitude_range, size=k) / base
             else:
                 scale = np.ones(k)
+        n_act = len(self.sim.actuated_index)
+        q_noise = rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, size=(k, n_act))
+        qd_noise = rng.uniform(-cfg.init_velocity_noise, cfg.init_velocity_noise, size=(k, n_act))
+        return friction, shift, scale, q_noise, qd_noise
+
+    def reset_envs(self, ids: np.ndarray) -> None:
+        """Start new episodes in ``ids`` with freshly drawn randomisation."""
+        ids = np.asarray(ids, dtype=int)
+        if ids.size == 0:
+            return
+        k = len(ids)
+        if self.env_rngs is None:
+            friction, shift, scale, q_noise, qd_noise = self._draw_episodes(self.rng, k)
+        else:  # each env from its own stream, exactly as a lone env with that stream draws
+            draws = [self._draw_episodes(self.env_rngs[i], 1) for i in ids]
+            friction, shift, scale, q_noise, qd_noise = (np.concatenate(d) for d in zip(*draws))
         self.sim.set_terrain_params(ids, friction=friction, shift=shift, amplitude_scale=scale)
         pos = np.zeros((k, 3))
         pos[:, 2] = self._spawn_height(shift, scale)
@@ -128,8 +145,8 @@ class SkateBatchEnv:
         q = np.tile(self.robot.default_joint_vector(), (k, 1))
         qd = np.zeros((k, nj))
         act = self.sim.actuated_index
-        q[:, act] += rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, size=(k, len(act)))
-        qd[:, act] += rng.uniform(-cfg.init_velocity_noise, cfg.init_velocity_noise, size=(k, len(act)))
+        q[:, act] += q_noise
+        qd[:, act] += qd_noise
         self.sim.reset(ids, base_pos=pos, joint_pos=q, joint_vel=qd)
         self.actions.reset(ids)
         # the servo targets restart at the action space's start references

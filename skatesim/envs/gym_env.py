@@ -16,6 +16,16 @@ from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
 
 
+def gym_to_ternary(action, shape: tuple[int, ...]) -> np.ndarray:
+    """Gymnasium's MultiDiscrete(3) indices {0, 1, 2} as the core's {-1, 0, +1}."""
+    a = np.asarray(action)
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {a.shape}")
+    if not np.all(np.isin(a, (0, 1, 2))):
+        raise ValueError(f"action entries must be in {{0, 1, 2}} (MultiDiscrete 3), got {np.unique(a).tolist()}")
+    return a.astype(np.int64) - 1
+
+
 class SkateEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
@@ -51,12 +61,8 @@ class SkateEnv(gym.Env):
         return self.core.observe()[0], {}
 
     def step(self, action):
-        a = np.asarray(action)
-        if a.shape != (self.core.num_actions,):
-            raise ValueError(f"action must have shape ({self.core.num_actions},), got {a.shape}")
-        if not np.all(np.isin(a, (0, 1, 2))):
-            raise ValueError(f"action entries must be in {{0, 1, 2}} (MultiDiscrete 3), got {np.unique(a).tolist()}")
-        obs, reward, terminated, truncated, info = self.core.step(a[None].astype(np.int64) - 1)
+        a = gym_to_ternary(action, (self.core.num_actions,))
+        obs, reward, terminated, truncated, info = self.core.step(a[None])
         info_out = {"success": bool(info["success"][0]), "fell": bool(info["fell"][0]),
                     "diverged": bool(info["diverged"][0])}
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info_out
