@@ -1,22 +1,56 @@
 #!/usr/bin/env bash
-# Install everything skatesim needs on a fresh Debian machine with Python 3.11:
-# the system libraries MuJoCo's offscreen renderer needs (EGL / OSMesa), the
-# CPU build of torch (first, so no dependency pulls a CUDA build), then the
-# project itself, editable, with its test extras.
+# Install everything skatesim needs, then run the command given after it (if any)
+# with that environment's programs first on PATH:
+#
+#     bash scripts/setup.sh [COMMAND [ARGS...]]
+#
+# - the Debian libraries MuJoCo's offscreen renderer needs (EGL / OSMesa) and, on
+#   a stock system Python, python3-venv (installed when run as root);
+# - the Python environment: the active virtual environment if there is one,
+#   otherwise `.venv` in the checkout, created with `python3 -m venv` (Debian's
+#   system Python refuses pip installs outside one, PEP 668);
+# - into it: the CPU build of torch first (so no dependency pulls a CUDA build),
+#   then this project, editable, with its test extras.
+# COMMAND runs from the directory setup.sh was called from.
 set -euo pipefail
+caller_dir="$PWD"
 cd "$(dirname "$0")/.."
+root="$PWD"
+
+if [ -n "${VIRTUAL_ENV:-}" ]; then
+  env_dir="$VIRTUAL_ENV"
+  py="$VIRTUAL_ENV/bin/python"
+else
+  env_dir="$root/.venv"
+  py="$env_dir/bin/python"
+fi
 
 need=()
 for pkg in libegl1 libgl1 libgles2 libosmesa6; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
+if [ ! -x "$py" ] && ! python3 -c "import ensurepip" >/dev/null 2>&1; then
+  need+=(python3-venv)
+fi
 if [ "${#need[@]}" -gt 0 ]; then
   if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
   else
-    echo "setup: missing system packages ${need[*]} (offscreen rendering needs them); install them as root" >&2
+    echo "setup: missing system packages ${need[*]}; install them as root (apt-get install ${need[*]})" >&2
   fi
 fi
 
-python -m pip install -q --disable-pip-version-check "torch==2.13.0"
-python -m pip install -q --disable-pip-version-check -e ".[test]"
+if [ ! -x "$py" ]; then
+  command -v python3 >/dev/null 2>&1 || { echo "setup: python3 not found (Python >= 3.11 is needed)" >&2; exit 1; }
+  echo "setup: creating the virtual environment $env_dir" >&2
+  python3 -m venv "$env_dir"
+fi
+"$py" -m pip install -q --disable-pip-version-check "torch==2.13.0"
+"$py" -m pip install -q --disable-pip-version-check -e ".[test]"
+
+if [ "$#" -gt 0 ]; then
+  cd "$caller_dir"
+  export VIRTUAL_ENV="$env_dir"
+  export PATH="$env_dir/bin:$PATH"
+  exec "$@"
+fi
