@@ -1,8 +1,12 @@
-"""``terrain`` commands: generate a terrain set, and show one terrain as a PNG.
+"""``terrain`` commands: generate a terrain set, mesh one, and show one terrain as a PNG.
 
     terrain generate --count N --seed S --amplitude LO:HI --period P
-                     [--friction LO:HI] [--spacing D] [--mesh stl|obj] --out DIR
+                     [--friction LO:HI] [--spacing D] [--mesh stl|obj] [--quiet] --out DIR
+    terrain mesh INDEX [--format stl|obj] [--quiet]
     terrain show INDEX_OR_NPZ [--index K] [--out PNG]
+
+A set holds heights and metadata only unless ``--mesh`` (or ``terrain mesh``
+later) asks for meshes too.
 
 The project CLI mounts these with :func:`add_terrain_commands` and dispatches
 ``args.func(args)``; :func:`main` runs them standalone. Bad arguments end with
@@ -65,12 +69,15 @@ def _int_arg(minimum: int, text: str) -> int:
 
 
 def _generate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from skatesim.progress import Progress
     from skatesim.terrain.sets import generate_terrain_set, read_index
 
     try:
         index_path = generate_terrain_set(args.out, args.count, args.seed, amplitude=args.amplitude,
                                           period=args.period, friction=args.friction,
-                                          spacing=args.spacing, mesh_format=args.mesh)
+                                          spacing=args.spacing, mesh_format=args.mesh,
+                                          progress=Progress("terrain generate", args.count, "terrains",
+                                                            quiet=args.quiet))
     except (ValueError, OSError) as e:
         parser.error(str(e))
     print(index_path)
@@ -79,6 +86,22 @@ def _generate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         print(f"{e['file']}: amplitude {e['amplitude']:.4f} m, period {e['period']:.4f} m, "
               f"friction {e['friction']:.3f}, phase ({px:.3f}, {py:.3f}) rad, seed {e['seed']}, "
               f"grid {e['shape'][1]}x{e['shape'][0]}")
+    return 0
+
+
+def _mesh(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from skatesim.progress import Progress
+    from skatesim.terrain.sets import mesh_terrain_set
+
+    if not Path(args.index).is_file():
+        parser.error(f"argument INDEX: no such file {args.index!r}")
+    try:
+        written = mesh_terrain_set(args.index, args.format,
+                                   progress=Progress("terrain mesh", 0, "terrains", quiet=args.quiet))
+    except (ValueError, OSError) as e:
+        parser.error(str(e))
+    for path in written:
+        print(path)
     return 0
 
 
@@ -147,13 +170,15 @@ def _show(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
 
 def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
-    """Add ``terrain generate`` and ``terrain show`` to an argparse subparsers
+    """Add ``terrain generate``, ``terrain mesh`` and ``terrain show`` to an argparse subparsers
     object; each leaf sets ``func`` so the caller runs ``args.func(args)``."""
     t = subparsers.add_parser("terrain", help="generate and inspect sinusoid terrain sets",
                               description="Generate and inspect sinusoid terrain sets.")
-    tsub = t.add_subparsers(dest="terrain_command", required=True, metavar="{generate,show}")
+    tsub = t.add_subparsers(dest="terrain_command", required=True, metavar="{generate,mesh,show}")
 
-    g = tsub.add_parser("generate", help="write a seeded set of sinusoid terrains",
+    g = tsub.add_parser("generate", help="write a seeded set of sinusoid terrains (heights and metadata)",
+                        description="Write a seeded set of sinusoid terrains: heights and metadata "
+                                    "(.npz) and index.json; meshes only with --mesh.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     g.add_argument("--count", type=functools.partial(_int_arg, 1), required=True, help="number of terrains")
     g.add_argument("--seed", type=functools.partial(_int_arg, 0), default=0, help="seed of the whole set")
@@ -163,11 +188,22 @@ def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
     g.add_argument("--friction", type=_range_arg, default=(0.5, 1.0), metavar="LO:HI",
                    help="friction coefficient range, drawn uniformly per terrain")
     g.add_argument("--spacing", type=_positive, default=0.1, help="grid spacing (m)")
-    g.add_argument("--mesh", choices=("stl", "obj"), default="stl", help="mesh file format")
+    g.add_argument("--mesh", choices=("stl", "obj"), default=None,
+                   help="also write each terrain's mesh in this format (none by default)")
+    g.add_argument("--quiet", action="store_true", help="no progress on stderr")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder")
     g.set_defaults(func=functools.partial(_generate, parser=g))
 
-    s = tsub.add_parser("show", help="write a PNG heat map of one terrain")
+    m = tsub.add_parser("mesh", help="write meshes for an existing terrain set",
+                        description="Write a mesh (trimesh) beside every terrain of a set and name it in "
+                                    "the index.", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    m.add_argument("index", metavar="INDEX", help="the set's index.json")
+    m.add_argument("--format", choices=("stl", "obj"), default="stl", help="mesh file format")
+    m.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    m.set_defaults(func=functools.partial(_mesh, parser=m))
+
+    s = tsub.add_parser("show", help="write a PNG heat map of one terrain",
+                        description="Write a PNG heat map of one terrain, start and goal marked.")
     s.add_argument("source", metavar="INDEX_OR_NPZ", help="a set's index.json or one terrain .npz")
     s.add_argument("--index", type=functools.partial(_int_arg, 0), default=0,
                    help="which terrain of an index (default 0)")
@@ -180,7 +216,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Standalone entry point: ``python -m skatesim.terrain.cli [terrain] generate|show ...``
     (the leading ``terrain`` is optional here). Returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in ("generate", "show"):
+    if argv and argv[0] in ("generate", "mesh", "show"):
         argv.insert(0, "terrain")
     parser = argparse.ArgumentParser(prog="skatesim-terrain", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -1,9 +1,13 @@
 """Terrain sets: many seeded sinusoid terrains on disk, with an index.
 
 A set is a folder holding, per terrain k, ``terrain_KKK.npz`` (the height grid
-and its metadata, the file the backends load), ``terrain_KKK.stl`` (or
-``.obj``: the same grid as a mesh, for viewers and mesh-based engines) and one
-``index.json`` that lists every terrain and the arguments that made the set.
+and its metadata, the file the backends load) and one ``index.json`` that lists
+every terrain and the arguments that made the set. Meshes (``terrain_KKK.stl``
+or ``.obj``: the same grid triangulated, for viewers and mesh-based engines)
+are written only on request (``mesh_format``, or :func:`mesh_terrain_set` on an
+existing set): nothing in training or evaluation reads them, and at 1.3 MB an
+OBJ each they were 90 % of a 100-terrain set. Sets written with meshes (the
+index names them under ``"mesh"``) load the same way.
 
 Terrain k's randomness comes only from (seed, k), through
 ``numpy.random.SeedSequence(seed, spawn_key=(k,))`` (the k-th child that
@@ -20,7 +24,7 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -125,12 +129,15 @@ def generate_terrain_set(out_dir: str | os.PathLike, count: int, seed: int,
                          spacing: float = 0.1,
                          x_range: Sequence[float] = DEFAULT_X_RANGE,
                          y_range: Sequence[float] = DEFAULT_Y_RANGE,
-                         mesh_format: str = "stl") -> Path:
+                         mesh_format: str | None = None,
+                         progress: Callable[[int, int], None] | None = None) -> Path:
     """Write ``count`` sinusoid terrains and their index into ``out_dir``.
 
     Terrain k draws, from :func:`terrain_rng` (seed, k): its amplitude
     uniformly in ``amplitude`` = (low, high), its friction uniformly in
-    ``friction``, and the integer seed of its phase. Returns the index path.
+    ``friction``, and the integer seed of its phase. ``mesh_format`` ("stl" or
+    "obj") also writes each terrain's mesh; ``progress(done, count)`` is called
+    after each terrain. Returns the index path.
     """
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
         raise _err("count", count, "must be an integer >= 1")
@@ -144,7 +151,7 @@ def generate_terrain_set(out_dir: str | os.PathLike, count: int, seed: int,
         raise _err("period", period, "must be a number") from None
     if not (math.isfinite(p) and p > 0):
         raise _err("period", period, "must be a finite number > 0")
-    if mesh_format not in MESH_FORMATS:
+    if mesh_format is not None and mesh_format not in MESH_FORMATS:
         raise _err("mesh_format", mesh_format, f"must be one of {MESH_FORMATS}")
 
     out = Path(out_dir)
@@ -159,10 +166,12 @@ def generate_terrain_set(out_dir: str | os.PathLike, count: int, seed: int,
                                        spacing=spacing, friction=mu_k)
         stem = f"terrain_{k:03d}"
         save_terrain(terrain, out / f"{stem}.npz")
-        with _atomic(out / f"{stem}.{mesh_format}") as f:
-            terrain_mesh(terrain).export(file_obj=f, file_type=mesh_format)
-        entries.append({"index": k, "file": f"{stem}.npz", "mesh": f"{stem}.{mesh_format}",
-                        **terrain_metadata(terrain)})
+        entry = {"index": k, "file": f"{stem}.npz", **terrain_metadata(terrain)}
+        if mesh_format is not None:
+            entry["mesh"] = write_mesh(terrain, out / f"{stem}.{mesh_format}").name
+        entries.append(entry)
+        if progress is not None:
+            progress(k + 1, int(count))
     index = {
         "format": "skatesim-terrain-set", "version": FORMAT_VERSION,
         "arguments": {"count": int(count), "seed": int(seed), "amplitude": list(amp), "period": p,
@@ -171,10 +180,42 @@ def generate_terrain_set(out_dir: str | os.PathLike, count: int, seed: int,
         "terrains": entries,
     }
     index_path = out / INDEX_NAME
+    _write_index(index, index_path)
+    return index_path
+
+
+def _write_index(index: dict, index_path: Path) -> None:
     with _atomic(index_path, "w") as f:
         json.dump(index, f, indent=2)
         f.write("\n")
-    return index_path
+
+
+def write_mesh(terrain: Terrain, path: Path) -> Path:
+    """Write the terrain's triangulated grid as a mesh; the format is the suffix (.stl, .obj)."""
+    fmt = path.suffix.lstrip(".")
+    if fmt not in MESH_FORMATS:
+        raise _err("mesh_format", fmt, f"must be one of {MESH_FORMATS}")
+    with _atomic(path) as f:
+        terrain_mesh(terrain).export(file_obj=f, file_type=fmt)
+    return path
+
+
+def mesh_terrain_set(index_path: str | os.PathLike, mesh_format: str = "stl",
+                     progress: Callable[[int, int], None] | None = None) -> list[Path]:
+    """Write a mesh beside every terrain of an existing set and name it in the index."""
+    path = Path(index_path)
+    index = read_index(path)
+    entries = index["terrains"]
+    written = []
+    for k, e in enumerate(entries):
+        npz = path.parent / e["file"]
+        written.append(write_mesh(load_terrain(npz), npz.with_suffix(f".{mesh_format}")))
+        e["mesh"] = written[-1].name
+        if progress is not None:
+            progress(k + 1, len(entries))
+    index.setdefault("arguments", {})["mesh_format"] = mesh_format
+    _write_index(index, path)
+    return written
 
 
 def read_index(index_path: str | os.PathLike) -> dict:

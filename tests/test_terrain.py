@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+import trimesh
 
 from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.description import DescriptionError, Scene, Terrain
@@ -130,7 +131,7 @@ def test_cli_generate_and_load_round_trip(tmp_path, capsys):
     index = json.loads(index_path.read_text())
     assert len(index["terrains"]) == 3 and index["arguments"]["seed"] == 42
     for e in index["terrains"]:
-        assert (out / e["file"]).stat().st_size > 0 and (out / e["mesh"]).stat().st_size > 0
+        assert (out / e["file"]).stat().st_size > 0 and "mesh" not in e
         for key in ("amplitude", "period", "phase", "seed", "friction", "x_range", "y_range", "spacing"):
             assert key in e, key
         assert 0.05 <= e["amplitude"] <= 0.15 and 0.5 <= e["friction"] <= 1.0
@@ -240,3 +241,35 @@ def test_mujoco_grid_orientation_on_an_asymmetric_terrain():
     corner = np.array([[9.0, -4.0], [-3.0, 4.0], [8.0, 2.0]])
     vertex = 0.3 + 0.05 * corner[:, 0] + 0.02 * corner[:, 1] + 0.01 * corner[:, 0] * corner[:, 1]
     assert np.allclose(sim.ray_heights(0, corner), vertex, atol=1e-5)
+
+
+def _tree_bytes(folder) -> int:
+    return sum(f.stat().st_size for f in folder.iterdir() if f.is_file())
+
+
+def test_hundred_terrain_set_is_heights_only_and_small(tmp_path, capsys):
+    out = tmp_path / "eval100"
+    assert terrain_main(["generate", "--count", "100", "--seed", "1", "--amplitude", "0:0.2", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "100/100 terrains" in err and "ETA" in err  # progress on stderr
+    assert sorted({f.suffix for f in out.iterdir()}) == [".json", ".npz"]  # no meshes by default
+    assert _tree_bytes(out) < 15e6, _tree_bytes(out)
+    assert len(load_terrain_set(out / "index.json")) == 100
+
+
+def test_meshes_on_request_and_sets_written_with_meshes_still_load(tmp_path, capsys):
+    # the layout sets had before meshes became optional: a mesh per terrain, named in the index
+    old = generate_terrain_set(tmp_path / "old", 3, 5, amplitude=(0.1, 0.2), spacing=0.25, mesh_format="obj")
+    index = json.loads(old.read_text())
+    assert all((old.parent / e["mesh"]).suffix == ".obj" for e in index["terrains"])
+    terrains = load_terrain_set(old)
+    again = load_terrain_set(generate_terrain_set(tmp_path / "new", 3, 5, amplitude=(0.1, 0.2), spacing=0.25))
+    for a, b in zip(terrains, again):
+        assert np.array_equal(a.heights, b.heights) and a.friction == b.friction
+    # meshes added later to a heights-only set
+    new_index = tmp_path / "new" / "index.json"
+    assert terrain_main(["mesh", str(new_index), "--format", "stl", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+    for e, t in zip(json.loads(new_index.read_text())["terrains"], again):
+        mesh = trimesh.load(tmp_path / "new" / e["mesh"])
+        assert len(mesh.vertices) == t.heights.size

@@ -187,7 +187,7 @@ def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
     index = Path(directory) / "index.json"
     if not index.is_file():
         generate_terrain_set(index.parent, rc.goal_terrains, rc.goal_terrain_seed, amplitude=(0.0, 0.2),
-                             friction=(0.5, 1.0), mesh_format="obj")
+                             friction=(0.5, 1.0))
     return index
 
 
