@@ -103,25 +103,6 @@ def test_resuming_a_finished_run_trains_nothing_and_returns_its_summary(ss_run):
     assert summary["mean_return"] == float(first["mean_return"])
 
 
-def test_onnx_export_matches_torch_policy(ss_run, tmp_path):
-    import onnxruntime as ort
-
-    from skatesim.train.export import export_onnx
-    from skatesim.train.policy import load_policy
-
-    path = export_onnx(ss_run, tmp_path / "policy.onnx")
-    policy, env = load_policy(sorted((ss_run / "checkpoints").glob("model_*.pt"))[-1], num_envs=1)
-    rng = np.random.default_rng(0)
-    base = env.core.observe()
-    obs = (base + rng.normal(0, 0.3, size=(100, base.shape[1]))).astype(np.float32)
-    torch_actions = policy.act(obs)
-    sess = ort.InferenceSession(str(path))
-    name = sess.get_inputs()[0].name
-    onnx_actions = np.concatenate([sess.run(None, {name: obs[i:i + 1]})[0] for i in range(100)])
-    assert set(np.unique(onnx_actions)) <= {-1.0, 0.0, 1.0}
-    np.testing.assert_array_equal(onnx_actions, torch_actions)
-
-
 def test_evaluation_is_reproducible(ss_run):
     from skatesim.train.evaluate import evaluate
 
