@@ -45,7 +45,16 @@ if [ ! -x "$py" ]; then
   echo "setup: creating the virtual environment $env_dir" >&2
   python3 -m venv "$env_dir"
 fi
-"$py" -m pip install -q --disable-pip-version-check "torch==2.13.0"
+# torch's CPU build: from the PyTorch CPU index when it answers (2.13.0+cpu outranks PyPI's
+# CUDA 2.13.0), else from whatever pip is configured with (a local wheel, a mirror).
+torch_index=https://download.pytorch.org/whl/cpu
+extra=()
+if "$py" -c "import urllib.request as u; u.urlopen('$torch_index/torch/', timeout=5)" >/dev/null 2>&1; then
+  extra=(--extra-index-url "$torch_index")
+fi
+"$py" -m pip install -q --disable-pip-version-check "${extra[@]}" "torch==2.13.0"
+"$py" -c "import torch; b = torch.__version__; print(f'setup: torch {b}' + ('' if '+cpu' in b else
+  ' (not the CPU build: no CPU wheel was reachable; it works, at the size of a CUDA install)'))" >&2
 "$py" -m pip install -q --disable-pip-version-check -e ".[test]"
 
 if [ "$#" -gt 0 ]; then

@@ -112,3 +112,74 @@ class TrainConfig:
         ppo["hidden_dims"] = tuple(ppo["hidden_dims"])
         rest = {k: v for k, v in d.items() if k not in ("env", "ppo")}
         return cls(env=EnvConfig(**env), ppo=PPOConfig(**ppo), **rest)
+
+
+def _coerce(owner: str, name: str, annotation: str, text: str):
+    """``text`` (YAML scalar or list) as a value of the field's declared type."""
+    import yaml
+
+    try:
+        value = yaml.safe_load(text) if text.strip() else None
+    except yaml.YAMLError:
+        value = text
+    kinds = annotation.replace(" ", "")
+    if value is None and "None" in kinds:
+        return None
+    if kinds.startswith("tuple"):
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{owner}.{name} must be a list such as [0.5, 1.0], got {text!r}")
+        item = float if "float" in kinds else int
+        try:
+            return tuple(item(v) for v in value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{owner}.{name} must be a list of {item.__name__}s, got {text!r}") from None
+    if kinds.startswith("bool"):
+        if not isinstance(value, bool):
+            raise ValueError(f"{owner}.{name} must be true or false, got {text!r}")
+        return value
+    if kinds.startswith("int"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{owner}.{name} must be an integer, got {text!r}")
+        return value
+    if kinds.startswith("float"):
+        if isinstance(value, str):  # YAML 1.1 reads 3e-4 (no dot) as text
+            try:
+                value = float(value)
+            except ValueError:
+                pass
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{owner}.{name} must be a number, got {text!r}")
+        return float(value)
+    return text  # str fields take the text as written
+
+
+def apply_overrides(cfg: TrainConfig, assignments) -> TrainConfig:
+    """``cfg`` with ``section.field=value`` assignments applied (sections ``env``,
+    ``ppo``; top-level fields without one), each value parsed as the field's type
+    and validated by the dataclasses; errors name the assignment and the field."""
+    from dataclasses import fields, replace
+
+    changes: dict[str, dict] = {"": {}, "env": {}, "ppo": {}}
+    for item in assignments:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set {item!r}: expected section.field=value, e.g. ppo.learning_rate=3e-4")
+        section, _, name = key.strip().rpartition(".")
+        if section not in changes:
+            raise ValueError(f"--set {item!r}: unknown section '{section}' (env, ppo, or none for "
+                             f"{', '.join(f.name for f in fields(TrainConfig) if f.name not in ('env', 'ppo'))})")
+        owner = {"": TrainConfig, "env": EnvConfig, "ppo": PPOConfig}[section]
+        declared = {f.name: f.type for f in fields(owner) if f.name not in ("env", "ppo") or section}
+        if name not in declared:
+            raise ValueError(f"--set {item!r}: {owner.__name__} has no field '{name}' "
+                             f"(fields: {', '.join(declared)})")
+        try:
+            changes[section][name] = _coerce(section or "train", name, str(declared[name]), text)
+        except ValueError as e:
+            raise ValueError(f"--set {item!r}: {e}") from None
+    try:
+        env = replace(cfg.env, **changes["env"])
+        ppo = replace(cfg.ppo, **changes["ppo"])
+        return replace(cfg, env=env, ppo=ppo, **changes[""])
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"--set: {e}") from None

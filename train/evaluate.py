@@ -29,9 +29,11 @@ class Episode:
                 "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps}
 
 
-def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False) -> tuple[list[Episode], dict]:
+def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
+                 on_episode=None) -> tuple[list[Episode], dict]:
     """Run until every env finished one episode. ``controller(env, obs, t)`` returns
-    ('actions', a) or ('targets', q) for the batch."""
+    ('actions', a) or ('targets', q) for the batch; ``on_episode()`` is called as
+    each env finishes its episode (progress)."""
     n = env.num_envs
     obs = env.reset()
     done_once = np.zeros(n, dtype=bool)
@@ -59,6 +61,8 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False) ->
                                   bool(ep["success"][k]), bool(ep["fell"][k]),
                                   float((end[0] - start_x[i]) / (length * env.control_dt)))
             start_x[i] = 0.0
+            if on_episode is not None:
+                on_episode()
     return episodes, trace
 
 
@@ -68,8 +72,9 @@ def summarise(episodes: list[Episode], task: str) -> dict:
            "mean_length": float(np.mean([e.length for e in episodes])),
            "mean_forward_speed_mps": float(np.mean([e.forward_speed_mps for e in episodes])),
            "fell_rate": float(np.mean([e.fell for e in episodes]))}
+    # one key for every task (null where the task has no success), as train's summary
+    out["success_rate"] = float(np.mean([e.success for e in episodes])) if task == "skate-to-goal" else None
     if task == "skate-to-goal":
-        out["success_rate"] = float(np.mean([e.success for e in episodes]))
         out["successes"] = int(sum(e.success for e in episodes))
     out["per_episode"] = [e.to_dict() for e in episodes]
     return out
@@ -139,7 +144,10 @@ def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: 
 
 
 def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=None,
-             stochastic: bool = False, seed: int = 0, overrides: dict | None = None) -> dict:
+             stochastic: bool = False, seed: int = 0, overrides: dict | None = None,
+             on_episode=None) -> dict:
+    """Summary of ``episodes`` whole episodes of a checkpoint's policy; ``on_episode()``
+    is called as each one ends."""
     from skatesim.train.policy import checkpoint_path, load_policy
 
     path = checkpoint_path(checkpoint)
@@ -150,7 +158,7 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
 
         vec = SkateVecEnv(cfg_k, terrain=ter)
         policy, _ = load_policy(path, env=vec) if policy is None else (policy, None)
-        eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic, seed=cfg_k.seed))
+        eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic, seed=cfg_k.seed), on_episode=on_episode)
         all_eps += eps
         vec.close()
     out = {"checkpoint": str(path), "backend": backend, "system": policy.config.env.system,

@@ -49,13 +49,19 @@ def load_policy(checkpoint, env: SkateVecEnv | None = None, **env_overrides) -> 
 
 
 def checkpoint_path(path) -> Path:
-    """A checkpoint file, or a run directory (its latest checkpoint)."""
+    """A checkpoint file, a run directory or its ``checkpoints/`` folder (the latest checkpoint)."""
     from skatesim.train.runner import latest_checkpoint
 
     p = Path(path)
     if p.is_dir():
-        latest = latest_checkpoint(p)
+        # RUN/checkpoints holds latest.json itself: its run is the parent
+        latest = latest_checkpoint(p.parent if (p / "latest.json").is_file() else p)
         if latest is None:
-            raise FileNotFoundError(f"run directory '{p}' has no checkpoints")
+            numbered = sorted(p.glob("model_*.pt"), key=lambda f: int(f.stem.split("_")[-1])
+                              if f.stem.split("_")[-1].isdigit() else -1)
+            if not numbered:
+                raise FileNotFoundError(f"'{p}' is neither a run directory nor a checkpoints folder: "
+                                        "no checkpoints/latest.json, latest.json or model_*.pt")
+            latest = numbered[-1]
         return latest
     return p

@@ -7,8 +7,9 @@ import numpy as np
 
 
 def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 10.0, stochastic: bool = False,
-         system: str = "ss", width: int = 640, height: int = 480, seed: int = 0) -> dict:
-    """Render ``seconds`` of one episode; without a checkpoint, the open-loop gait on ``system``."""
+         system: str = "ss", width: int = 640, height: int = 480, seed: int = 0, progress=None) -> dict:
+    """Render ``seconds`` of one episode; without a checkpoint, the open-loop gait on ``system``
+    (fs-js plays it as the joint targets IK gives). ``progress(done, total)`` after each frame."""
     import imageio.v2 as imageio
 
     from skatesim.backends.mujoco_render import SceneRenderer
@@ -35,6 +36,8 @@ def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 
         kind, value = control(env, obs, t)
         obs, *_ = env.step(value) if kind == "actions" else env.step_targets(value)
         frames.append(renderer.render(env.state, env.sim.shift[0], env.sim.amplitude_scale[0]))
+        if progress is not None:
+            progress(t + 1, steps)
     x1 = float(env.state.base_pos[0, 0])
     renderer.close()
     env.close()

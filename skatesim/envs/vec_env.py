@@ -54,7 +54,8 @@ class SkateVecEnv(VecEnv):
         ep = info.get("episodes")
         if ep is not None:
             self.completed.append(ep)
-            log["episode_success"] = float(np.mean(ep["success"]))
+            if self.cfg.task == "skate-to-goal":  # skate-straight has no success: no always-0 curve
+                log["episode_success"] = float(np.mean(ep["success"]))
             log["episode_fell"] = float(np.mean(ep["fell"]))
         extras["log"] = log
         return (self._td(obs), torch.from_numpy(reward.astype(np.float32)),
