@@ -100,6 +100,8 @@ def _with_flags(cfg, args, dests):
     for d in dests:
         section, name = TRAIN_FIELDS[d]
         (env if section == "env" else top)[name] = getattr(args, d)
+    if "seed" in top:  # the run's seed seeds its envs too (the runner does the same)
+        env["seed"] = top["seed"]
     if "task" in env and env["task"] != cfg.env.task:  # the task's own defaults (terrain, friction)
         from skatesim.envs.config import EnvConfig
 
@@ -148,7 +150,7 @@ def _train(args) -> int:
             write_config(cfg, saved_path)  # the run's config says how long it now is
             print(f"skatesim train: resuming {args.out} with "
                   + ", ".join(f"{_flag(d)} {getattr(args, d)}" for d in sorted(flags)), file=sys.stderr)
-        summary = train(None, args.out, resume=True, quiet=args.quiet)
+        summary = _train_to_stderr(train, None, args.out, resume=True, quiet=args.quiet)
     else:
         if args.config:  # repeat a run as its config.yaml says, with the flags given on top
             base = read_config(args.config)
@@ -159,9 +161,17 @@ def _train(args) -> int:
                 flags.add("terrain_amplitude")
         cfg = _with_flags(base, args, flags)
         _note_steps(cfg)
-        summary = train(cfg, args.out, quiet=args.quiet)
+        summary = _train_to_stderr(train, cfg, args.out, quiet=args.quiet)
     print_json(_summary(summary))
     return 0
+
+
+def _train_to_stderr(train, *args, **kwargs) -> dict:
+    """Run ``train`` with its progress lines on stderr, so stdout holds the JSON summary alone."""
+    import contextlib
+
+    with contextlib.redirect_stdout(sys.stderr):
+        return train(*args, **kwargs)
 
 
 # -- eval, export, play, view ------------------------------------------------------
