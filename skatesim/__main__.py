@@ -3,4 +3,5 @@ import sys
 
 from skatesim.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # importing the module (tools, tests) runs nothing
+    sys.exit(main())
