@@ -19,6 +19,14 @@ from skatesim.backends.mujoco_compile import compile_scene, place_terrain  # noq
 from skatesim.description import Scene  # noqa: E402
 
 
+def pose_into(compiled, data: mujoco.MjData, state: BatchState, env: int = 0) -> None:
+    """Put environment ``env``'s pose of ``state`` into ``data`` and run mj_forward."""
+    data.qpos[:3] = state.base_pos[env]
+    data.qpos[3:7] = state.base_quat[env]
+    data.qpos[compiled.qpos_index] = state.joint_pos[env]
+    mujoco.mj_forward(compiled.model, data)
+
+
 class SceneRenderer:
     """Draws one environment of a :class:`BatchState` with MuJoCo's offscreen renderer."""
 
@@ -47,11 +55,8 @@ class SceneRenderer:
     def render(self, state: BatchState, shift=(0.0, 0.0), amplitude_scale: float = 1.0) -> np.ndarray:
         """An (H, W, 3) uint8 frame of environment 0 of ``state``."""
         self._set_terrain(np.asarray(shift, dtype=float), amplitude_scale)
-        d, c = self.data, self.compiled
-        d.qpos[:3] = state.base_pos[0]
-        d.qpos[3:7] = state.base_quat[0]
-        d.qpos[c.qpos_index] = state.joint_pos[0]
-        mujoco.mj_forward(self.model, d)
+        d = self.data
+        pose_into(self.compiled, d, state)
         self.camera.lookat[:] = state.base_pos[0]
         self.renderer.update_scene(d, camera=self.camera)
         return self.renderer.render().copy()
