@@ -197,6 +197,32 @@ class Backend(ABC):
     def __exit__(self, *exc):
         self.close()
 
+    # -- engine self-resets and exact resume (#14) ---------------------------
+    def engine_resets(self) -> np.ndarray:
+        """(N,) bool: environments the engine itself found unstable (NaN, Inf or
+        huge values) and reset during the last step. Engines that never reset
+        on their own report none; their blow-ups show in the state instead."""
+        return np.zeros(self.num_envs, dtype=bool)
+
+    def get_physics_state(self) -> dict:
+        """Per-environment state a later step depends on, as numpy arrays. This
+        generic version holds the base and joint state, references and terrain
+        parameters: restoring it is exact in everything but an engine's internal
+        caches (PyBullet's contact warm start)."""
+        s = self.state()
+        return {"base_pos": s.base_pos, "base_quat": s.base_quat, "base_lin_vel": s.base_lin_vel,
+                "base_ang_vel": s.base_ang_vel, "joint_pos": s.joint_pos, "joint_vel": s.joint_vel,
+                "references": self.references.copy(), "friction": self.friction.copy(),
+                "shift": self.shift.copy(), "amplitude_scale": self.amplitude_scale.copy()}
+
+    def set_physics_state(self, saved: dict) -> None:
+        """Put back what :meth:`get_physics_state` returned."""
+        self.set_terrain_params(None, friction=saved["friction"], shift=saved["shift"],
+                                amplitude_scale=saved["amplitude_scale"])
+        self.reset(None, **{k: saved[k] for k in ("base_pos", "base_quat", "joint_pos", "joint_vel",
+                                                   "base_lin_vel", "base_ang_vel")})
+        self.references[:] = saved["references"]
+
 
 def check_workers(workers) -> int:
     if not (isinstance(workers, (int, np.integer)) and workers >= 1):

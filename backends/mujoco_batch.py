@@ -20,6 +20,8 @@ from skatesim.description import Scene
 from skatesim.rotations import rotate, rotate_inverse
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+# the warnings MuJoCo raises when it resets an unstable state itself
+_BAD_STATE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
 
 
 class MujocoBatch(Backend):
@@ -44,6 +46,8 @@ class MujocoBatch(Backend):
         self._ctrl_buf = None
         self._out_state = None
         self._out_sens = None
+        self._engine_reset = np.zeros(self.num_envs, dtype=bool)
+        self._engine_warnings: dict[int, dict[str, int]] = {}  # env -> MuJoCo's counts, last step
         self._apply_terrain_params(np.arange(self.num_envs))
         self.reset()
 
@@ -79,13 +83,27 @@ class MujocoBatch(Backend):
 
     def _step(self, refs: np.ndarray) -> BatchState:
         n, nstep = self.num_envs, refs.shape[1]
+        self._pre_step_state = self._state.copy()
         if self._out_state is None or self._out_state.shape[1] != nstep:
             self._out_state = np.empty((n, nstep, self.nstate))
             self._out_sens = np.empty((n, nstep, self.model.nsensordata))
+        t0 = self._state[:, 0].copy()
         mj_rollout_state, sens = self._pool.rollout(
             self.models, self.datas, self._state, np.ascontiguousarray(refs),
             state=self._out_state, sensordata=self._out_sens)
         self._state[:] = mj_rollout_state[:, -1]
+        # mj_checkPos/Vel/Acc meet a NaN, Inf or huge value, warn (mjWARN_BADQPOS,
+        # _BADQVEL, _BADQACC), reset that copy with mj_resetData (time back to 0)
+        # and rollout ends its trajectory there: an env whose clock did not advance
+        # by nstep * dt was reset by MuJoCo. Rollout keeps no per-env warning
+        # counters, so the clock is read here and the warnings are recounted on
+        # a replay of the env's step (only when it happened).
+        self._engine_reset = np.abs(self._state[:, 0] - (t0 + nstep * self.model.opt.timestep)) \
+            > 0.5 * self.model.opt.timestep
+        if self._engine_reset.any():
+            self._engine_warnings = {int(i): self._replay_warnings(i, refs[i], start)
+                                     for i, start in zip(np.flatnonzero(self._engine_reset),
+                                                         self._pre_step_state[self._engine_reset])}
         self._sensors = sens.max(axis=1)
         return self.state()
 
@@ -148,6 +166,35 @@ class MujocoBatch(Backend):
     def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
         d = self.data_for(env_id)
         return [(d.site(n).xmat.reshape(3, 3).copy(), d.site(n).xpos.copy()) for n in names]
+
+    def engine_resets(self) -> np.ndarray:
+        """(N,) bool: environments MuJoCo reset itself in the last step (bad qpos/qvel/qacc)."""
+        return self._engine_reset.copy()
+
+    def _replay_warnings(self, env_id: int, refs: np.ndarray, start: np.ndarray) -> dict[str, int]:
+        """MuJoCo's own warning counters for env ``env_id``'s last step, replayed
+        from its start state in a scratch MjData (mjData.warning[mjWARN_BAD*])."""
+        m, d = self.models[env_id], mujoco.MjData(self.models[env_id])
+        mujoco.mj_setState(m, d, start, _FULL)
+        for ctrl in refs:
+            d.ctrl[:] = ctrl
+            mujoco.mj_step(m, d)
+        counts = {w: int(d.warning[getattr(mujoco.mjtWarning, w)].number) for w in _BAD_STATE_WARNINGS}
+        return {w: c for w, c in counts.items() if c}
+
+    def get_physics_state(self) -> dict:
+        """MuJoCo's full physics state and sensor flags per environment: restoring is exact."""
+        return {"mj_state": self._state.copy(), "sensors": self._sensors.copy(),
+                "references": self.references.copy(), "friction": self.friction.copy(),
+                "shift": self.shift.copy(), "amplitude_scale": self.amplitude_scale.copy()}
+
+    def set_physics_state(self, saved: dict) -> None:
+        """Put back what :meth:`get_physics_state` returned."""
+        self.set_terrain_params(None, friction=saved["friction"], shift=saved["shift"],
+                                amplitude_scale=saved["amplitude_scale"])
+        self._state[:] = saved["mj_state"]
+        self._sensors[:] = saved["sensors"]
+        self.references[:] = saved["references"]
 
     def close(self):
         if self._pool is not None:

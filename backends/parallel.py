@@ -43,7 +43,7 @@ def _serve(conn, name: str, scene: Scene, num_envs: int, kwargs: dict) -> None:
                 conn.send(("ok", None))
                 break
             if cmd in ("_reset", "_step", "set_terrain_params", "state", "ray_heights", "mass_properties",
-                       "site_poses"):
+                       "site_poses", "engine_resets", "get_physics_state", "set_physics_state"):
                 out = getattr(sim, cmd)(*args)
             else:
                 raise SimulationError(f"unknown worker command '{cmd}'")
@@ -156,6 +156,18 @@ class WorkerBatch(Backend):
 
     def mass_properties(self):
         return self._all("mass_properties", [()] + [None] * (len(self._slices) - 1))[0]
+
+    def engine_resets(self) -> np.ndarray:
+        return np.concatenate(self._all("engine_resets", [() for _ in self._slices]))
+
+    def get_physics_state(self) -> dict:
+        parts = self._all("get_physics_state", [() for _ in self._slices])
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+    def set_physics_state(self, saved: dict) -> None:
+        self._all("set_physics_state", [({k: v[a:b] for k, v in saved.items()},) for a, b in self._slices])
+        for k in ("references", "friction", "shift", "amplitude_scale"):
+            getattr(self, k)[:] = saved[k]
 
     def close(self) -> None:
         for c in getattr(self, "_conns", []):

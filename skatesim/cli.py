@@ -6,7 +6,9 @@ import json
 import sys
 
 from skatesim.backends.base import BACKENDS
-from skatesim.systems import SYSTEMS
+from skatesim.systems import IK_MODES, SYSTEMS
+from skatesim.train.rundir import RunDirLocked
+from skatesim.validation import positive_int_arg
 
 
 def _openloop(args) -> int:
@@ -95,14 +97,7 @@ def _reproduce(args) -> int:
     return 0
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
+_positive_int = positive_int_arg()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -124,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--steps", type=_positive_int, default=100_000, help="env steps in total")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--num-envs", type=_positive_int, default=64)
-    t.add_argument("--ik", choices=("function", "table", "cache"), default="table", help="IK mode (fs-cs)")
+    t.add_argument("--ik", choices=IK_MODES, default="table", help="IK mode (fs-cs)")
     t.add_argument("--terrain-amplitude", type=float, default=None, help="m (skate-to-goal default 0.1)")
     t.add_argument("--init-from", metavar="CHECKPOINT", help="start from this policy (transfer, e.g. ss -> fs-cs)")
     t.add_argument("--save-interval", type=_positive_int, default=10, help="iterations between checkpoints")
@@ -193,7 +188,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError) as e:
+    except (ValueError, OSError, RunDirLocked) as e:  # OSError: one line with the path and errno
         parser.exit(2, f"skatesim {args.command}: error: {e}\n")
 
 

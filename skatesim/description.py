@@ -14,37 +14,25 @@ Conventions (fixed here, not by an engine):
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
+from skatesim import validation as v
 
 class DescriptionError(ValueError):
     """A malformed robot, terrain or scene description."""
 
 
-def _plain(value):
-    """numpy scalars and arrays as plain Python values, for readable messages."""
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
-
-
-def _fail(where: str, field_name: str, value, why: str):
-    raise DescriptionError(f"{where}: field '{field_name}' = {_plain(value)!r} {why}")
-
-
-def _vec(where, name, value, n):
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (n,):
-        _fail(where, name, value, f"must have {n} components")
-    if not np.all(np.isfinite(arr)):
-        _fail(where, name, value, "must be finite")
-    return tuple(float(v) for v in arr)
+# the project's checks (skatesim.validation), raising DescriptionError
+_fail = functools.partial(v.fail, error=DescriptionError)
+_vec = functools.partial(v.vector, error=DescriptionError)
+# |height| past this is not terrain but a unit or data error (engines put such a
+# robot at -0.03 m or 1e30 m, never the same)
+MAX_TERRAIN_HEIGHT = 1000.0  # m
 
 
 def _unit_quat(where, name, q):
@@ -148,9 +136,9 @@ class Joint:
                 _fail(where, "range", self.range, "must be (low, high) with low < high")
             object.__setattr__(self, "range", (lo, hi))
         for f in ("damping", "armature"):
-            v = getattr(self, f)
-            if not (math.isfinite(v) and v >= 0):
-                _fail(where, f, v, "must be >= 0")
+            val = getattr(self, f)
+            if not (math.isfinite(val) and val >= 0):
+                _fail(where, f, val, "must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -209,9 +197,9 @@ class Actuator:
     def __post_init__(self):
         where = f"Actuator '{self.joint}'"
         for f in ("kp", "kd", "torque_limit", "velocity_limit"):
-            v = getattr(self, f)
-            if not (math.isfinite(v) and v > 0) and not (f == "kd" and v == 0):
-                _fail(where, f, v, "must be a positive finite number")
+            val = getattr(self, f)
+            if not (math.isfinite(val) and val > 0) and not (f == "kd" and val == 0):
+                _fail(where, f, val, "must be a positive finite number")
 
 
 @dataclass(frozen=True)
@@ -259,9 +247,15 @@ class Robot:
         jnames = self.joint_names
         if len(set(jnames)) != len(jnames):
             _fail(where, "joints", jnames, "contains duplicate joint names")
+        driven: set[str] = set()
         for a in self.actuators:
             if a.joint not in jnames:
                 _fail(f"Actuator '{a.joint}'", "joint", a.joint, "names no joint of the robot")
+            if a.joint in driven:
+                _fail(where, "actuators", a.joint, "drives a joint that another actuator drives already")
+            driven.add(a.joint)
+        object.__setattr__(self, "standing_height",
+                           v.number(where, "standing_height", self.standing_height, error=DescriptionError))
         sites = {s.name for b in self.bodies for s in b.sites}
         for s in self.skate_sites:
             if s not in sites:
@@ -269,11 +263,11 @@ class Robot:
         for s in self.skate_bodies:
             if s not in seen:
                 _fail(where, "skate_bodies", s, "names no body of the robot")
-        for k, v in self.default_qpos.items():
+        for k, q in self.default_qpos.items():
             if k not in jnames:
                 _fail(where, "default_qpos", k, "names no joint of the robot")
-            if not math.isfinite(v):
-                _fail(where, f"default_qpos[{k}]", v, "must be finite")
+            if not math.isfinite(q):
+                _fail(where, f"default_qpos[{k}]", q, "must be finite")
         for pair in self.collision_excludes:
             for n in pair:
                 if n not in seen:
@@ -327,6 +321,9 @@ class Terrain:
 
     def __post_init__(self):
         where = "Terrain"
+        object.__setattr__(self, "phase", _vec(where, "phase", self.phase, 2))
+        if self.seed is not None:
+            object.__setattr__(self, "seed", v.integer(where, "seed", self.seed, minimum=0, error=DescriptionError))
         if not (math.isfinite(self.friction) and self.friction > 0):
             _fail(where, "friction", self.friction, "must be positive")
         if not (math.isfinite(self.period) and self.period > 0):
@@ -347,6 +344,10 @@ class Terrain:
             if bad.any():
                 i, j = np.argwhere(bad)[0]
                 _fail(where, f"heights[{i}, {j}]", h[i, j], "must be finite")
+            high = np.abs(h) > MAX_TERRAIN_HEIGHT
+            if high.any():
+                i, j = np.argwhere(high)[0]
+                _fail(where, f"heights[{i}, {j}]", h[i, j], f"must be within +-{MAX_TERRAIN_HEIGHT:g} m")
             h.setflags(write=False)
             object.__setattr__(self, "heights", h)
 

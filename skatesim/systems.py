@@ -3,6 +3,10 @@ from __future__ import annotations
 
 SYSTEMS = ("ss", "fs-cs", "fs-js")
 ROBOT_OF_SYSTEM = {"ss": "simple", "fs-cs": "robosimian", "fs-js": "robosimian"}
+# How fs-cs turns skate offsets into joint targets (skatesim.ik): live solve, lattice table, memo cache.
+IK_MODES = ("function", "table", "cache")
+# The skate-to-goal task's goal (m, world frame); the robot starts at the origin.
+DEFAULT_GOAL = (5.0, 0.0)
 
 
 def check_system(system: str) -> str:

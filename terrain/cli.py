@@ -17,10 +17,12 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from skatesim import validation as v
+from skatesim.systems import DEFAULT_GOAL
 from skatesim.terrain.heightfield import DEFAULT_PERIOD
 
 START = (0.0, 0.0)
-GOAL = (5.0, 0.0)
+_positive = v.arg_type(v.number, float, minimum=0, open_min=True)
 
 
 def _range_arg(text: str) -> tuple[float, float]:
@@ -40,37 +42,13 @@ def _range_arg(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-def _number(kind: str, test, text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(v) and test(v)):
-        raise argparse.ArgumentTypeError(f"expected a {kind} number, got {text!r}")
-    return v
-
-
-def _positive(text: str) -> float:
-    return _number("positive", lambda v: v > 0, text)
-
-
-def _int_arg(minimum: int, text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < minimum:
-        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
-    return v
-
-
 def _generate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from skatesim.terrain.sets import generate_terrain_set, read_index
 
     try:
         index_path = generate_terrain_set(args.out, args.count, args.seed, amplitude=args.amplitude,
                                           period=args.period, friction=args.friction,
-                                          spacing=args.spacing, mesh_format=args.mesh)
+                                          spacing=args.spacing, mesh_format=args.mesh, force=args.force)
     except (ValueError, OSError) as e:
         parser.error(str(e))
     print(index_path)
@@ -116,7 +94,8 @@ def render_terrain_png(terrain, out: str | Path, title: str = "") -> Path:
     im = ax.imshow(heights, origin="lower", extent=(x0 - hx, x1 + hx, y0 - hy, y1 + hy), cmap="terrain", aspect="equal")
     fig.colorbar(im, ax=ax, label="height (m)")
     ax.plot(*START, "o", color="tab:blue", markeredgecolor="k", markersize=9, label="start (0, 0)")
-    ax.plot(*GOAL, "*", color="tab:red", markeredgecolor="k", markersize=14, label="goal (5, 0)")
+    ax.plot(*DEFAULT_GOAL, "*", color="tab:red", markeredgecolor="k", markersize=14,
+            label=f"goal ({DEFAULT_GOAL[0]:g}, {DEFAULT_GOAL[1]:g})")
     ax.legend(loc="upper right")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -155,8 +134,8 @@ def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
 
     g = tsub.add_parser("generate", help="write a seeded set of sinusoid terrains",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    g.add_argument("--count", type=functools.partial(_int_arg, 1), required=True, help="number of terrains")
-    g.add_argument("--seed", type=functools.partial(_int_arg, 0), default=0, help="seed of the whole set")
+    g.add_argument("--count", type=v.positive_int_arg(), required=True, help="number of terrains")
+    g.add_argument("--seed", type=v.arg_type(v.integer, int, minimum=0), default=0, help="seed of the whole set")
     g.add_argument("--amplitude", type=_range_arg, default=(0.0, 0.2), metavar="LO:HI",
                    help="amplitude range (m), drawn uniformly per terrain")
     g.add_argument("--period", type=_positive, default=DEFAULT_PERIOD, help="period (m) in x and y")
@@ -165,11 +144,13 @@ def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
     g.add_argument("--spacing", type=_positive, default=0.1, help="grid spacing (m)")
     g.add_argument("--mesh", choices=("stl", "obj"), default="stl", help="mesh file format")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    g.add_argument("--force", action="store_true",
+                   help="replace a set already in DIR, and write a set larger than 1 GiB")
     g.set_defaults(func=functools.partial(_generate, parser=g))
 
     s = tsub.add_parser("show", help="write a PNG heat map of one terrain")
     s.add_argument("source", metavar="INDEX_OR_NPZ", help="a set's index.json or one terrain .npz")
-    s.add_argument("--index", type=functools.partial(_int_arg, 0), default=0,
+    s.add_argument("--index", type=v.arg_type(v.integer, int, minimum=0), default=0,
                    help="which terrain of an index (default 0)")
     s.add_argument("--out", metavar="PNG", help="output image (default: next to the source)")
     s.set_defaults(func=functools.partial(_show, parser=s))

@@ -24,6 +24,7 @@ from typing import Sequence
 import numpy as np
 import trimesh
 
+from skatesim import validation as v
 from skatesim.description import DescriptionError, Terrain
 
 # Region the skate-to-goal task uses (start (0, 0), goal (5, 0), with room to
@@ -35,41 +36,20 @@ DEFAULT_X_RANGE = (TASK_X[0] - SHIFT_MARGIN, TASK_X[1] + SHIFT_MARGIN)
 DEFAULT_Y_RANGE = (TASK_Y[0] - SHIFT_MARGIN, TASK_Y[1] + SHIFT_MARGIN)
 DEFAULT_PERIOD = 2 * math.pi
 SINUSOID = "sinusoid"
+# A grid must resolve the sinusoid (at least this many points per period) and
+# fit in memory (at most this many points: 32 MB of float64 heights).
+MIN_POINTS_PER_PERIOD = 4
+MAX_GRID_POINTS = 4_000_000
 
 
-def _finite(where: str, name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DescriptionError(f"{where}: argument '{name}' = {value!r} must be a number") from None
-    if not math.isfinite(v):
-        raise DescriptionError(f"{where}: argument '{name}' = {value!r} must be finite")
-    return v
-
-
-def _positive(where: str, name: str, value) -> float:
-    v = _finite(where, name, value)
-    if v <= 0:
-        raise DescriptionError(f"{where}: argument '{name}' = {value!r} must be > 0")
-    return v
-
-
-def _non_negative(where: str, name: str, value) -> float:
-    v = _finite(where, name, value)
-    if v < 0:
-        raise DescriptionError(f"{where}: argument '{name}' = {value!r} must be >= 0")
-    return v
+def _number(where: str, name: str, value, **bounds) -> float:
+    return v.number(where, name, value, error=DescriptionError, kind="argument", **bounds)
 
 
 def _pair(where: str, name: str, value, ordered: bool = False) -> tuple[float, float]:
-    try:
-        a, b = value
-    except (TypeError, ValueError):
-        raise DescriptionError(f"{where}: argument '{name}' = {value!r} must be a pair of numbers") from None
-    pair = (_finite(where, name, a), _finite(where, name, b))
-    if ordered and not pair[0] < pair[1]:
-        raise DescriptionError(f"{where}: argument '{name}' = {value!r} must be (low, high) with low < high")
-    return pair
+    if ordered:
+        return v.interval(where, name, value, strict=True, error=DescriptionError, kind="argument")
+    return v.vector(where, name, value, 2, error=DescriptionError, kind="argument")
 
 
 def sinusoid_height(x, y, amplitude: float, period: float = DEFAULT_PERIOD,
@@ -82,14 +62,20 @@ def sinusoid_height(x, y, amplitude: float, period: float = DEFAULT_PERIOD,
     is what a backend's per-environment shift does to the grid.
     """
     where = "sinusoid_height"
-    a = _non_negative(where, "amplitude", amplitude)
-    p = _positive(where, "period", period)
+    a = _number(where, "amplitude", amplitude, minimum=0)
+    p = _number(where, "period", period, minimum=0, open_min=True)
     px, py = _pair(where, "phase", phase)
     sx, sy = _pair(where, "shift", shift)
     k = 2 * math.pi / p
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     return 0.5 * a * (np.sin(k * (x - sx) + px) + np.sin(k * (y - sy) + py))
+
+
+def grid_points(x_range: Sequence[float], y_range: Sequence[float], spacing: float) -> int:
+    """How many grid points :func:`sinusoid_heightfield` makes for these ranges and spacing."""
+    nx, ny = (max(int(math.ceil((hi - lo) / spacing - 1e-9)) + 1, 2) for lo, hi in (x_range, y_range))
+    return nx * ny
 
 
 def _axis(where: str, name: str, lo: float, hi: float, spacing: float) -> np.ndarray:
@@ -117,18 +103,20 @@ def sinusoid_heightfield(amplitude: float, period: float = DEFAULT_PERIOD, seed:
     ``spacing`` its upper end is extended to the next grid line.
     """
     where = "sinusoid_heightfield"
-    a = _non_negative(where, "amplitude", amplitude)
-    p = _positive(where, "period", period)
-    h_step = _positive(where, "spacing", spacing)
-    mu = _positive(where, "friction", friction)
+    a = _number(where, "amplitude", amplitude, minimum=0)
+    p = _number(where, "period", period, minimum=0, open_min=True)
+    h_step = _number(where, "spacing", spacing, minimum=0, open_min=True, maximum=p / MIN_POINTS_PER_PERIOD)
+    mu = _number(where, "friction", friction, minimum=0, open_min=True)
     xr = _pair(where, "x_range", x_range, ordered=True)
     yr = _pair(where, "y_range", y_range, ordered=True)
+    points = grid_points(xr, yr, h_step)
+    if points > MAX_GRID_POINTS:
+        v.fail(where, "spacing", spacing, f"makes a grid of {points:,} points over x {xr}, y {yr} "
+               f"(at most {MAX_GRID_POINTS:,})", DescriptionError, "argument")
     if seed is None:
         phase = (0.0, 0.0)
     else:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise DescriptionError(f"{where}: argument 'seed' = {seed!r} must be a non-negative integer or None")
-        seed = int(seed)
+        seed = v.integer(where, "seed", seed, minimum=0, error=DescriptionError, kind="argument")
         px, py = np.random.default_rng(seed).uniform(0.0, 2 * math.pi, size=2)
         phase = (float(px), float(py))
     xs = _axis(where, "x_range", *xr, h_step)
@@ -141,7 +129,8 @@ def sinusoid_heightfield(amplitude: float, period: float = DEFAULT_PERIOD, seed:
 
 def flat_terrain(friction: float = 1.0) -> Terrain:
     """Flat ground at z = 0 (no grid: backends use an infinite plane)."""
-    return Terrain(heights=None, friction=_positive("flat_terrain", "friction", friction), kind="flat")
+    return Terrain(heights=None, friction=_number("flat_terrain", "friction", friction, minimum=0, open_min=True),
+                   kind="flat")
 
 
 def grid_coordinates(terrain: Terrain) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +149,7 @@ def analytic_height(terrain: Terrain, x, y, shift: Sequence[float] = (0.0, 0.0),
         return np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
     if terrain.kind != SINUSOID:
         raise DescriptionError(f"analytic_height: terrain kind {terrain.kind!r} has no analytic formula")
-    scale = _non_negative("analytic_height", "amplitude_scale", amplitude_scale)
+    scale = _number("analytic_height", "amplitude_scale", amplitude_scale, minimum=0)
     return sinusoid_height(x, y, terrain.amplitude * scale, terrain.period, terrain.phase, shift)
 
 
@@ -210,7 +199,7 @@ def interpolation_bound(terrain: Terrain, amplitude_scale: float = 1.0) -> float
         return 0.0
     if terrain.kind != SINUSOID:
         raise DescriptionError(f"interpolation_bound: terrain kind {terrain.kind!r} has no analytic formula to bound")
-    scale = _non_negative("interpolation_bound", "amplitude_scale", amplitude_scale)
+    scale = _number("interpolation_bound", "amplitude_scale", amplitude_scale, minimum=0)
     dx, dy = terrain.spacing
     curvature = 0.5 * terrain.amplitude * scale * (2 * math.pi / terrain.period) ** 2  # max|h_xx| = max|h_yy|
     return curvature * (dx * dx + dy * dy) / 8.0

@@ -17,15 +17,18 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import tempfile
+import zipfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Sequence
 
 import numpy as np
 
+from skatesim import validation as v
 from skatesim.description import DescriptionError, Terrain
-from skatesim.terrain.heightfield import (DEFAULT_PERIOD, DEFAULT_X_RANGE, DEFAULT_Y_RANGE,
+from skatesim.terrain.heightfield import (DEFAULT_PERIOD, DEFAULT_X_RANGE, DEFAULT_Y_RANGE, grid_points,
                                           sinusoid_heightfield, terrain_mesh)
 
 INDEX_NAME = "index.json"
@@ -34,28 +37,19 @@ MESH_FORMATS = ("stl", "obj")
 # The paper's evaluation family: A in [0, 0.2] m, mu in [0.5, 1].
 DEFAULT_AMPLITUDE = (0.0, 0.2)
 DEFAULT_FRICTION = (0.5, 1.0)
-
-
-def _err(name: str, value, why: str) -> DescriptionError:
-    return DescriptionError(f"generate_terrain_set: argument '{name}' = {value!r} {why}")
+WHERE = "generate_terrain_set"
+# A set larger than this needs force=True (the CLI's --force): a typo in --count
+# or --spacing must not fill the disk.
+MAX_SET_BYTES = 1 << 30
+# Bytes per grid point on disk: 8 in the .npz, about 100 in a binary STL (two
+# 50-byte triangles per cell), about 90 in an OBJ (a vertex line, two face lines).
+BYTES_PER_POINT = {"stl": 108, "obj": 98}
 
 
 def _range(name: str, value, positive: bool) -> tuple[float, float]:
     """A (low, high) pair; a single number means (v, v)."""
-    try:
-        lo, hi = (value, value) if np.ndim(value) == 0 else value
-        lo, hi = float(lo), float(hi)
-    except (TypeError, ValueError):
-        raise _err(name, value, "must be a number or a (low, high) pair") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise _err(name, value, "must be finite")
-    if lo > hi:
-        raise _err(name, value, "is inverted: low must be <= high")
-    if positive and lo <= 0:
-        raise _err(name, value, "must be > 0")
-    if not positive and lo < 0:
-        raise _err(name, value, "must be >= 0")
-    return lo, hi
+    pair = (value, value) if np.ndim(value) == 0 else value
+    return v.interval(WHERE, name, pair, minimum=0, open_min=positive, error=DescriptionError, kind="argument")
 
 
 @contextmanager
@@ -106,11 +100,15 @@ def load_terrain(path: str | os.PathLike) -> Terrain:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["metadata"]))
             heights = np.array(z["heights"]) if "heights" in z.files else None
-    except (OSError, KeyError, ValueError) as e:
-        raise DescriptionError(f"load_terrain: '{path}' is not a skatesim terrain file ({e})") from None
-    return Terrain(heights=heights, x_range=tuple(meta["x_range"]), y_range=tuple(meta["y_range"]),
-                   friction=meta["friction"], kind=meta["kind"], amplitude=meta["amplitude"],
-                   period=meta["period"], phase=tuple(meta["phase"]), seed=meta["seed"])
+        return Terrain(heights=heights, x_range=tuple(meta["x_range"]), y_range=tuple(meta["y_range"]),
+                       friction=meta["friction"], kind=meta["kind"], amplitude=meta["amplitude"],
+                       period=meta["period"], phase=tuple(meta["phase"]), seed=meta["seed"])
+    except DescriptionError as e:
+        raise DescriptionError(f"load_terrain: '{path}' holds an invalid terrain: {e}") from None
+    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
+        # a truncated, foreign or hand-edited file
+        raise DescriptionError(f"load_terrain: '{path}' is not a readable skatesim terrain file "
+                               f"({type(e).__name__}: {e})") from None
 
 
 def terrain_rng(seed: int, k: int) -> np.random.Generator:
@@ -125,70 +123,120 @@ def generate_terrain_set(out_dir: str | os.PathLike, count: int, seed: int,
                          spacing: float = 0.1,
                          x_range: Sequence[float] = DEFAULT_X_RANGE,
                          y_range: Sequence[float] = DEFAULT_Y_RANGE,
-                         mesh_format: str = "stl") -> Path:
+                         mesh_format: str = "stl", force: bool = False) -> Path:
     """Write ``count`` sinusoid terrains and their index into ``out_dir``.
 
     Terrain k draws, from :func:`terrain_rng` (seed, k): its amplitude
     uniformly in ``amplitude`` = (low, high), its friction uniformly in
     ``friction``, and the integer seed of its phase. Returns the index path.
+
+    The index is rewritten after every terrain (``"complete": false`` until
+    the last), so a killed generation leaves a readable record, and running
+    the same arguments again finishes it. A folder holding another set is
+    refused unless ``force``, which replaces that set whole; so is a set
+    estimated past ``MAX_SET_BYTES`` on disk.
     """
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
-        raise _err("count", count, "must be an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise _err("seed", seed, "must be a non-negative integer")
+    count = v.integer(WHERE, "count", count, minimum=1, error=DescriptionError, kind="argument")
+    seed = v.integer(WHERE, "seed", seed, minimum=0, error=DescriptionError, kind="argument")
     amp = _range("amplitude", amplitude, positive=False)
     mu = _range("friction", friction, positive=True)
-    try:
-        p = float(period)
-    except (TypeError, ValueError):
-        raise _err("period", period, "must be a number") from None
-    if not (math.isfinite(p) and p > 0):
-        raise _err("period", period, "must be a finite number > 0")
-    if mesh_format not in MESH_FORMATS:
-        raise _err("mesh_format", mesh_format, f"must be one of {MESH_FORMATS}")
-
+    p = v.number(WHERE, "period", period, minimum=0, open_min=True, error=DescriptionError, kind="argument")
+    v.choice(WHERE, "mesh_format", mesh_format, MESH_FORMATS, error=DescriptionError, kind="argument")
+    sp = v.number(WHERE, "spacing", spacing, minimum=0, open_min=True, error=DescriptionError, kind="argument")
+    arguments = {"count": count, "seed": seed, "amplitude": list(amp), "period": p, "friction": list(mu),
+                 "spacing": sp, "x_range": [float(c) for c in x_range], "y_range": [float(c) for c in y_range],
+                 "mesh_format": mesh_format}
+    # one grid at these settings, checked (and sized) before anything is written
+    sinusoid_heightfield(0.0, p, x_range=x_range, y_range=y_range, spacing=sp)
+    estimate = count * grid_points(x_range, y_range, sp) * BYTES_PER_POINT[mesh_format]
+    if estimate > MAX_SET_BYTES and not force:
+        v.fail(WHERE, "count", count, f"makes a set of about {estimate / 2**20:,.0f} MiB at spacing {sp} "
+               f"(more than {MAX_SET_BYTES / 2**20:,.0f} MiB); pass force=True (--force) to write it anyway",
+               DescriptionError, "argument")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    entries = []
-    for k in range(int(count)):
-        rng = terrain_rng(int(seed), k)
+    free = shutil.disk_usage(out).free
+    if estimate > free:
+        raise DescriptionError(f"{WHERE}: the set needs about {estimate / 2**20:,.0f} MiB, but '{out}' has "
+                               f"{free / 2**20:,.0f} MiB free")
+    entries = _prepare_folder(out, arguments, force)
+    index_path = out / INDEX_NAME
+    for k in range(len(entries), count):
+        rng = terrain_rng(seed, k)
         a_k = float(rng.uniform(*amp))
         mu_k = float(rng.uniform(*mu))
         seed_k = int(rng.integers(0, 2**32))
         terrain = sinusoid_heightfield(a_k, p, seed=seed_k, x_range=x_range, y_range=y_range,
-                                       spacing=spacing, friction=mu_k)
+                                       spacing=sp, friction=mu_k)
         stem = f"terrain_{k:03d}"
         save_terrain(terrain, out / f"{stem}.npz")
         with _atomic(out / f"{stem}.{mesh_format}") as f:
             terrain_mesh(terrain).export(file_obj=f, file_type=mesh_format)
         entries.append({"index": k, "file": f"{stem}.npz", "mesh": f"{stem}.{mesh_format}",
                         **terrain_metadata(terrain)})
-    index = {
-        "format": "skatesim-terrain-set", "version": FORMAT_VERSION,
-        "arguments": {"count": int(count), "seed": int(seed), "amplitude": list(amp), "period": p,
-                      "friction": list(mu), "spacing": float(spacing), "x_range": list(x_range),
-                      "y_range": list(y_range), "mesh_format": mesh_format},
-        "terrains": entries,
-    }
-    index_path = out / INDEX_NAME
-    with _atomic(index_path, "w") as f:
-        json.dump(index, f, indent=2)
-        f.write("\n")
+        _write_index(index_path, arguments, entries, complete=len(entries) == count)
     return index_path
 
 
+def _write_index(path: Path, arguments: dict, entries: list, complete: bool) -> None:
+    index = {"format": "skatesim-terrain-set", "version": FORMAT_VERSION, "complete": complete,
+             "arguments": arguments, "terrains": entries}
+    with _atomic(path, "w") as f:
+        json.dump(index, f, indent=2)
+        f.write("\n")
+
+
+def _prepare_folder(out: Path, arguments: dict, force: bool) -> list:
+    """The entries already done (an unfinished set with the same arguments
+    continues); another set in ``out`` is refused, or removed whole if ``force``."""
+    index_path = out / INDEX_NAME
+    old_files = sorted(out.glob("terrain_*.*"))
+    if not index_path.is_file() and not old_files:
+        return []
+    if index_path.is_file() and not force:
+        try:
+            old = read_index(index_path)
+        except DescriptionError:
+            old = {}
+        if old.get("arguments") == arguments and not old.get("complete", True):
+            return list(old["terrains"])
+    if not force:
+        raise FileExistsError(f"{WHERE}: '{out}' already holds a terrain set ({len(old_files)} terrain files); "
+                              "pass force=True (--force) to replace it, or choose another folder")
+    index_path.unlink(missing_ok=True)  # first, so no reader pairs the old index with new files
+    for f in old_files:
+        f.unlink()
+    return []
+
+
 def read_index(index_path: str | os.PathLike) -> dict:
-    """The parsed ``index.json`` of a terrain set."""
+    """The parsed ``index.json`` of a terrain set, its structure checked."""
     path = Path(index_path)
+
+    def bad(why: str):
+        raise DescriptionError(f"read_index: '{path}' is not a skatesim terrain-set index: {why}")
+
     try:
         index = json.loads(path.read_text())
-        index["terrains"]
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise DescriptionError(f"read_index: '{path}' is not a skatesim terrain-set index ({e})") from None
+    except (OSError, ValueError) as e:
+        bad(f"{type(e).__name__}: {e}")
+    if not isinstance(index, dict) or not isinstance(index.get("terrains"), list):
+        bad("'terrains' must be a list of entries")
+    for k, e in enumerate(index["terrains"]):
+        if not isinstance(e, dict) or not isinstance(e.get("file"), str) or not e["file"]:
+            bad(f"terrains[{k}] must be an object with a 'file' name")
+        if Path(e["file"]).name != e["file"]:
+            bad(f"terrains[{k}] file {e['file']!r} must be a file name in the set's folder")
     return index
 
 
 def load_terrain_set(index_path: str | os.PathLike) -> list[Terrain]:
-    """All terrains of a set, in index order (files resolved next to the index)."""
+    """All terrains of a set, in index order (files resolved next to the index);
+    a set whose generation did not finish is refused."""
     path = Path(index_path)
-    return [load_terrain(path.parent / e["file"]) for e in read_index(path)["terrains"]]
+    index = read_index(path)
+    if not index.get("complete", True):
+        n = index.get("arguments", {}).get("count", "?")
+        raise DescriptionError(f"load_terrain_set: '{path}' is an unfinished set ({len(index['terrains'])} of "
+                               f"{n} terrains); run the same 'terrain generate' again to finish it")
+    return [load_terrain(path.parent / e["file"]) for e in index["terrains"]]

@@ -6,6 +6,7 @@ every controller evaluated with the same seed.
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -129,9 +130,13 @@ def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: 
     index = Path(terrains_dir)
     if index.is_dir():
         index = index / "index.json"
-    terrains = load_terrain_set(index)[:episodes]
+    terrains = load_terrain_set(index)
+    if episodes > len(terrains):  # say so: a 3-terrain set must not silently give 3 episodes
+        print(f"note: {episodes} episodes on a set of {len(terrains)} terrains ('{index}'): episode k runs on "
+              f"terrain k mod {len(terrains)}", file=sys.stderr)
     out = []
-    for k, ter in enumerate(terrains):
+    for k in range(episodes):
+        ter = terrains[k % len(terrains)]
         c = cfg.replace(num_envs=1, seed=cfg.seed + k, friction_range=(ter.friction, ter.friction),
                         terrain_amplitude=max(ter.amplitude, 1e-6), terrain_amplitude_range=None)
         out.append((c, ter))

@@ -1,8 +1,6 @@
 """Load a trained policy from a skatesim checkpoint, for evaluation, export and play."""
 from __future__ import annotations
 
-import contextlib
-import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,7 +10,8 @@ from tensordict import TensorDict
 
 from skatesim.envs.vec_env import SkateVecEnv
 from skatesim.train.config import TrainConfig
-from skatesim.train.runner import SkateRunner, check_compatible, checkpoint_meta, load_checkpoint
+from skatesim.train.runner import (CheckpointError, SkateRunner, check_compatible, checkpoint_meta, checkpoint_path,  # noqa: F401
+                                   load_checkpoint)
 
 
 @dataclass
@@ -33,7 +32,7 @@ class LoadedPolicy:
 def load_policy(checkpoint, env: SkateVecEnv | None = None, **env_overrides) -> tuple[LoadedPolicy, SkateVecEnv]:
     """Rebuild the run's networks on an environment (a new one from the run's
     config, with ``env_overrides``, unless one is given) and load the weights."""
-    ckpt = load_checkpoint(checkpoint)
+    ckpt = load_checkpoint(checkpoint_path(checkpoint))
     meta = checkpoint_meta(ckpt)
     cfg = TrainConfig.from_dict(meta["config"])
     if env is None:
@@ -41,21 +40,11 @@ def load_policy(checkpoint, env: SkateVecEnv | None = None, **env_overrides) -> 
     check_compatible(meta, env.num_obs, env.num_actions)
     # the random initial weights are overwritten below: drawing them must not move
     # the caller's torch random stream
-    with contextlib.redirect_stdout(io.StringIO()), torch.random.fork_rng(devices=[]):
+    with torch.random.fork_rng(devices=[]):
         runner = SkateRunner(env, cfg, None)
-    runner.alg.load(ckpt, {"actor": True, "critic": True, "optimizer": False, "iteration": False}, True)
+    try:
+        runner.load_networks(ckpt)
+    except CheckpointError as e:
+        raise CheckpointError(f"checkpoint '{checkpoint}': {e}") from None
     model = runner.get_inference_policy()
     return LoadedPolicy(cfg, meta, runner, model), env
-
-
-def checkpoint_path(path) -> Path:
-    """A checkpoint file, or a run directory (its latest checkpoint)."""
-    from skatesim.train.runner import latest_checkpoint
-
-    p = Path(path)
-    if p.is_dir():
-        latest = latest_checkpoint(p)
-        if latest is None:
-            raise FileNotFoundError(f"run directory '{p}' has no checkpoints")
-        return latest
-    return p

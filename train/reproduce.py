@@ -26,6 +26,7 @@ import numpy as np
 
 from skatesim.envs.config import EnvConfig
 from skatesim.train.config import TrainConfig
+from skatesim.train.rundir import every, hold_run_dir
 from skatesim.train.runner import atomic_write_bytes, latest_checkpoint, train
 
 
@@ -97,7 +98,8 @@ def _train_run(run_dir: Path, cfg: TrainConfig) -> dict:
     """Train, or resume a run a kill interrupted, or return a finished run's summary."""
     resume = latest_checkpoint(run_dir) is not None
     t0 = time.perf_counter()
-    summary = train(cfg, run_dir, resume=resume, quiet=False, label=Path(run_dir).name)
+    # a killed reproduce's runs exit within a second (_exit_with_parent): wait for their locks
+    summary = train(cfg, run_dir, resume=resume, quiet=False, label=Path(run_dir).name, lock_wait_s=15.0)
     summary["session_wall_s"] = time.perf_counter() - t0
     return summary
 
@@ -182,10 +184,10 @@ def goal_env_config(rc: ReproduceConfig, backend: str) -> EnvConfig:
 def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
     """Part 3's evaluation terrains (amplitude [0, 0.2] m, mu [0.5, 1], seeds unused in
     training), made in ``directory`` unless already there; returns its index.json."""
-    from skatesim.terrain import generate_terrain_set
+    from skatesim.terrain import generate_terrain_set, read_index
 
     index = Path(directory) / "index.json"
-    if not index.is_file():
+    if not index.is_file() or not read_index(index).get("complete", True):  # none, or a kill cut it short
         generate_terrain_set(index.parent, rc.goal_terrains, rc.goal_terrain_seed, amplitude=(0.0, 0.2),
                              friction=(0.5, 1.0), mesh_format="obj")
     return index
@@ -306,7 +308,11 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
             raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
         rc = replace(rc, jobs=jobs)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with hold_run_dir(out, "reproduction directory"):
+        return _reproduce_held(out, rc, report_only)
+
+
+def _reproduce_held(out: Path, rc: ReproduceConfig, report_only: bool) -> Path:
     prev = out / "reproduce_config.json"
     if prev.is_file() and json.loads(prev.read_text())["name"] != rc.name:
         raise ValueError(f"'{out}' holds a '{json.loads(prev.read_text())['name']}' reproduction; "
@@ -329,9 +335,12 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
             _say(f"{part}: already done, skipped")
             results[part] = done
             continue
-        t0 = time.perf_counter()
-        results[part] = _finish(out, part, fn())
-        timings[part] = timings.get(part, 0.0) + time.perf_counter() - t0
+        # every attempt counts: a heartbeat keeps the part's time on disk while it runs,
+        # so the time of an attempt a kill ended is in the sum too
+        t0, before = time.perf_counter(), timings.get(part, 0.0)
+        with every(2.0, lambda: _finish(out, "timings", {**timings, part: before + time.perf_counter() - t0})):
+            results[part] = _finish(out, part, fn())
+        timings[part] = before + time.perf_counter() - t0
         _finish(out, "timings", timings)
     from skatesim.train.report import write_report
 

@@ -1,20 +1,34 @@
 """Train a skating policy with rsl_rl's OnPolicyRunner: run directory, CSV,
-progress line with ETA, atomic checkpoints, resume and transfer.
+progress line with ETA, atomic checkpoints, exact resume and transfer.
 
 A run directory holds:
     config.yaml        the TrainConfig (repeat the run with `skatesim train --config`)
     progress.csv       one row per iteration
-    tb/                TensorBoard event files (rsl_rl's logger)
+    tb/                TensorBoard event files (rsl_rl's writer)
     checkpoints/       model_<it>.pt, written atomically; latest.json names the newest
+    .lock              held (fcntl.flock) by the one process working in the directory
+
+rsl_rl is extended, never patched: :class:`SkateRunner` subclasses
+OnPolicyRunner (checkpoints, quiet construction) and installs
+:class:`SkateLogger`, a subclass of rsl_rl's Logger whose ``log`` writes the
+CSV row, the progress line and the TensorBoard scalars.
+
+A checkpoint holds plain data only (tensors, numbers, strings, lists, dicts),
+so it loads with ``torch.load(weights_only=True)``: a file from someone else
+cannot run code. Besides the networks and the optimiser it holds everything a
+later iteration depends on (``resume``: the RNG streams, the environments'
+state, the episode statistics), so a resumed run continues the uninterrupted
+one (bit for bit on MuJoCo; see README "What is safe").
 """
 from __future__ import annotations
 
-import contextlib
 import csv
+import dataclasses
 import io
 import json
+import logging
 import math
-import os
+import pickle
 import random
 import sys
 import time
@@ -25,57 +39,92 @@ import numpy as np
 import torch
 import yaml
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.storage import RolloutStorage
+from rsl_rl.utils.logger import Logger
+from rsl_rl.utils.utils import resolve_class
 
+from skatesim.envs.config import EnvConfig
 from skatesim.envs.vec_env import SkateVecEnv
-from skatesim.train.config import TrainConfig
+from skatesim.train.config import PPOConfig, TrainConfig
+from skatesim.train.rundir import atomic_torch_save, atomic_write_bytes, hold_run_dir
+from skatesim.validation import plain
+
+log = logging.getLogger("skatesim.train")
 
 CSV_FIELDS = ("iteration", "env_steps", "wall_clock_s", "mean_return", "mean_length", "success_rate",
               "fell_rate", "diverged_resets", "steps_per_s")
+EPISODE_STATS = ("return", "length", "success", "fell")  # the CSV's running means, last 100 episodes
+META_KEYS = ("system", "task", "num_obs", "num_actions", "iteration", "env_steps", "wall_clock_s", "config")
 
 
 class CheckpointError(ValueError):
     """A checkpoint that does not fit (another observation or action space) or is unreadable."""
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+class ConfigError(ValueError):
+    """A config.yaml that is unreadable, incomplete or names unknown settings."""
 
 
-def atomic_torch_save(obj, path: Path) -> None:
-    buf = io.BytesIO()
-    torch.save(obj, buf)
-    atomic_write_bytes(path, buf.getvalue())
-
-
+# -- checkpoints -------------------------------------------------------------
 def seed_everything(seed: int) -> None:
+    """Seed Python's, numpy's global and torch's random streams."""
     random.seed(seed)
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
 
 
 def load_checkpoint(path) -> dict:
+    """A skatesim checkpoint, loaded as plain data only (``weights_only=True``:
+    a pickled object is refused, never run) and checked: its structure, and
+    that every network tensor is finite."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint '{path}' does not exist")
     try:
-        return torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as e:  # a truncated or foreign file
-        raise CheckpointError(f"checkpoint '{path}' cannot be read: {e}") from None
+        ckpt = torch.load(path, weights_only=True, map_location="cpu")
+    except pickle.UnpicklingError as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise CheckpointError(f"checkpoint '{path}' holds more than plain data (tensors, numbers, strings) "
+                              f"and is refused unloaded: {first}") from None
+    except Exception as e:  # noqa: BLE001 - a truncated or foreign file, whatever torch raises
+        raise CheckpointError(f"checkpoint '{path}' cannot be read ({type(e).__name__}: {e})") from None
+    _check_structure(path, ckpt)
+    return ckpt
+
+
+def _check_structure(path: Path, ckpt) -> None:
+    def bad(why: str):
+        raise CheckpointError(f"checkpoint '{path}' {why}")
+
+    if not isinstance(ckpt, dict):
+        bad(f"holds a {type(ckpt).__name__}, not a checkpoint dict")
+    for key in ("actor_state_dict", "critic_state_dict"):
+        sd = ckpt.get(key)
+        if not isinstance(sd, dict) or not sd:
+            bad(f"has no '{key}' (not an rsl_rl checkpoint)")
+        for name, t in sd.items():
+            if not isinstance(t, torch.Tensor):
+                bad(f"'{key}' entry '{name}' is a {type(t).__name__}, not a tensor")
+            if t.is_floating_point() and not torch.isfinite(t).all():
+                bad(f"tensor '{key}.{name}' holds NaN or infinite values")
+    if not isinstance(ckpt.get("iter"), int):
+        bad("has no integer 'iter'")
 
 
 def checkpoint_meta(ckpt: dict) -> dict:
+    """The skatesim metadata a checkpoint carries (config, sizes, counters)."""
     infos = ckpt.get("infos") or {}
-    if "skatesim" not in infos:
+    meta = infos.get("skatesim") if isinstance(infos, dict) else None
+    if not isinstance(meta, dict):
         raise CheckpointError("checkpoint has no skatesim metadata (not written by skatesim train)")
-    return infos["skatesim"]
+    missing = [k for k in META_KEYS if k not in meta]
+    if missing:
+        raise CheckpointError(f"checkpoint's skatesim metadata lacks {missing}")
+    return meta
 
 
 def check_compatible(meta: dict, num_obs: int, num_actions: int, what: str = "this environment") -> None:
+    """Refuse a checkpoint made for other observation or action sizes."""
     if meta["num_obs"] != num_obs or meta["num_actions"] != num_actions:
         raise CheckpointError(
             f"checkpoint for {meta['system']} {meta['task']} has observation shape ({meta['num_obs']},) and "
@@ -83,174 +132,145 @@ def check_compatible(meta: dict, num_obs: int, num_actions: int, what: str = "th
             f"action shape ({num_actions},)")
 
 
-class SkateRunner(OnPolicyRunner):
-    """OnPolicyRunner whose checkpoints are atomic, carry skatesim metadata, and
-    land in the run's checkpoints/ folder."""
-
-    def __init__(self, env: SkateVecEnv, cfg: TrainConfig, run_dir: Path | None):
-        self.skate_cfg = cfg
-        self.run_dir = run_dir
-        self.extra_state = {"env_steps": 0, "wall_clock_s": 0.0}
-        log_dir = str(run_dir / "tb") if run_dir is not None else None
-        with contextlib.redirect_stdout(io.StringIO()):
-            super().__init__(env, cfg.rsl_rl_dict(), log_dir=log_dir, device="cpu")
-        # rsl_rl would store the git diff of whatever repository holds its own install
-        self.logger.git_status_repos = []
-
-    def meta(self) -> dict:
-        e = self.skate_cfg.env
-        return {"system": e.system, "task": e.task, "num_obs": self.env.num_obs,
-                "num_actions": self.env.num_actions, "iteration": self.current_learning_iteration,
-                **self.extra_state, "config": self.skate_cfg.to_dict()}
-
-    def save(self, path: str, infos: dict | None = None) -> None:
-        if self.run_dir is None:
-            return
-        it = self.current_learning_iteration
-        ckdir = self.run_dir / "checkpoints"
-        ckdir.mkdir(parents=True, exist_ok=True)
-        target = ckdir / f"model_{it}.pt"
-        state = self.alg.save()
-        state["iter"] = it
-        state["infos"] = {**(infos or {}), "skatesim": self.meta()}
-        atomic_torch_save(state, target)
-        atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": target.name, "iteration": it}).encode())
+def checkpoint_path(path) -> Path:
+    """A checkpoint file, or a run directory (its latest checkpoint)."""
+    p = Path(path)
+    if p.is_dir():
+        latest = latest_checkpoint(p)
+        if latest is None:
+            raise FileNotFoundError(f"run directory '{p}' has no checkpoints")
+        return latest
+    return p
 
 
 def latest_checkpoint(run_dir: Path) -> Path | None:
+    """The checkpoint ``checkpoints/latest.json`` names (None if there is none)."""
     pointer = Path(run_dir) / "checkpoints" / "latest.json"
     if not pointer.is_file():
         return None
-    return pointer.parent / json.loads(pointer.read_text())["checkpoint"]
+    try:
+        return pointer.parent / json.loads(pointer.read_text())["checkpoint"]
+    except (ValueError, KeyError, TypeError) as e:
+        raise CheckpointError(f"'{pointer}' is unreadable ({type(e).__name__}: {e})") from None
 
 
-def _fmt_eta(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "?"
-    s = int(seconds)
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+def _checkpoints_newest_first(run_dir: Path) -> list[Path]:
+    def it(p: Path) -> int:
+        try:
+            return int(p.stem.split("_", 1)[1])
+        except (IndexError, ValueError):
+            return -1
+    return sorted((Path(run_dir) / "checkpoints").glob("model_*.pt"), key=it, reverse=True)
 
 
+def load_resume_checkpoint(run_dir: Path) -> tuple[Path, dict]:
+    """The newest readable checkpoint of a run: the one latest.json names, or,
+    if that one is truncated or unreadable, the newest intact one before it (with a warning)."""
+    try:
+        named = latest_checkpoint(run_dir)
+    except CheckpointError as e:
+        log.warning("%s", e)
+        named = None
+    candidates = _checkpoints_newest_first(run_dir)
+    if named is not None:
+        candidates = [named] + [p for p in candidates if p != named]
+    if not candidates:
+        raise FileNotFoundError(f"nothing to resume in '{run_dir}': no checkpoints")
+    problems = []
+    for p in candidates:
+        try:
+            ckpt = load_checkpoint(p)
+            checkpoint_meta(ckpt)
+        except (CheckpointError, FileNotFoundError) as e:
+            problems.append(str(e))
+            continue
+        if problems:
+            msg = f"resuming from '{p}' instead: " + "; ".join(problems)
+            log.warning("%s", msg)
+            print(f"skatesim train: warning: {msg}", file=sys.stderr)
+        return p, ckpt
+    raise CheckpointError(f"no readable checkpoint in '{run_dir}': " + "; ".join(problems))
+
+
+# -- config.yaml ----------------------------------------------------------------
 def write_config(cfg: TrainConfig, path: Path) -> None:
-    atomic_write_bytes(path, yaml.safe_dump(_plain(cfg.to_dict()), sort_keys=False).encode())
+    """Dump the TrainConfig as YAML (plain types), atomically."""
+    atomic_write_bytes(path, yaml.safe_dump(_to_yaml(cfg.to_dict()), sort_keys=False).encode())
 
 
-def _plain(x):
+def _to_yaml(x):
     if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
+        return {k: _to_yaml(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    return x
+        return [_to_yaml(v) for v in x]
+    return plain(x)
 
 
-def read_config(path: Path) -> TrainConfig:
-    return TrainConfig.from_dict(yaml.safe_load(Path(path).read_text()))
+_SECTIONS = {"env": EnvConfig, "ppo": PPOConfig}
+
+
+def read_config(path) -> TrainConfig:
+    """Read a config.yaml written by :func:`write_config`. Every setting must be
+    there and known: a missing one would silently become today's default."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML ({' '.join(str(e).split())})") from None
+    if data is None:
+        raise ConfigError(f"{path}: is empty (expected the TrainConfig a run writes)")
+    _check_keys(path, data, TrainConfig, "")
+    try:
+        return TrainConfig.from_dict(data)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{path}: {e}") from None
+
+
+def _check_keys(path: Path, data, cls, prefix: str) -> None:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: '{prefix.rstrip('.') or 'the file'}' must be a mapping of settings, "
+                          f"got {type(data).__name__}")
+    names = [f.name for f in dataclasses.fields(cls)]
+    for k in data:
+        if k not in names:
+            raise ConfigError(f"{path}: unknown key '{prefix}{k}' (known: {', '.join(names)})")
+    for k in names:
+        if k not in data:
+            raise ConfigError(f"{path}: missing key '{prefix}{k}'")
+        if k in _SECTIONS and cls is TrainConfig:
+            _check_keys(path, data[k], _SECTIONS[k], f"{k}.")
+
+
+# -- progress.csv --------------------------------------------------------------
+def _read_csv_rows(path: Path) -> list[dict]:
+    """Complete rows only: a line a kill cut short (no newline, or fields missing) is dropped."""
+    if not path.is_file():
+        return []
+    lines = path.read_text().split("\n")
+    complete = lines[:-1]  # the text after the last newline is a partial row (or empty)
+    rows = []
+    for r in csv.DictReader(complete):
+        if None in r or any(r.get(f) is None for f in CSV_FIELDS):
+            continue
+        try:
+            int(r["iteration"])
+        except ValueError:
+            continue
+        rows.append(r)
+    return rows
 
 
 def _truncate_csv(path: Path, last_iteration: int) -> None:
-    if not path.is_file():
-        return
-    with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if int(r["iteration"]) <= last_iteration]
+    rows = [r for r in _read_csv_rows(path) if int(r["iteration"]) <= last_iteration]
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=CSV_FIELDS)
+    w = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
-def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, label: str | None = None) -> dict:
-    """Train (or resume) a run; returns a summary dict of the final iteration.
-    ``label`` names the run in progress lines (default: system and task)."""
-    run_dir = Path(run_dir)
-    ckpt = latest_checkpoint(run_dir)
-    if resume:
-        if ckpt is None:
-            raise FileNotFoundError(f"nothing to resume in '{run_dir}': no checkpoints/latest.json")
-        cfg = read_config(run_dir / "config.yaml")
-    elif ckpt is not None:
-        raise FileExistsError(f"run directory '{run_dir}' already has checkpoints; pass --resume or another --out")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    write_config(cfg, run_dir / "config.yaml")
-    seed_everything(cfg.seed)
-    env = SkateVecEnv(cfg.env.replace(seed=cfg.seed))
-    runner = SkateRunner(env, cfg, run_dir)
-
-    csv_path = run_dir / "progress.csv"
-    start_it = 0
-    if resume:
-        loaded = load_checkpoint(ckpt)
-        meta = checkpoint_meta(loaded)
-        check_compatible(meta, env.num_obs, env.num_actions)
-        runner.alg.load(loaded, None, True)
-        start_it = int(loaded["iter"]) + 1
-        runner.extra_state = {"env_steps": meta["env_steps"], "wall_clock_s": meta["wall_clock_s"]}
-        _truncate_csv(csv_path, int(loaded["iter"]))
-    elif cfg.init_from:
-        loaded = load_checkpoint(cfg.init_from)
-        check_compatible(checkpoint_meta(loaded), env.num_obs, env.num_actions,
-                         what=f"{cfg.env.system} {cfg.env.task}")
-        # networks (and their normalisers) only: a fresh optimiser and step count
-        runner.alg.load(loaded, {"actor": True, "critic": True, "optimizer": False, "iteration": False}, True)
-    runner.current_learning_iteration = start_it
-    if not csv_path.is_file() or start_it == 0:
-        atomic_write_bytes(csv_path, (",".join(CSV_FIELDS) + "\n").encode())
-
-    total_it = cfg.iterations
-    returns, lengths, successes, falls = (deque(maxlen=100) for _ in range(4))
-    t_start = time.perf_counter()
-    wall0 = runner.extra_state["wall_clock_s"]
-    steps_this_session = 0
-    last = {}
-    original_log = runner.logger.log
-
-    def log_iteration(*args, **kwargs):
-        nonlocal steps_this_session, last
-        with contextlib.redirect_stdout(io.StringIO()):
-            original_log(*args, **kwargs)
-        it = kwargs["it"]
-        for ep in env.completed:
-            returns.extend(ep["return"].tolist())
-            lengths.extend(ep["length"].tolist())
-            successes.extend(ep["success"].tolist())
-            falls.extend(ep["fell"].tolist())
-        env.completed.clear()
-        steps_this_session += cfg.steps_per_iteration
-        runner.extra_state["env_steps"] += cfg.steps_per_iteration
-        elapsed = time.perf_counter() - t_start
-        runner.extra_state["wall_clock_s"] = wall0 + elapsed
-        rate = steps_this_session / max(elapsed, 1e-9)
-        mean = lambda d: float(np.mean(d)) if len(d) else float("nan")  # noqa: E731
-        row = {"iteration": it, "env_steps": runner.extra_state["env_steps"],
-               "wall_clock_s": round(runner.extra_state["wall_clock_s"], 3), "mean_return": mean(returns),
-               "mean_length": mean(lengths),
-               "success_rate": mean(successes) if cfg.env.task == "skate-to-goal" else "",
-               "fell_rate": mean(falls), "diverged_resets": env.core.divergence_count,
-               "steps_per_s": round(rate, 1)}
-        with open(csv_path, "a", newline="") as f:
-            csv.DictWriter(f, fieldnames=CSV_FIELDS).writerow(row)
-        last = row
-        if not quiet:
-            eta = (total_it - it - 1) * elapsed / max(it + 1 - start_it, 1)
-            succ = f" | success {row['success_rate']:.2f}" if cfg.env.task == "skate-to-goal" else ""
-            print(f"[{label or f'{cfg.env.system} {cfg.env.task}'}] it {it + 1}/{total_it} | steps {row['env_steps']:,} | "
-                  f"{rate:,.0f} steps/s | return {row['mean_return']:.2f} | len {row['mean_length']:.0f}{succ} | "
-                  f"ETA {_fmt_eta(eta)}", flush=True)
-
-    runner.logger.log = log_iteration
-    remaining = total_it - start_it
-    if remaining > 0:
-        with contextlib.redirect_stdout(sys.stderr if quiet else sys.stdout):
-            runner.learn(remaining, init_at_random_ep_len=False)
-    env.close()
-    if not last:  # nothing left to train (a finished run resumed): its last logged iteration
-        last = _last_row(csv_path)
-    return {"run_dir": str(run_dir), "iterations": total_it, **last}
-
-
 def _last_row(csv_path: Path) -> dict:
-    with open(csv_path, newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows = _read_csv_rows(csv_path)
     if not rows:
         return {}
 
@@ -260,3 +280,273 @@ def _last_row(csv_path: Path) -> dict:
         except ValueError:
             return v
     return {k: num(v) for k, v in rows[-1].items()}
+
+
+def _fmt_eta(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    s = int(seconds)
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+# -- plain-data state (weights_only checkpoints) --------------------------------
+def to_plain_state(x):
+    """numpy arrays as tensors and numpy scalars as numbers, recursively: what
+    ``torch.load(weights_only=True)`` accepts."""
+    if isinstance(x, np.ndarray):
+        return torch.from_numpy(x.copy())
+    if isinstance(x, dict):
+        return {k: to_plain_state(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return type(x)(to_plain_state(v) for v in x)
+    return plain(x)
+
+
+def from_plain_state(x):
+    """The inverse of :func:`to_plain_state` (tensors back to numpy arrays)."""
+    if isinstance(x, torch.Tensor):
+        return x.numpy()
+    if isinstance(x, dict):
+        return {k: from_plain_state(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return type(x)(from_plain_state(v) for v in x)
+    return x
+
+
+def rng_streams_state() -> dict:
+    """Python's, numpy's global and torch's random streams, as plain data."""
+    kind, keys, pos, has_gauss, gauss = np.random.get_state()
+    return {"python": random.getstate(), "numpy": [kind, keys.tolist(), pos, has_gauss, gauss],
+            "torch": torch.get_rng_state()}
+
+
+def restore_rng_streams(state: dict) -> None:
+    """Put back what :func:`rng_streams_state` saved."""
+    py = state["python"]
+    random.setstate((py[0], tuple(py[1]), py[2]))
+    kind, keys, pos, has_gauss, gauss = state["numpy"]
+    np.random.set_state((kind, np.array(keys, dtype=np.uint32), pos, has_gauss, gauss))
+    torch.set_rng_state(state["torch"])
+
+
+# -- rsl_rl extensions -----------------------------------------------------------
+class SkateLogger(Logger):
+    """rsl_rl's Logger with skatesim's output: per iteration a progress.csv row,
+    one progress line and the TensorBoard scalars, no console block; no git diff
+    of the library's own install (the run's config.yaml records what made it)."""
+
+    def __init__(self, runner: "SkateRunner", log_dir: str | None, quiet: bool, label: str):
+        super().__init__(log_dir=log_dir, cfg=runner.cfg, env_cfg=runner.env.cfg, num_envs=runner.env.num_envs,
+                         is_distributed=runner.is_distributed, gpu_world_size=runner.gpu_world_size,
+                         gpu_global_rank=runner.gpu_global_rank, device=runner.device)
+        self.runner = runner
+        self.quiet, self.label = quiet, label
+        self.episodes = {k: deque(maxlen=100) for k in EPISODE_STATS}
+        self.csv_path = Path(log_dir).parent / "progress.csv" if log_dir is not None else None
+        self.last_row: dict = {}
+        self.session_start = time.perf_counter()
+        self.session_steps = 0
+        self.session_first_it: int | None = None
+        self.wall_at_start = 0.0
+
+    def _store_code_state(self) -> list[str]:
+        return []
+
+    def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float,
+            loss_dict: dict, learning_rate: float, action_std: torch.Tensor, rnd_weight=None, **_) -> None:
+        env, r = self.runner.env, self.runner
+        for ep in env.completed:
+            for k in EPISODE_STATS:
+                self.episodes[k].extend(ep[k].tolist())
+        env.completed.clear()
+        if self.writer is None:
+            self.ep_extras.clear()
+            return
+        cfg = r.skate_cfg
+        if self.session_first_it is None:
+            self.session_first_it = it
+            self.wall_at_start = r.extra_state["wall_clock_s"]
+        self.session_steps += cfg.steps_per_iteration
+        r.extra_state["env_steps"] += cfg.steps_per_iteration
+        elapsed = time.perf_counter() - self.session_start
+        r.extra_state["wall_clock_s"] = self.wall_at_start + elapsed
+        rate = self.session_steps / max(elapsed, 1e-9)
+        mean = {k: float(np.mean(d)) if len(d) else float("nan") for k, d in self.episodes.items()}
+        goal_task = cfg.env.task == "skate-to-goal"
+        row = {"iteration": it, "env_steps": r.extra_state["env_steps"],
+               "wall_clock_s": round(r.extra_state["wall_clock_s"], 3), "mean_return": mean["return"],
+               "mean_length": mean["length"], "success_rate": mean["success"] if goal_task else "",
+               "fell_rate": mean["fell"], "diverged_resets": env.core.divergence_count,
+               "steps_per_s": round(rate, 1)}
+        with open(self.csv_path, "a", newline="") as f:
+            csv.DictWriter(f, fieldnames=CSV_FIELDS, lineterminator="\n").writerow(row)
+        self.last_row = row
+        self._scalars(it, loss_dict, learning_rate, action_std, rate, mean)
+        if not self.quiet:
+            eta = (total_it - it - 1) * elapsed / max(it + 1 - self.session_first_it, 1)
+            succ = f" | success {row['success_rate']:.2f}" if goal_task else ""
+            print(f"[{self.label}] it {it + 1}/{total_it} | steps {row['env_steps']:,} | "
+                  f"{rate:,.0f} steps/s | return {row['mean_return']:.2f} | len {row['mean_length']:.0f}{succ} | "
+                  f"ETA {_fmt_eta(eta)}", flush=True)
+
+    def _scalars(self, it, loss_dict, learning_rate, action_std, rate, mean) -> None:
+        """The TensorBoard scalars rsl_rl's own log writes, under its names."""
+        w = self.writer
+        for ep_info in self.ep_extras:
+            for key, value in ep_info.items():
+                w.add_scalar(key if "/" in key else f"Episode/{key}", float(value), it)
+        self.ep_extras.clear()
+        for key, value in loss_dict.items():
+            w.add_scalar(f"Loss/{key}", value, it)
+        w.add_scalar("Loss/learning_rate", learning_rate, it)
+        w.add_scalar("Policy/mean_std", action_std.mean().item(), it)
+        w.add_scalar("Perf/total_fps", rate, it)
+        if math.isfinite(mean["return"]):
+            w.add_scalar("Train/mean_reward", mean["return"], it)
+            w.add_scalar("Train/mean_episode_length", mean["length"], it)
+
+    def get_state(self) -> dict:
+        """The episode statistics behind the CSV's running means."""
+        return {k: list(d) for k, d in self.episodes.items()}
+
+    def set_state(self, state: dict) -> None:
+        """Put back what :meth:`get_state` returned."""
+        for k in EPISODE_STATS:
+            self.episodes[k].clear()
+            self.episodes[k].extend(state[k])
+
+
+def build_ppo(runner: OnPolicyRunner, obs):
+    """The PPO algorithm, actor and critic of ``runner.cfg``, built from rsl_rl's
+    public classes in the order OnPolicyRunner builds them (the same initial
+    weights for a seed), without printing the model summaries."""
+    cfg, env, device = runner.cfg, runner.env, runner.device
+    alg_class, alg_cfg = resolve_class(cfg["algorithm"])
+    actor_class, actor_cfg = resolve_class(cfg["actor"])
+    critic_class, critic_cfg = resolve_class(cfg["critic"])
+    actor = actor_class(obs, cfg["obs_groups"], "actor", env.num_actions, **actor_cfg).to(device)
+    critic = critic_class(obs, cfg["obs_groups"], "critic", 1, **critic_cfg).to(device)
+    storage = RolloutStorage("rl", env.num_envs, cfg["num_steps_per_env"], obs, [env.num_actions], device)
+    return alg_class(actor, critic, storage, device=device, **alg_cfg, multi_gpu_cfg=cfg["multi_gpu"])
+
+
+class SkateRunner(OnPolicyRunner):
+    """OnPolicyRunner whose checkpoints are atomic, plain data, carry skatesim
+    metadata and the resume state, and land in the run's checkpoints/ folder.
+
+    OnPolicyRunner's constructor prints the model summaries to stdout; this one
+    builds the same objects (:func:`build_ppo`) quietly and installs
+    :class:`SkateLogger` as the runner's logger.
+    """
+
+    def __init__(self, env: SkateVecEnv, cfg: TrainConfig, run_dir: Path | None, quiet: bool = False,
+                 label: str | None = None):
+        self.env, self.cfg, self.device = env, cfg.rsl_rl_dict(), "cpu"
+        self.skate_cfg = cfg
+        self.run_dir = run_dir
+        self.extra_state = {"env_steps": 0, "wall_clock_s": 0.0}
+        self._configure_multi_gpu()
+        self.alg = build_ppo(self, env.get_observations())
+        log_dir = str(run_dir / "tb") if run_dir is not None else None
+        self.logger = SkateLogger(self, log_dir, quiet, label or f"{cfg.env.system} {cfg.env.task}")
+        self.current_learning_iteration = 0
+
+    def meta(self) -> dict:
+        """The checkpoint's skatesim metadata (plain types)."""
+        e = self.skate_cfg.env
+        return to_plain_state({"system": e.system, "task": e.task, "num_obs": self.env.num_obs,
+                               "num_actions": self.env.num_actions, "iteration": self.current_learning_iteration,
+                               **self.extra_state, "config": self.skate_cfg.to_dict()})
+
+    def resume_state(self) -> dict:
+        """Everything a later iteration depends on besides the networks and optimiser."""
+        return {"rng": rng_streams_state(), "env": to_plain_state(self.env.get_state()),
+                "episodes": self.logger.get_state()}
+
+    def load_networks(self, ckpt: dict, everything: bool = False) -> None:
+        """Load the actor and critic (with their normalisers) from a checkpoint;
+        ``everything`` adds the optimiser. A mismatch is a CheckpointError."""
+        what = None if everything else {"actor": True, "critic": True, "optimizer": False, "iteration": False}
+        try:
+            self.alg.load(ckpt, what, True)
+        except (RuntimeError, KeyError, ValueError) as e:
+            raise CheckpointError(f"checkpoint does not fit the networks of {self.skate_cfg.env.system} "
+                                  f"{self.skate_cfg.env.task}: {' '.join(str(e).split())[:300]}") from None
+
+    def restore(self, ckpt: dict) -> None:
+        """Continue from a checkpoint of this run: networks, optimiser, counters and resume state."""
+        self.load_networks(ckpt, everything=True)
+        meta = checkpoint_meta(ckpt)
+        self.current_learning_iteration = int(ckpt["iter"]) + 1
+        self.extra_state = {"env_steps": int(meta["env_steps"]), "wall_clock_s": float(meta["wall_clock_s"])}
+        state = ckpt.get("resume")
+        if state is None:  # a checkpoint from before exact resume: networks and counters only
+            log.warning("checkpoint has no resume state: environments and random streams restart")
+            return
+        self.env.set_state(from_plain_state(state["env"]))
+        self.logger.set_state(state["episodes"])
+        restore_rng_streams(state["rng"])
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        """Write checkpoints/model_<it>.pt atomically, then point latest.json at it."""
+        if self.run_dir is None:
+            return
+        it = self.current_learning_iteration
+        ckdir = self.run_dir / "checkpoints"
+        ckdir.mkdir(parents=True, exist_ok=True)
+        target = ckdir / f"model_{it}.pt"
+        state = self.alg.save()
+        state["iter"] = it
+        state["infos"] = {**(infos or {}), "skatesim": self.meta()}
+        state["resume"] = self.resume_state()
+        atomic_torch_save(state, target)
+        atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": target.name, "iteration": it}).encode())
+
+
+# -- train -------------------------------------------------------------------------
+def train(cfg: TrainConfig | None, run_dir, resume: bool = False, quiet: bool = False,
+          label: str | None = None, lock_wait_s: float = 0.0) -> dict:
+    """Train (or resume) a run; returns a summary dict of the final iteration.
+    ``label`` names the run in progress lines (default: system and task). The run
+    directory is held by this process until it returns (another holder: wait
+    up to ``lock_wait_s``, then :class:`~skatesim.train.rundir.RunDirLocked`)."""
+    run_dir = Path(run_dir)
+    if resume and not (run_dir / "config.yaml").is_file():
+        raise FileNotFoundError(f"nothing to resume in '{run_dir}': no config.yaml")
+    with hold_run_dir(run_dir, wait_s=lock_wait_s):
+        return _train_held(cfg, run_dir, resume, quiet, label)
+
+
+def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
+    csv_path = run_dir / "progress.csv"
+    loaded = init = None
+    if resume:
+        cfg = read_config(run_dir / "config.yaml")
+        _, loaded = load_resume_checkpoint(run_dir)
+    else:
+        if _checkpoints_newest_first(run_dir) or (run_dir / "checkpoints" / "latest.json").is_file():
+            raise FileExistsError(f"run directory '{run_dir}' already has checkpoints; pass --resume or another --out")
+        if cfg.init_from:  # checked before anything is written: a failed init leaves no run behind
+            init = load_checkpoint(checkpoint_path(cfg.init_from))
+            init_meta = checkpoint_meta(init)
+        write_config(cfg, run_dir / "config.yaml")
+    seed_everything(cfg.seed)
+    env = SkateVecEnv(cfg.env.replace(seed=cfg.seed))
+    try:
+        runner = SkateRunner(env, cfg, run_dir, quiet=quiet, label=label)
+        if loaded is not None:
+            check_compatible(checkpoint_meta(loaded), env.num_obs, env.num_actions)
+            runner.restore(loaded)
+            _truncate_csv(csv_path, int(loaded["iter"]))
+        elif init is not None:
+            check_compatible(init_meta, env.num_obs, env.num_actions, what=f"{cfg.env.system} {cfg.env.task}")
+            runner.load_networks(init)  # networks only: a fresh optimiser and step count
+        if runner.current_learning_iteration == 0:
+            atomic_write_bytes(csv_path, (",".join(CSV_FIELDS) + "\n").encode())
+        remaining = cfg.iterations - runner.current_learning_iteration
+        if remaining > 0:
+            runner.learn(remaining, init_at_random_ep_len=False)
+    finally:
+        env.close()
+    last = runner.logger.last_row or _last_row(csv_path)  # a finished run resumed: its last row
+    return {"run_dir": str(run_dir), "iterations": cfg.iterations, **last}

@@ -12,7 +12,7 @@ import logging
 
 import numpy as np
 
-from skatesim.action_spaces import JointActions, SkateActions
+from skatesim.action_spaces import ActionError, JointActions, SkateActions
 from skatesim.ik import SkateBox
 from skatesim.backends.base import BatchState, make_backend
 from skatesim.description import Scene, Terrain
@@ -182,7 +182,11 @@ class SkateBatchEnv:
 
     # -- step ----------------------------------------------------------------
     def _diverged(self, s: BatchState) -> np.ndarray:
-        finite = np.ones(self.num_envs, dtype=bool)
+        """Environments whose simulation blew up in the last step: a state that is
+        not finite or too fast, or one the engine itself found unstable and reset
+        (MuJoCo resets a NaN/Inf/huge state to its initial pose and warns; the
+        reset state looks healthy, so the engine's own report is what counts)."""
+        finite = ~self.sim.engine_resets()
         for a in (s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel, s.joint_pos, s.joint_vel):
             finite &= np.isfinite(a).all(axis=1)
         with np.errstate(invalid="ignore"):
@@ -194,6 +198,8 @@ class SkateBatchEnv:
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Returns (obs, reward, terminated, truncated, info); finished envs are reset
         and ``obs`` is already the first observation of their next episode."""
+        if np.iscomplexobj(actions):
+            raise ActionError(f"actions must be real numbers in {{-1, 0, 1}}, got dtype {np.asarray(actions).dtype}")
         return self.step_targets(self.actions.apply(actions))
 
     def step_targets(self, targets: np.ndarray):
@@ -231,3 +237,26 @@ class SkateBatchEnv:
 
     def close(self) -> None:
         self.sim.close()
+
+    # -- exact resume --------------------------------------------------------
+    def get_state(self) -> dict:
+        """Everything a later step depends on (numpy arrays and plain values):
+        the randomisation stream, episode counters, action references, the
+        last observed state and the backend's physics state."""
+        acts = self.actions
+        return {"rng": self.rng.bit_generator.state, "episode_length": self.episode_length.copy(),
+                "episode_return": self.episode_return.copy(), "divergence_count": self.divergence_count,
+                "actions": (acts.references if isinstance(acts, JointActions) else acts.index).copy(),
+                "state": {f: getattr(self.state, f).copy() for f in BatchState.__dataclass_fields__},
+                "sim": self.sim.get_physics_state()}
+
+    def set_state(self, saved: dict) -> None:
+        """Put back what :meth:`get_state` returned (same config and backend)."""
+        self.rng.bit_generator.state = saved["rng"]
+        self.episode_length[:] = saved["episode_length"]
+        self.episode_return[:] = saved["episode_return"]
+        self.divergence_count = int(saved["divergence_count"])
+        target = self.actions.references if isinstance(self.actions, JointActions) else self.actions.index
+        target[:] = saved["actions"]
+        self.state = BatchState(**{f: np.array(v) for f, v in saved["state"].items()})
+        self.sim.set_physics_state(saved["sim"])

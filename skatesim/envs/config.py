@@ -8,9 +8,13 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
-from skatesim.systems import SYSTEMS
+from skatesim import validation as v
+from skatesim.systems import DEFAULT_GOAL, IK_MODES, SYSTEMS
 
-IK_MODES = ("function", "table", "cache")
+# Integer fields and their upper limits: past these a run would not fit in
+# memory (decimation and num_envs size the per-step arrays) or make no sense.
+INTEGER_LIMITS = {"num_envs": 2**16, "episode_length": 10**7, "decimation": 1000, "num_workers": 256,
+                  "seed": 2**63 - 1, "terrain_seed": 2**32 - 1}
 
 
 @dataclass(frozen=True)
@@ -38,7 +42,7 @@ class EnvConfig:
     shift_range: tuple[float, float] = (-1.0, 1.0)  # m, per episode, in x and y (non-flat terrain)
     init_joint_noise: float = 0.01  # rad (or m for slides), uniform, on actuated joints
     init_velocity_noise: float = 0.05  # rad/s (or m/s), uniform
-    goal: tuple[float, float] = (5.0, 0.0)
+    goal: tuple[float, float] = DEFAULT_GOAL
     success_radius: float = 0.2
     # divergence guard: a state beyond these is treated as a diverged simulation
     max_base_speed: float = 50.0  # m/s
@@ -50,45 +54,40 @@ class EnvConfig:
     num_workers: int = 1
 
     def __post_init__(self):
+        from skatesim.backends.base import BACKENDS
         from skatesim.tasks import TASKS
 
-        def bad(name, why):
-            raise ValueError(f"EnvConfig: '{name}' = {getattr(self, name)!r} {why}")
+        where = "EnvConfig"
 
-        if self.task not in TASKS:
-            bad("task", f"must be one of {tuple(TASKS)}")
-        if self.system not in SYSTEMS:
-            bad("system", f"must be one of {SYSTEMS}")
-        if self.backend not in ("mujoco", "pybullet"):
-            bad("backend", "must be 'mujoco' or 'pybullet'")
-        if self.ik_mode not in IK_MODES:
-            bad("ik_mode", f"must be one of {IK_MODES}")
-        for f in ("num_envs", "episode_length", "decimation", "num_workers"):
-            if not (isinstance(getattr(self, f), int) and getattr(self, f) >= 1):
-                bad(f, "must be a positive integer")
-        for f in ("dt", "eps_y", "eps_phi", "eps_joint", "box_y", "box_phi", "terrain_period",
+        def keep(name, value):  # frozen: store the checked, plain-typed value
+            object.__setattr__(self, name, value)
+
+        v.choice(where, "task", self.task, tuple(TASKS))
+        v.choice(where, "system", self.system, SYSTEMS)
+        v.choice(where, "backend", self.backend, BACKENDS)
+        v.choice(where, "ik_mode", self.ik_mode, IK_MODES)
+        for f, hi in INTEGER_LIMITS.items():
+            keep(f, v.integer(where, f, getattr(self, f), minimum=0 if f in ("seed", "terrain_seed") else 1,
+                              maximum=hi))
+        if self.num_threads is not None:
+            keep("num_threads", v.integer(where, "num_threads", self.num_threads, minimum=1, maximum=4096))
+        keep("dt", v.number(where, "dt", self.dt, minimum=0, maximum=0.05, open_min=True))
+        for f in ("eps_y", "eps_phi", "eps_joint", "box_y", "box_phi", "terrain_period",
                   "success_radius", "max_base_speed", "max_joint_speed"):
-            v = getattr(self, f)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                bad(f, "must be a positive finite number")
+            keep(f, v.number(where, f, getattr(self, f), minimum=0, open_min=True))
         for f in ("terrain_amplitude", "init_joint_noise", "init_velocity_noise"):
-            v = getattr(self, f)
-            if not (math.isfinite(v) and v >= 0):
-                bad(f, "must be >= 0")
-        for f in ("friction_range", "shift_range", "terrain_amplitude_range"):
-            v = getattr(self, f)
-            if v is None:
-                continue
-            if len(v) != 2 or not v[0] <= v[1]:
-                bad(f, "must be a (low, high) pair with low <= high")
-        if self.friction_range[0] <= 0:
-            bad("friction_range", "must be positive")
-        if self.terrain_amplitude_range is not None and self.terrain_amplitude_range[0] < 0:
-            bad("terrain_amplitude_range", "must be >= 0")
+            keep(f, v.number(where, f, getattr(self, f), minimum=0))
+        keep("friction_range", v.interval(where, "friction_range", self.friction_range, minimum=0, open_min=True))
+        keep("shift_range", v.interval(where, "shift_range", self.shift_range))
+        if self.terrain_amplitude_range is not None:
+            keep("terrain_amplitude_range",
+                 v.interval(where, "terrain_amplitude_range", self.terrain_amplitude_range, minimum=0))
+        keep("goal", v.vector(where, "goal", self.goal, 2))
         for f, eps in (("box_y", "eps_y"), ("box_phi", "eps_phi")):
             r = getattr(self, f) / getattr(self, eps)
             if abs(r - round(r)) > 1e-6:
-                bad(f, f"must be a whole multiple of {eps} = {getattr(self, eps)} (the action lattice)")
+                v.fail(where, f, getattr(self, f),
+                       f"must be a whole multiple of {eps} = {getattr(self, eps)} (the action lattice)")
 
     @classmethod
     def for_task(cls, task: str, **overrides) -> "EnvConfig":

@@ -45,7 +45,9 @@ class SkateVecEnv(VecEnv):
         return self._td(self._obs)
 
     def step(self, actions: torch.Tensor):
-        a = actions.detach().cpu().numpy()
+        if self.core is None:
+            raise RuntimeError("SkateVecEnv.step after close(): make a new environment")
+        a = actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else np.asarray(actions)
         obs, reward, terminated, truncated, info = self.core.step(a)
         self._obs = obs
         dones = terminated | truncated
@@ -61,4 +63,15 @@ class SkateVecEnv(VecEnv):
                 torch.from_numpy(dones.astype(np.float32)), extras)
 
     def close(self) -> None:
-        self.core.close()
+        if self.core is not None:
+            self.core.close()
+            self.core = None
+
+    def get_state(self) -> dict:
+        """The environments' state and the last observation (exact resume)."""
+        return {"core": self.core.get_state(), "obs": self._obs.copy()}
+
+    def set_state(self, saved: dict) -> None:
+        """Put back what :meth:`get_state` returned."""
+        self.core.set_state(saved["core"])
+        self._obs = np.array(saved["obs"], dtype=np.float32)
