@@ -92,7 +92,8 @@ def test_1_second_process_on_a_held_directory_exits_2_naming_the_holder(tmp_path
 
 # -- 2: the divergence guard sees MuJoCo's own resets ------------------------------
 @pytest.mark.parametrize("fault", ["base_lin_vel", "joint_vel"])
-def test_2_same_injected_fault_same_count_and_reward_in_both_engines(fault):
+def test_2_same_injected_fault_same_count_and_reward_in_both_engines(fault, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warning to ./MUJOCO_LOG.TXT
     seen = {}
     for backend in ("mujoco", "pybullet"):
         env = SkateBatchEnv(EnvConfig(num_envs=3, backend=backend, num_threads=1 if backend == "mujoco" else None))
