@@ -71,7 +71,8 @@ def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
     kills = 0
     while kills < KILLS:
         done = len(complete_rows(run / "progress.csv"))
-        args = ("--resume",) if (run / "checkpoints" / "latest.json").is_file() else ("--config", cfg_file)
+        has_checkpoint = any((run / "checkpoints").glob("model_*.pt"))  # latest.json may not be written yet
+        args = ("--resume",) if has_checkpoint else ("--config", cfg_file)
         proc = skatesim("train", *args, "--quiet", "--out", run, stdout=subprocess.DEVNULL,
                         stderr=subprocess.DEVNULL)
         target = done + int(rng.integers(0, 3))  # kill once this many rows exist, plus up to 0.8 s

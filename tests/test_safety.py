@@ -257,10 +257,10 @@ def test_7_partial_trailing_csv_line_does_not_survive_a_resume(tiny_run, tmp_pat
     run = tmp_path / "r"
     shutil.copytree(tiny_run, run)
     with open(run / "progress.csv", "a") as f:
-        f.write("4,320,9.9")  # what a kill in the middle of a row write leaves
+        f.write("2")  # what a kill leaves one byte into the row of, say, iteration 23
     train(None, run, resume=True, quiet=True)  # nothing left to train: the CSV is still cleaned
     text = (run / "progress.csv").read_text()
-    assert text.endswith("\n") and "4,320,9.9" not in text
+    assert text.endswith("\n") and not text.endswith("\n2\n")
     assert [r["iteration"] for r in rows(run)] == ["0", "1", "2", "3"]
 
 

@@ -96,7 +96,8 @@ def _finish(out: Path, part: str, result: dict) -> dict:
 
 def _train_run(run_dir: Path, cfg: TrainConfig) -> dict:
     """Train, or resume a run a kill interrupted, or return a finished run's summary."""
-    resume = latest_checkpoint(run_dir) is not None
+    # any checkpoint, even one a kill left without latest.json: train falls back to the newest intact one
+    resume = any((Path(run_dir) / "checkpoints").glob("model_*.pt"))
     t0 = time.perf_counter()
     # a killed reproduce's runs exit within a second (_exit_with_parent): wait for their locks
     summary = train(cfg, run_dir, resume=resume, quiet=False, label=Path(run_dir).name, lock_wait_s=15.0)

@@ -378,8 +378,11 @@ class SkateLogger(Logger):
                "mean_length": mean["length"], "success_rate": mean["success"] if goal_task else "",
                "fell_rate": mean["fell"], "diverged_resets": env.core.divergence_count,
                "steps_per_s": round(rate, 1)}
-        with open(self.csv_path, "a", newline="") as f:
-            csv.DictWriter(f, fieldnames=CSV_FIELDS, lineterminator="\n").writerow(row)
+        try:
+            with open(self.csv_path, "a", newline="") as f:
+                csv.DictWriter(f, fieldnames=CSV_FIELDS, lineterminator="\n").writerow(row)
+        except OSError as e:  # a full disk: one line naming the file (a partial row is dropped on resume)
+            raise OSError(e.errno, e.strerror, str(self.csv_path)) from None
         self.last_row = row
         self._scalars(it, loss_dict, learning_rate, action_std, rate, mean)
         if not self.quiet:
