@@ -3,14 +3,17 @@ probe (locking, the divergence guard, exact resume, configs, checkpoints, bad
 input, disk errors), plus the single validation module and the rsl_rl
 extension points (#13 items 5 and 6). The kill-at-random-points runs are in
 test_fault_injection.py."""
+import contextlib
 import csv
 import errno
+import io
 import json
 import os
 import shutil
 import subprocess
 import sys
 import textwrap
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -32,9 +35,19 @@ TINY = TrainConfig(env=EnvConfig(num_envs=4, episode_length=20), ppo=PPOConfig(s
 TIMING = ("wall_clock_s", "steps_per_s")
 
 
-def cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "skatesim.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout)
+def cli(*args, timeout=None):
+    """``skatesim ARGS`` in this process (a subprocess would spend most of its
+    time importing torch): exit status, stdout and stderr. An uncaught
+    exception propagates, so a traceback fails the test."""
+    from skatesim.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as e:
+            code = e.code
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def one_line_error(res, *names):
@@ -140,7 +153,8 @@ def test_3_resumed_run_equals_the_uninterrupted_one_mujoco(tiny_run, tmp_path):
 def test_3_resumed_run_follows_the_uninterrupted_one_pybullet(tmp_path):
     """PyBullet restores positions and velocities exactly but not its contact
     solver's warm start, so the continuation is not bit-exact: the curve after
-    the resume must stay within 5 % of the uninterrupted run's returns."""
+    the resume must stay within 0.1 % of the uninterrupted run's returns over
+    the two iterations after it (measured: 1e-13 relative)."""
     cfg = TINY.__class__(**{**TINY.__dict__, "env": TINY.env.replace(backend="pybullet")})
     a, b = tmp_path / "a", tmp_path / "b"
     train(cfg, a, quiet=True)
@@ -152,7 +166,7 @@ def test_3_resumed_run_follows_the_uninterrupted_one_pybullet(tmp_path):
     assert without_timing(ra[:2]) == without_timing(rb[:2])
     for x, y in zip(ra[2:], rb[2:]):
         assert x["env_steps"] == y["env_steps"]
-        assert float(y["mean_return"]) == pytest.approx(float(x["mean_return"]), rel=0.05, abs=0.05)
+        assert float(y["mean_return"]) == pytest.approx(float(x["mean_return"]), rel=1e-3, abs=1e-6)
 
 
 # -- 4 and 11: config.yaml ----------------------------------------------------------

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from skatesim.rotations import wrap_angle, yaw_of
+from skatesim.systems import DEFAULT_GOAL
 
 
 class SkateToGoal:
@@ -17,7 +18,7 @@ class SkateToGoal:
     obs_names = ("goal_x", "goal_y", "goal_z", "neg_goal_distance", "goal_heading_angle")
     has_success = True
 
-    def __init__(self, control_dt: float, goal=(5.0, 0.0), success_radius: float = 0.2,
+    def __init__(self, control_dt: float, goal=DEFAULT_GOAL, success_radius: float = 0.2,
                  goal_z: float = 0.0):
         if not success_radius > 0:
             raise ValueError(f"success_radius must be positive, got {success_radius}")
