@@ -14,9 +14,10 @@ import sys
 
 from skatesim import __version__
 from skatesim.backends.base import BACKENDS
-from skatesim.systems import SYSTEMS
+from skatesim.systems import IK_MODES, SYSTEMS
+from skatesim.train.rundir import RunDirLocked
+from skatesim.validation import positive_int_arg
 
-IK_MODES = ("function", "table", "cache")
 
 
 class CliError(ValueError):
@@ -311,14 +312,7 @@ def _reproduce(args) -> int:
 
 # -- the parser ---------------------------------------------------------------------------
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
+_positive_int = positive_int_arg()
 
 
 class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -460,7 +454,7 @@ def main(argv=None) -> int:
     args.given = _given(sp, argv) if sp is not None else set()
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError) as e:
+    except (ValueError, OSError, RunDirLocked) as e:  # OSError: one line with the path and errno
         parser.exit(2, f"skatesim {args.command}: error: {e}\n")
 
 

@@ -21,10 +21,12 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from skatesim import validation as v
+from skatesim.systems import DEFAULT_GOAL
 from skatesim.terrain.heightfield import DEFAULT_PERIOD
 
 START = (0.0, 0.0)
-GOAL = (5.0, 0.0)
+_positive = v.arg_type(v.number, float, minimum=0, open_min=True)
 
 
 def _range_arg(text: str) -> tuple[float, float]:
@@ -44,30 +46,6 @@ def _range_arg(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-def _number(kind: str, test, text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(v) and test(v)):
-        raise argparse.ArgumentTypeError(f"expected a {kind} number, got {text!r}")
-    return v
-
-
-def _positive(text: str) -> float:
-    return _number("positive", lambda v: v > 0, text)
-
-
-def _int_arg(minimum: int, text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < minimum:
-        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
-    return v
-
-
 def _generate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from skatesim.progress import Progress
     from skatesim.terrain.sets import generate_terrain_set, read_index
@@ -75,7 +53,7 @@ def _generate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     try:
         index_path = generate_terrain_set(args.out, args.count, args.seed, amplitude=args.amplitude,
                                           period=args.period, friction=args.friction,
-                                          spacing=args.spacing, mesh_format=args.mesh,
+                                          spacing=args.spacing, mesh_format=args.mesh, force=args.force,
                                           progress=Progress("terrain generate", args.count, "terrains",
                                                             quiet=args.quiet))
     except (ValueError, OSError) as e:
@@ -139,7 +117,8 @@ def render_terrain_png(terrain, out: str | Path, title: str = "") -> Path:
     im = ax.imshow(heights, origin="lower", extent=(x0 - hx, x1 + hx, y0 - hy, y1 + hy), cmap="terrain", aspect="equal")
     fig.colorbar(im, ax=ax, label="height (m)")
     ax.plot(*START, "o", color="tab:blue", markeredgecolor="k", markersize=9, label="start (0, 0)")
-    ax.plot(*GOAL, "*", color="tab:red", markeredgecolor="k", markersize=14, label="goal (5, 0)")
+    ax.plot(*DEFAULT_GOAL, "*", color="tab:red", markeredgecolor="k", markersize=14,
+            label=f"goal ({DEFAULT_GOAL[0]:g}, {DEFAULT_GOAL[1]:g})")
     ax.legend(loc="upper right")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -180,8 +159,8 @@ def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
                         description="Write a seeded set of sinusoid terrains: heights and metadata "
                                     "(.npz) and index.json; meshes only with --mesh.",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    g.add_argument("--count", type=functools.partial(_int_arg, 1), required=True, help="number of terrains")
-    g.add_argument("--seed", type=functools.partial(_int_arg, 0), default=0, help="seed of the whole set")
+    g.add_argument("--count", type=v.positive_int_arg(), required=True, help="number of terrains")
+    g.add_argument("--seed", type=v.arg_type(v.integer, int, minimum=0), default=0, help="seed of the whole set")
     g.add_argument("--amplitude", type=_range_arg, default=(0.0, 0.2), metavar="LO:HI",
                    help="amplitude range (m), drawn uniformly per terrain")
     g.add_argument("--period", type=_positive, default=DEFAULT_PERIOD, help="period (m) in x and y")
@@ -192,6 +171,8 @@ def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
                    help="also write each terrain's mesh in this format (none by default)")
     g.add_argument("--quiet", action="store_true", help="no progress on stderr")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    g.add_argument("--force", action="store_true",
+                   help="replace a set already in DIR, and write a set larger than 1 GiB")
     g.set_defaults(func=functools.partial(_generate, parser=g))
 
     m = tsub.add_parser("mesh", help="write meshes for an existing terrain set",
@@ -205,7 +186,7 @@ def add_terrain_commands(subparsers) -> argparse.ArgumentParser:
     s = tsub.add_parser("show", help="write a PNG heat map of one terrain",
                         description="Write a PNG heat map of one terrain, start and goal marked.")
     s.add_argument("source", metavar="INDEX_OR_NPZ", help="a set's index.json or one terrain .npz")
-    s.add_argument("--index", type=functools.partial(_int_arg, 0), default=0,
+    s.add_argument("--index", type=v.arg_type(v.integer, int, minimum=0), default=0,
                    help="which terrain of an index (default 0)")
     s.add_argument("--out", metavar="PNG", help="output image (default: next to the source)")
     s.set_defaults(func=functools.partial(_show, parser=s))
