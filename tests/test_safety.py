@@ -287,8 +287,7 @@ def test_7_terrain_set_is_not_overwritten_without_force(tmp_path):
         generate_terrain_set(out, 2, 1, spacing=0.5)
     generate_terrain_set(out, 2, 1, spacing=0.5, force=True)  # replaced whole: no stale terrain_002
     assert len(load_terrain_set(out / "index.json")) == 2
-    assert sorted(p.name for p in out.glob("terrain_*")) == [
-        "terrain_000.npz", "terrain_000.stl", "terrain_001.npz", "terrain_001.stl"]
+    assert sorted(p.name for p in out.glob("terrain_*")) == ["terrain_000.npz", "terrain_001.npz"]
 
 
 # -- 9: malformed terrain files give one line naming the file ------------------------
