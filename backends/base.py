@@ -13,7 +13,7 @@ import numpy as np
 
 from skatesim.description import Scene
 
-BACKENDS = ("mujoco", "pybullet")
+BACKENDS = ("mujoco", "pybullet", "warp")
 
 
 class SimulationError(RuntimeError):
@@ -205,7 +205,7 @@ def check_workers(workers) -> int:
 
 
 def make_backend(name: str, scene: Scene, num_envs: int, workers: int = 1, **kwargs) -> Backend:
-    """Pick an engine by name: 'mujoco' or 'pybullet'. ``workers`` > 1 spreads the
+    """Pick an engine by name: 'mujoco', 'pybullet' or 'warp' (MuJoCo Warp; ``device=``). ``workers`` > 1 spreads the
     environments over that many processes (:class:`~skatesim.backends.parallel.WorkerBatch`)."""
     check_workers(workers)
     if min(workers, num_envs) > 1:
@@ -217,4 +217,7 @@ def make_backend(name: str, scene: Scene, num_envs: int, workers: int = 1, **kwa
     if name == "pybullet":
         from skatesim.backends.pybullet_batch import PybulletBatch
         return PybulletBatch(scene, num_envs, **kwargs)
+    if name == "warp":
+        from skatesim.backends.warp_batch import WarpBatch
+        return WarpBatch(scene, num_envs, **kwargs)
     raise SimulationError(f"unknown backend '{name}'; choose one of {BACKENDS}")

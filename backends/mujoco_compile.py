@@ -40,6 +40,9 @@ class CompiledScene:
     sensor_torso: int  # sensordata index
     sensor_nonskate: np.ndarray  # sensordata indices
     sensor_self: int
+    # every compiled copy of the height field, hfield_id first (identical data; a backend
+    # without a per-world hfield_size gives each copy its own elevation): empty when flat
+    hfield_ids: tuple[int, ...] = ()
 
 
 def _add_geom(parent, g: Geom, condim: int, collide: bool, group: int):
@@ -69,7 +72,9 @@ def _terrain_normalised(terrain):
     return norm, zmin, elev
 
 
-def build_spec(scene: Scene) -> mujoco.MjSpec:
+def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
+    """The scene as an MjSpec; ``hfield_copies`` > 1 adds identical height-field
+    assets (``terrain_hfield_1``, ...) that no geom uses yet."""
     robot, terrain, contact = scene.robot, scene.terrain, scene.contact
     spec = mujoco.MjSpec()
     spec.modelname = f"skatesim_{robot.name}"
@@ -124,6 +129,11 @@ def build_spec(scene: Scene) -> mujoco.MjSpec:
         tg.type = mujoco.mjtGeom.mjGEOM_HFIELD
         tg.hfieldname = "terrain_hfield"
         tg.pos = [sum(terrain.x_range) / 2, sum(terrain.y_range) / 2, zmin]
+        for k in range(1, hfield_copies):
+            copy = spec.add_hfield()
+            copy.name = f"terrain_hfield_{k}"
+            copy.nrow, copy.ncol, copy.size = nrow, ncol, list(hf.size)
+            copy.userdata = hf.userdata
 
     bodies = {}
     for b in robot.bodies:
@@ -208,20 +218,25 @@ def build_spec(scene: Scene) -> mujoco.MjSpec:
     return spec
 
 
-def compile_scene(scene: Scene) -> CompiledScene:
-    spec = build_spec(scene)
+def compile_scene(scene: Scene, hfield_copies: int = 1) -> CompiledScene:
+    """Compile the scene; ``hfield_copies`` height-field assets (see :func:`build_spec`)."""
+    if not (isinstance(hfield_copies, (int, np.integer)) and hfield_copies >= 1):
+        raise ValueError(f"hfield_copies must be a positive integer, got {hfield_copies!r}")
+    spec = build_spec(scene, hfield_copies)
     model = spec.compile()
     robot = scene.robot
     qpos_index = np.array([model.jnt_qposadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
     qvel_index = np.array([model.jnt_dofadr[model.joint(n).id] for n in robot.joint_names], dtype=int)
     tgid = model.geom(TERRAIN_GEOM).id
-    hid, zmin, elev = -1, 0.0, 0.0
+    hid, zmin, elev, hids = -1, 0.0, 0.0, ()
     if not scene.terrain.is_flat:
         hid = model.hfield("terrain_hfield").id
+        hids = (hid,) + tuple(model.hfield(f"terrain_hfield_{k}").id for k in range(1, hfield_copies))
         norm, zmin, elev = _terrain_normalised(scene.terrain)
         nrow, ncol = norm.shape
-        adr = model.hfield_adr[hid]
-        model.hfield_data[adr:adr + nrow * ncol] = norm.ravel()
+        for h in hids:
+            adr = model.hfield_adr[h]
+            model.hfield_data[adr:adr + nrow * ncol] = norm.ravel()
 
     def sadr(name):
         return int(model.sensor_adr[model.sensor(name).id])
@@ -233,5 +248,5 @@ def compile_scene(scene: Scene) -> CompiledScene:
         hfield_elevation=elev, hfield_zmin=zmin,
         sensor_torso=sadr("torso_ground"),
         sensor_nonskate=np.array([sadr(f"ground_{n}") for n in nonskate], dtype=int),
-        sensor_self=sadr("self"),
+        sensor_self=sadr("self"), hfield_ids=hids,
     )

@@ -5,7 +5,7 @@ import argparse
 import json
 import sys
 
-from skatesim.backends.base import BACKENDS
+from skatesim.backends.base import BACKENDS, SimulationError
 from skatesim.systems import SYSTEMS
 
 
@@ -38,7 +38,8 @@ def _train(args) -> int:
         summary = train(read_config(args.config), args.out, quiet=args.quiet)
     else:
         overrides = {"system": args.system, "backend": args.backend, "num_envs": args.num_envs,
-                     "ik_mode": args.ik, "seed": args.seed, "num_workers": args.workers}
+                     "ik_mode": args.ik, "seed": args.seed, "num_workers": args.workers,
+                     "device": args.device}
         if args.terrain_amplitude is not None:
             overrides["terrain_amplitude"] = args.terrain_amplitude
         env = EnvConfig.for_task(args.task, **overrides)
@@ -130,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--save-interval", type=_positive_int, default=10, help="iterations between checkpoints")
     t.add_argument("--workers", type=_positive_int, default=1,
                    help="processes stepping the simulator (PyBullet runs on one core otherwise)")
+    t.add_argument("--device", default=None, help="Warp device for --backend warp: cuda:0, cpu (PPO follows a CUDA one)")
     t.add_argument("--config", metavar="CONFIG_YAML", help="repeat a run from its config.yaml (other settings ignored)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     t.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
@@ -193,7 +195,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError) as e:
+    except (ValueError, FileNotFoundError, FileExistsError, SimulationError) as e:
         parser.exit(2, f"skatesim {args.command}: error: {e}\n")
 
 

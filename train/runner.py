@@ -93,7 +93,7 @@ class SkateRunner(OnPolicyRunner):
         self.extra_state = {"env_steps": 0, "wall_clock_s": 0.0}
         log_dir = str(run_dir / "tb") if run_dir is not None else None
         with contextlib.redirect_stdout(io.StringIO()):
-            super().__init__(env, cfg.rsl_rl_dict(), log_dir=log_dir, device="cpu")
+            super().__init__(env, cfg.rsl_rl_dict(), log_dir=log_dir, device=env.device)
         # rsl_rl would store the git diff of whatever repository holds its own install
         self.logger.git_status_repos = []
 
@@ -159,6 +159,12 @@ def _truncate_csv(path: Path, last_iteration: int) -> None:
     atomic_write_bytes(path, buf.getvalue().encode())
 
 
+def policy_device(env_cfg) -> str:
+    """Where PPO runs: the Warp backend's CUDA device when it has one, else the CPU."""
+    dev = env_cfg.device or ""
+    return dev if env_cfg.backend == "warp" and dev.startswith("cuda") else "cpu"
+
+
 def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, label: str | None = None) -> dict:
     """Train (or resume) a run; returns a summary dict of the final iteration.
     ``label`` names the run in progress lines (default: system and task)."""
@@ -173,7 +179,7 @@ def train(cfg: TrainConfig, run_dir, resume: bool = False, quiet: bool = False, 
     run_dir.mkdir(parents=True, exist_ok=True)
     write_config(cfg, run_dir / "config.yaml")
     seed_everything(cfg.seed)
-    env = SkateVecEnv(cfg.env.replace(seed=cfg.seed))
+    env = SkateVecEnv(cfg.env.replace(seed=cfg.seed), device=policy_device(cfg.env))
     runner = SkateRunner(env, cfg, run_dir)
 
     csv_path = run_dir / "progress.csv"

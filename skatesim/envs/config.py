@@ -48,6 +48,8 @@ class EnvConfig:
     # processes stepping the backend; > 1 splits the envs over worker processes
     # (PyBullet steps on one core otherwise). Same results as 1, bit for bit.
     num_workers: int = 1
+    # Warp device for backend 'warp' ("cuda:0", "cpu"; None: Warp's preferred device)
+    device: str | None = None
 
     def __post_init__(self):
         from skatesim.tasks import TASKS
@@ -59,8 +61,12 @@ class EnvConfig:
             bad("task", f"must be one of {tuple(TASKS)}")
         if self.system not in SYSTEMS:
             bad("system", f"must be one of {SYSTEMS}")
-        if self.backend not in ("mujoco", "pybullet"):
-            bad("backend", "must be 'mujoco' or 'pybullet'")
+        if self.backend not in ("mujoco", "pybullet", "warp"):
+            bad("backend", "must be 'mujoco', 'pybullet' or 'warp'")
+        if self.device is not None and self.backend != "warp":
+            bad("device", "is for backend 'warp' only")
+        if self.backend == "warp" and self.num_workers != 1:
+            bad("num_workers", "must be 1 for backend 'warp' (its worlds run on one device)")
         if self.ik_mode not in IK_MODES:
             bad("ik_mode", f"must be one of {IK_MODES}")
         for f in ("num_envs", "episode_length", "decimation", "num_workers"):

@@ -1,0 +1,390 @@
+"""MuJoCo Warp batch: one MJWarp world per environment, on a GPU or Warp's CPU device.
+
+The model is the same ``compile_scene`` output MujocoBatch steps, put on the
+device once. What differs per environment lives in per-world arrays, written in
+place (a captured graph holds their addresses, so they are never replaced):
+
+- friction: a per-world ``geom_friction`` (MJWarp batches it natively);
+- terrain shift: the terrain geom's ``d.geom_xpos`` per world. MJWarp computes
+  the pose of world-attached geoms once, in ``put_data``, so editing
+  ``geom_pos`` would silently do nothing; ``geom_xpos`` survives ``step``;
+- amplitude: ``hfield_size`` is one array shared by all worlds, so the model is
+  compiled with K identical height-field copies ("slots", ``amplitude_slots``)
+  and each world points at one through a per-world ``geom_dataid``; a slot's
+  elevation is set when a world asks for a new scale and no other world uses
+  it. With more distinct scales in use than slots, a world gets the nearest slot's
+  scale (logged once; ``amplitude_scale`` then holds the scale really in force).
+  The terrain's bounding box (``geom_aabb``, ``geom_rbound``) is per world too,
+  so a taller field is not culled by the broad phase.
+
+One control step is ``decimation`` x (servo references slewed on the device ->
+``mjw.step``, whose general actuators with affine bias are the PD law ->
+contact sensors max-accumulated), recorded once as a Warp graph and replayed
+(``use_graph=False`` runs the same launches one by one).
+
+Limits: ``njmax`` (constraint rows) is per world; an overflow there makes that
+environment's state non-finite in :meth:`state`, so the env's divergence guard
+resets and counts it, or (``on_overflow="raise"``) raises. ``nconmax`` is
+pooled over all worlds; MJWarp flags its overflow in every world, so it always
+raises a SimulationError naming the limit to raise.
+
+Differences from MuJoCo C the tests bound: float32 throughout (flat-ground
+states agree within 1e-5), and height-field contacts (MJWarp keeps at most 4
+per geom pair and drops near-duplicates), so on a sinusoid trajectories agree
+statistically, not bit for bit.
+"""
+from __future__ import annotations
+
+import logging
+import os
+
+import mujoco
+import numpy as np
+
+from skatesim.backends.base import Backend, BatchState, SimulationError
+from skatesim.backends.mujoco_compile import compile_scene
+from skatesim.description import Scene
+from skatesim.rotations import rotate, rotate_inverse
+
+log = logging.getLogger("skatesim.warp")
+
+OVERFLOW_MODES = ("reset", "raise")
+DEFAULT_AMPLITUDE_SLOTS = 64
+_SLOT_MATCH = 1e-12  # two amplitude scales closer than this share a slot
+
+
+def default_cache_dir() -> str:
+    """Where compiled Warp kernels are kept: ``$WARP_CACHE_PATH`` or ``~/.cache/warp``."""
+    return os.environ.get("WARP_CACHE_PATH") or os.path.join(os.path.expanduser("~"), ".cache", "warp")
+
+
+def init_warp(cache_dir: str | None = None):
+    """Import and initialise Warp once, with its kernel cache in ``cache_dir``
+    (default :func:`default_cache_dir`; Warp adds a version subfolder)."""
+    import warp as wp
+    from warp._src import context
+
+    if context.runtime is None:
+        wp.config.kernel_cache_dir = cache_dir or default_cache_dir()
+        wp.config.quiet = True
+        wp.init()
+    elif cache_dir and os.path.realpath(cache_dir) != os.path.realpath(os.path.dirname(wp.config.kernel_cache_dir or "")):
+        log.warning("warp: already initialised with its kernel cache in %s; cache_dir=%s ignored",
+                    wp.config.kernel_cache_dir, cache_dir)
+    return wp
+
+
+def _kernels():
+    """The backend's own Warp kernels (defined on first use, after :func:`init_warp`)."""
+    global _K
+    if _K is not None:
+        return _K
+    import warp as wp
+
+    @wp.kernel
+    def slew(ref0: wp.array2d(dtype=float), target: wp.array2d(dtype=float),
+             vmax_dt: wp.array(dtype=float), k: float, ctrl: wp.array2d(dtype=float)):
+        # the base class's slewed_references, for physics step k of the control step
+        w, a = wp.tid()
+        lim = vmax_dt[a] * k
+        ctrl[w, a] = ref0[w, a] + wp.clamp(target[w, a] - ref0[w, a], -lim, lim)
+
+    @wp.kernel
+    def accumulate_max(src: wp.array2d(dtype=float), acc: wp.array2d(dtype=float)):
+        w, i = wp.tid()
+        acc[w, i] = wp.max(acc[w, i], src[w, i])
+
+    @wp.kernel
+    def clear_step(acc: wp.array2d(dtype=float), overflow: wp.array(dtype=int)):
+        w, i = wp.tid()
+        acc[w, i] = 0.0
+        if i == 0:
+            overflow[w] = 0
+
+    @wp.kernel
+    def set_geom_xpos(pos: wp.array(dtype=wp.vec3), geom: int, geom_xpos: wp.array2d(dtype=wp.vec3)):
+        w = wp.tid()
+        geom_xpos[w, geom] = pos[w]
+
+    class K:
+        pass
+
+    K.slew, K.accumulate_max, K.clear_step, K.set_geom_xpos = slew, accumulate_max, clear_step, set_geom_xpos
+    _K = K
+    return K
+
+
+_K = None
+
+
+class WarpBatch(Backend):
+    """N environments as N MJWarp worlds of one compiled scene.
+
+    Args:
+        scene: the scene to compile (the same ``compile_scene`` as MujocoBatch).
+        num_envs: worlds.
+        device: Warp device, e.g. ``"cuda:0"`` or ``"cpu"`` (default: Warp's preferred one).
+        nconmax: contacts per world, pooled over the worlds (default 64).
+        njmax: constraint rows per world, a hard per-world limit (default 256).
+        amplitude_slots: height-field copies for per-world amplitudes
+            (default ``min(num_envs, 64)``; ignored on flat ground).
+        use_graph: replay one captured graph per control step (False: plain launches).
+        on_overflow: ``"reset"`` (the env treats the world as diverged) or ``"raise"``.
+        cache_dir: Warp kernel cache (default ``$WARP_CACHE_PATH`` or ``~/.cache/warp``).
+    """
+
+    name = "warp"
+
+    def __init__(self, scene: Scene, num_envs: int, device: str | None = None, nconmax: int = 64,
+                 njmax: int = 256, amplitude_slots: int | None = None, use_graph: bool = True,
+                 on_overflow: str = "reset", cache_dir: str | None = None):
+        super().__init__(scene, num_envs)
+        for name, v in (("nconmax", nconmax), ("njmax", njmax)):
+            if not (isinstance(v, (int, np.integer)) and v >= 1):
+                raise SimulationError(f"{name} must be a positive integer, got {v!r}")
+        if on_overflow not in OVERFLOW_MODES:
+            raise SimulationError(f"on_overflow must be one of {OVERFLOW_MODES}, got {on_overflow!r}")
+        wp = self._wp = init_warp(cache_dir)
+        import mujoco_warp as mjw
+
+        self._mjw = mjw
+        try:
+            self.device = wp.get_device(device) if device is not None else wp.get_preferred_device()
+        except (RuntimeError, ValueError) as e:
+            raise SimulationError(f"unknown Warp device {device!r}: {e}") from None
+        self._K = _kernels()
+        n = self.num_envs
+        flat = scene.terrain.is_flat
+        slots = 1 if flat else int(amplitude_slots or min(n, DEFAULT_AMPLITUDE_SLOTS))
+        if slots < 1:
+            raise SimulationError(f"amplitude_slots must be >= 1, got {amplitude_slots!r}")
+        self.compiled = c = compile_scene(scene, hfield_copies=slots)
+        self.model = mjm = c.model
+        self.nconmax, self.njmax, self.on_overflow, self.use_graph = int(nconmax), int(njmax), on_overflow, use_graph
+        self._nq, self._nv, self._nu, self._nsens = mjm.nq, mjm.nv, mjm.nu, mjm.nsensordata
+        batched = {"geom_friction": n}
+        if not flat:
+            batched.update(geom_dataid=n, geom_aabb=n, geom_rbound=n)
+        mjd = mujoco.MjData(mjm)
+        mjd.qpos[2] = scene.robot.standing_height
+        mjd.qpos[c.qpos_index] = scene.robot.default_joint_vector()
+        mujoco.mj_forward(mjm, mjd)
+        with wp.ScopedDevice(self.device):
+            self.m = mjw.put_model(mjm, batch_sizes=batched)
+            self.m.opt.warn_overflow = 0  # reported through d.overflow instead of printf
+            self.d = mjw.put_data(mjm, mjd, nworld=n, nconmax=self.nconmax, njmax=self.njmax)
+            f32 = wp.float32
+            self._ref0 = wp.zeros((n, self._nu), dtype=f32)
+            self._target = wp.zeros((n, self._nu), dtype=f32)
+            self._vmax_dt = wp.array((self.vmax * scene.dt).astype(np.float32), dtype=f32)
+            self._acc = wp.zeros((n, self._nsens), dtype=f32)
+            self._reset_mask = wp.zeros(n, dtype=bool)
+            self._terrain_xpos = wp.zeros(n, dtype=wp.vec3)
+        # host mirrors of the per-world model fields, written back whole with assign()
+        self._friction = self.m.geom_friction.numpy()
+        self._slot_scale = np.ones(slots)
+        self._world_slot = np.zeros(n, dtype=int)
+        if not flat:
+            self._dataid = self.m.geom_dataid.numpy()
+            self._aabb = self.m.geom_aabb.numpy()
+            self._rbound = self.m.geom_rbound.numpy()
+            self._hsize = self.m.hfield_size.numpy()
+        self._slot_warned = False
+        self.overflowed = np.zeros(n, dtype=bool)  # worlds whose last control step overflowed njmax
+        self.overflow_count = 0
+        self._graph = None
+        self._apply_terrain_params(np.arange(n))
+        self.reset()
+
+    # -- terrain parameters: per-world arrays, updated in place --------------
+    def _slot_for(self, i: int, scale: float) -> int:
+        """A height-field copy for world ``i`` at ``scale``: the one already at that scale,
+        a free one (set to it), or the nearest (the scale actually used is written back)."""
+        ss = self._slot_scale
+        match = np.flatnonzero(np.abs(ss - scale) < _SLOT_MATCH)
+        if match.size:
+            return int(match[0])
+        use = np.bincount(np.delete(self._world_slot, i), minlength=len(ss))
+        free = np.flatnonzero(use == 0)
+        if free.size:
+            k = int(free[0])
+            ss[k] = scale
+            return k
+        k = int(np.argmin(np.abs(ss - scale)))
+        if not self._slot_warned:
+            log.warning("warp: more distinct amplitude scales than amplitude_slots=%d; worlds get the "
+                        "nearest slot's scale (raise amplitude_slots for exact amplitudes)", len(ss))
+            self._slot_warned = True
+        self.amplitude_scale[i] = ss[k]
+        return k
+
+    def _apply_terrain_params(self, ids):
+        c, wp = self.compiled, self._wp
+        tid = c.terrain_geom_id
+        self._friction[ids, tid, 0] = self.friction[ids]
+        self.m.geom_friction.assign(self._friction)
+        pos = np.tile(c.terrain_pos0, (self.num_envs, 1))
+        pos[:, :2] += self.shift
+        if c.hfield_id >= 0:
+            for i in ids:
+                self._world_slot[i] = self._slot_for(int(i), float(self.amplitude_scale[i]))
+            base = self.model.hfield_size[c.hfield_id, 3]
+            elev = np.maximum(c.hfield_elevation * self._slot_scale, 1e-9)
+            self._hsize[:, 2] = elev
+            self.m.hfield_size.assign(self._hsize)
+            w_elev = elev[self._world_slot]
+            self._dataid[:, tid] = np.asarray(c.hfield_ids)[self._world_slot]
+            # MuJoCo's box for a height field: z from -base to +elevation
+            self._aabb[:, tid, 0, 2] = 0.5 * (w_elev - base)
+            self._aabb[:, tid, 1, 2] = 0.5 * (w_elev + base)
+            half = self._aabb[:, tid, 1]
+            self._rbound[:, tid] = np.sqrt(half[:, 0] ** 2 + half[:, 1] ** 2 + np.maximum(w_elev, base) ** 2)
+            for arr, host in ((self.m.geom_dataid, self._dataid), (self.m.geom_aabb, self._aabb),
+                              (self.m.geom_rbound, self._rbound)):
+                arr.assign(host)
+            pos[:, 2] = c.hfield_zmin * self.amplitude_scale
+        self._terrain_xpos.assign(pos.astype(np.float32))
+        self._write_terrain_pose()
+
+    def _write_terrain_pose(self):
+        wp = self._wp
+        wp.launch(self._K.set_geom_xpos, dim=self.num_envs, device=self.device,
+                  inputs=[self._terrain_xpos, self.compiled.terrain_geom_id], outputs=[self.d.geom_xpos])
+
+    # -- state -------------------------------------------------------------
+    def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel):
+        c, wp = self.compiled, self._wp
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[ids] = True
+        self._reset_mask.assign(mask)
+        with wp.ScopedDevice(self.device):
+            self._mjw.reset_data(self.m, self.d, reset=self._reset_mask)
+        qpos, qvel = self.d.qpos.numpy(), self.d.qvel.numpy()
+        qpos[ids, :3], qpos[ids, 3:7] = pos, quat
+        qpos[np.ix_(ids, c.qpos_index)] = q
+        qvel[ids, :3] = lin_vel
+        qvel[ids, 3:6] = rotate_inverse(quat, ang_vel)  # the free joint's angular velocity is body-frame
+        qvel[np.ix_(ids, c.qvel_index)] = qd
+        self.d.qpos.assign(qpos)
+        self.d.qvel.assign(qvel)
+        acc = self._acc.numpy()
+        acc[ids] = 0.0
+        self._acc.assign(acc)
+        self._write_terrain_pose()  # reset_data recomputes nothing for world geoms, but be explicit
+        self.overflowed[ids] = False
+
+    def _launch_control_step(self):
+        """The launches of one control step (captured once into a graph, or run as they are)."""
+        wp, K, n = self._wp, self._K, self.num_envs
+        wp.launch(K.clear_step, dim=(n, max(self._nsens, 1)), inputs=[self._acc, self.d.overflow])
+        for k in range(1, self.scene.decimation + 1):
+            wp.launch(K.slew, dim=(n, self._nu), inputs=[self._ref0, self._target, self._vmax_dt, float(k)],
+                      outputs=[self.d.ctrl])
+            self._mjw.step(self.m, self.d)
+            if self._nsens:
+                wp.launch(K.accumulate_max, dim=(n, self._nsens), inputs=[self.d.sensordata, self._acc])
+
+    def step(self, targets) -> BatchState:
+        """Hold servo targets (N, n_actuators) for ``decimation`` physics steps.
+
+        The references of every physics step are slewed on the device from the start
+        reference and the target; the host keeps only the end reference (as the base class)."""
+        t = self._check_targets(targets)
+        self._ref0.assign(self.references.astype(np.float32))
+        self._target.assign(t.astype(np.float32))
+        reach = self.vmax * self.scene.dt * self.scene.decimation
+        self.references = self.references + np.clip(t - self.references, -reach, reach)
+        wp = self._wp
+        with wp.ScopedDevice(self.device):
+            if not self.use_graph:
+                self._launch_control_step()
+            elif self._graph is None:
+                # this step runs plainly (compiling every kernel); then its launches are
+                # recorded, not run, into the graph the next steps replay
+                self._launch_control_step()
+                with wp.ScopedCapture(device=self.device) as cap:
+                    self._launch_control_step()
+                self._graph = cap.graph
+            else:
+                wp.capture_launch(self._graph)
+        self._check_overflow()
+        return self.state()
+
+    def _step(self, refs: np.ndarray) -> BatchState:  # pragma: no cover - step() slews on the device
+        raise NotImplementedError("WarpBatch.step slews the references on the device")
+
+    def _check_overflow(self):
+        from mujoco_warp import OverflowType as O
+
+        flags = self.d.overflow.numpy()
+        pooled = int(np.bitwise_or.reduce(flags)) & int(O.BROADPHASE | O.NARROWPHASE)
+        if pooled:
+            raise SimulationError(
+                f"MJWarp contact overflow: more than nconmax={self.nconmax} contacts per world "
+                f"(pooled over {self.num_envs} worlds); raise nconmax (WarpBatch(nconmax=...))")
+        per_world = (flags & int(O.NEFC | O.NJMAX_NNZ)) != 0
+        if per_world.any():
+            if self.on_overflow == "raise":
+                raise SimulationError(
+                    f"MJWarp constraint overflow in env(s) {np.flatnonzero(per_world).tolist()}: more than "
+                    f"njmax={self.njmax} constraint rows; raise njmax (WarpBatch(njmax=...))")
+            self.overflow_count += int(per_world.sum())
+            log.warning("warp: njmax=%d exceeded in env(s) %s; their state is reported as diverged",
+                        self.njmax, np.flatnonzero(per_world).tolist())
+        self.overflowed = per_world
+
+    def state(self) -> BatchState:
+        c = self.compiled
+        qpos = self.d.qpos.numpy().astype(np.float64)
+        qvel = self.d.qvel.numpy().astype(np.float64)
+        sens = self._acc.numpy()
+        quat = qpos[:, 3:7]
+        lin_vel = qvel[:, :3].copy()
+        lin_vel[self.overflowed] = np.nan  # an overflowed world's physics is wrong: the env resets it
+        return BatchState(
+            base_pos=qpos[:, :3].copy(), base_quat=quat.copy(), base_lin_vel=lin_vel,
+            base_ang_vel=rotate(quat, qvel[:, 3:6]),
+            joint_pos=qpos[:, c.qpos_index], joint_vel=qvel[:, c.qvel_index],
+            torso_contact=sens[:, c.sensor_torso] > 0,
+            nonskate_contact=(sens[:, c.sensor_nonskate] > 0).any(axis=1),
+            self_contact=sens[:, c.sensor_self] > 0,
+        )
+
+    # -- probes for tests and cross-checks ---------------------------------
+    def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
+        wp = self._wp
+        env_id = int(self._ids(env_id)[0])
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        top = 50.0
+        pnt = np.zeros((self.num_envs, len(xy), 3), dtype=np.float32)
+        pnt[:, :, :2], pnt[:, :, 2] = xy, top
+        vec = np.zeros_like(pnt)
+        vec[..., 2] = -1.0
+        with wp.ScopedDevice(self.device):
+            self._mjw.kinematics(self.m, self.d)
+            dist, geomid, _ = self._mjw.ray(self.m, self.d, wp.array(pnt, dtype=wp.vec3), wp.array(vec, dtype=wp.vec3))
+        dist, geomid = dist.numpy()[env_id].astype(float), geomid.numpy()[env_id]
+        return np.where((dist >= 0) & (geomid == self.compiled.terrain_geom_id), top - dist, np.nan)
+
+    def mass_properties(self):
+        mass, inertia, iquat = (a.numpy()[0] for a in (self.m.body_mass, self.m.body_inertia, self.m.body_iquat))
+        out = {}
+        for b in self.scene.robot.bodies:
+            bid = self.model.body(b.name).id
+            R = np.empty(9)
+            mujoco.mju_quat2Mat(R, iquat[bid].astype(float))
+            R = R.reshape(3, 3)
+            out[b.name] = (float(mass[bid]), R @ np.diag(inertia[bid].astype(float)) @ R.T)
+        return out
+
+    def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
+        """World rotation and position of the named sites in one environment (forward kinematics)."""
+        wp = self._wp
+        with wp.ScopedDevice(self.device):
+            self._mjw.kinematics(self.m, self.d)
+        xpos, xmat = self.d.site_xpos.numpy()[env_id], self.d.site_xmat.numpy()[env_id]
+        ids = [self.model.site(n).id for n in names]
+        return [(xmat[i].reshape(3, 3).astype(float), xpos[i].astype(float)) for i in ids]
+
+    def close(self):
+        self._graph = None
