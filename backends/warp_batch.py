@@ -64,9 +64,9 @@ def init_warp(cache_dir: str | None = None):
     import warp as wp
     from warp._src import context
 
+    wp.config.quiet = True  # no line per loaded kernel module
     if context.runtime is None:
         wp.config.kernel_cache_dir = cache_dir or default_cache_dir()
-        wp.config.quiet = True
         wp.init()
     elif cache_dir and os.path.realpath(cache_dir) != os.path.realpath(os.path.dirname(wp.config.kernel_cache_dir or "")):
         log.warning("warp: already initialised with its kernel cache in %s; cache_dir=%s ignored",
@@ -166,7 +166,9 @@ class WarpBatch(Backend):
         if not flat:
             batched.update(geom_dataid=n, geom_aabb=n, geom_rbound=n)
         mjd = mujoco.MjData(mjm)
-        mjd.qpos[2] = scene.robot.standing_height
+        # put_data starts every world from this state, clear of the ground so that no
+        # contact limit is checked before reset() places the robots
+        mjd.qpos[2] = scene.robot.standing_height + 10.0
         mjd.qpos[c.qpos_index] = scene.robot.default_joint_vector()
         mujoco.mj_forward(mjm, mjd)
         with wp.ScopedDevice(self.device):
@@ -352,19 +354,38 @@ class WarpBatch(Backend):
 
     # -- probes for tests and cross-checks ---------------------------------
     def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
-        wp = self._wp
+        """Ground height under each (x, y) in one world by downward rays; a ray that hits the
+        robot first is cast again from just below that hit (up to 8 times)."""
+        wp, mjw = self._wp, self._mjw
         env_id = int(self._ids(env_id)[0])
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        top = 50.0
-        pnt = np.zeros((self.num_envs, len(xy), 3), dtype=np.float32)
-        pnt[:, :, :2], pnt[:, :, 2] = xy, top
-        vec = np.zeros_like(pnt)
-        vec[..., 2] = -1.0
+        nray, tid = len(xy), self.compiled.terrain_geom_id
+        z = np.full(nray, 50.0)
+        out = np.full(nray, np.nan)
+        todo = np.arange(nray)
         with wp.ScopedDevice(self.device):
-            self._mjw.kinematics(self.m, self.d)
-            dist, geomid, _ = self._mjw.ray(self.m, self.d, wp.array(pnt, dtype=wp.vec3), wp.array(vec, dtype=wp.vec3))
-        dist, geomid = dist.numpy()[env_id].astype(float), geomid.numpy()[env_id]
-        return np.where((dist >= 0) & (geomid == self.compiled.terrain_geom_id), top - dist, np.nan)
+            mjw.kinematics(self.m, self.d)
+            for _ in range(8):
+                if not todo.size:
+                    break
+                k = len(todo)
+                pnt = np.zeros((1, k, 3), dtype=np.float32)  # the same rays in every world
+                pnt[0, :, :2], pnt[0, :, 2] = xy[todo], z[todo]
+                vec = np.zeros_like(pnt)
+                vec[..., 2] = -1.0
+                dist = wp.zeros((self.num_envs, k), dtype=wp.float32)
+                geomid = wp.zeros((self.num_envs, k), dtype=wp.int32)
+                normal = wp.zeros((self.num_envs, k), dtype=wp.vec3)
+                mjw.rays(self.m, self.d, wp.array(pnt, dtype=wp.vec3), wp.array(vec, dtype=wp.vec3),
+                         wp.types.vector(6, wp.int32)(-1, -1, -1, -1, -1, -1), True,
+                         wp.full(k, -1, dtype=wp.int32), dist, geomid, normal)
+                dist, geomid = dist.numpy()[env_id].astype(float), geomid.numpy()[env_id]
+                terrain = (dist >= 0) & (geomid == tid)
+                out[todo[terrain]] = z[todo[terrain]] - dist[terrain]
+                again = (dist >= 0) & (geomid != tid)  # the robot was in the way
+                z[todo[again]] -= dist[again] + 1e-4
+                todo = todo[again]
+        return out
 
     def mass_properties(self):
         mass, inertia, iquat = (a.numpy()[0] for a in (self.m.body_mass, self.m.body_inertia, self.m.body_iquat))

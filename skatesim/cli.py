@@ -83,7 +83,7 @@ def _play(args) -> int:
 def _crosscheck(args) -> int:
     from skatesim.crosscheck import format_table, run_crosscheck
 
-    res = run_crosscheck(args.steps)
+    res = run_crosscheck(args.steps, engines=("mujoco", *[e for e in args.engines if e != "mujoco"]))
     print(json.dumps(res) if args.json else format_table(res))
     return 0
 
@@ -163,8 +163,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--stochastic", action="store_true")
     v.set_defaults(func=_play)
 
-    c = sub.add_parser("crosscheck", help="the physics checks in both engines, side by side")
+    c = sub.add_parser("crosscheck", help="the physics checks in every engine, side by side")
     c.add_argument("--steps", type=_positive_int, default=1000, help="open-loop gait control steps")
+    c.add_argument("--engines", nargs="+", choices=BACKENDS, default=list(BACKENDS),
+                   help="engines to check (MuJoCo C always runs: it is the reference)")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=_crosscheck)
 

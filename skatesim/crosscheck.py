@@ -1,4 +1,4 @@
-"""`skatesim crosscheck`: the same physics checks in both engines, side by side.
+"""`skatesim crosscheck`: the same physics checks in every engine, side by side.
 
 Each check compares an engine to something independent (the description, an
 analytic result) and the engines to each other, so a user sees where they
@@ -15,7 +15,13 @@ from skatesim.description import Scene
 from skatesim.robots import load_robot
 from skatesim.robots.probes import free_ball, free_wheel, rolling_acceleration
 
-ENGINES = ("mujoco", "pybullet")
+ENGINES = ("mujoco", "pybullet", "warp")
+# what each check must meet (the same bounds tests/test_reproduce.py asserts)
+FREE_FALL_MAX = 0.01
+SLOPE_MAX = 0.05
+TERRAIN_SLACK_M = 0.002  # beyond the grid's interpolation bound
+FK_MAX_M = {"pybullet": 1e-6, "warp": 1e-5}  # against MuJoCo C; warp is float32
+OPENLOOP_RATIO = (0.75, 1.25)
 
 
 def mass_error(engine: str, robot_name: str) -> float:
@@ -37,24 +43,25 @@ def mass_error(engine: str, robot_name: str) -> float:
     return worst
 
 
-def fk_disagreement(n: int = 100, seed: int = 0) -> float:
-    """Largest distance (m) between the engines' skate site positions at random configurations."""
+def fk_disagreement(n: int = 100, seed: int = 0, engines=ENGINES) -> dict:
+    """Per engine, the largest distance (m) of its skate site positions from MuJoCo C's
+    at random configurations."""
     robot = load_robot("robosimian")
     rng = np.random.default_rng(seed)
     ranges = np.array([j.range if j.range else (-math.pi, math.pi) for j in robot.joints])
     q = rng.uniform(ranges[:, 0], ranges[:, 1], size=(n, len(ranges)))
     pos = {}
-    for engine in ENGINES:
+    for engine in engines:
         with make_backend(engine, Scene(robot, gravity=(0, 0, 0)), 1) as sim:
             out = []
             for k in range(n):
                 sim.reset([0], base_pos=(0, 0, 3.0), joint_pos=q[k])
                 out.append([p for _, p in sim.site_poses(0, robot.skate_sites)])
             pos[engine] = np.array(out)
-    return float(np.abs(pos["mujoco"] - pos["pybullet"]).max())
+    return {e: float(np.abs(pos[e] - pos["mujoco"]).max()) for e in engines if e != "mujoco"}
 
 
-def terrain_errors(n: int = 200, seed: int = 0) -> dict:
+def terrain_errors(n: int = 200, seed: int = 0, engines=ENGINES) -> dict:
     """Ray-cast heights vs the analytic formula (m), after a shift and amplitude change."""
     from skatesim.terrain import analytic_height, interpolation_bound, sinusoid_heightfield
 
@@ -63,14 +70,15 @@ def terrain_errors(n: int = 200, seed: int = 0) -> dict:
     xy = np.column_stack([rng.uniform(2.0, 9.0, n), rng.uniform(-5.0, 5.0, n)])
     out = {"bound_m": interpolation_bound(terrain, 1.5)}
     heights = {}
-    for engine in ENGINES:
+    for engine in engines:
         with make_backend(engine, Scene(load_robot("simple"), terrain=terrain), 1) as sim:
             sim.set_terrain_params([0], shift=(0.5, -0.3), amplitude_scale=1.5)
             h = sim.ray_heights(0, xy)
         ref = analytic_height(terrain, xy[:, 0], xy[:, 1], shift=(0.5, -0.3), amplitude_scale=1.5)
         out[engine] = float(np.nanmax(np.abs(h - ref)))
         heights[engine] = h
-    out["between_engines_m"] = float(np.nanmax(np.abs(heights["mujoco"] - heights["pybullet"])))
+    out["between_engines_m"] = max(float(np.nanmax(np.abs(heights[a] - heights[b])))
+                                   for a in engines for b in engines if a < b)
     return out
 
 
@@ -108,45 +116,81 @@ def slope_acceleration(engine: str, slope_deg: float = 10.0) -> tuple[float, flo
     return float(2 * np.polyfit(ts[10:], xs[10:], 2)[0]), rolling_acceleration(robot, g, slope)
 
 
-def openloop_distances(steps: int = 1000) -> dict:
+def openloop_distances(steps: int = 1000, engines=ENGINES) -> dict:
     from skatesim.openloop import run_openloop
 
     out = {}
     for system in ("ss", "fs-cs"):
-        d = {e: run_openloop(system, e, steps).distance_x_m for e in ENGINES}
-        d["ratio_pybullet_over_mujoco"] = d["pybullet"] / d["mujoco"] if d["mujoco"] else math.nan
+        d = {e: run_openloop(system, e, steps).distance_x_m for e in engines}
+        for e in engines:
+            if e != "mujoco":
+                d[f"ratio_{e}_over_mujoco"] = d[e] / d["mujoco"] if d["mujoco"] else math.nan
         out[system] = d
     return out
 
 
-def run_crosscheck(steps: int = 1000) -> dict:
-    res = {"mass_rel_error": {f"{r}/{e}": mass_error(e, r) for r in ("simple", "robosimian") for e in ENGINES},
-           "fk_disagreement_m": fk_disagreement(),
-           "terrain_height_error_m": terrain_errors(),
-           "free_fall_rel_error": {e: free_fall_error(e) for e in ENGINES},
-           "slope_acceleration": {}, "openloop_distance_m": openloop_distances(steps)}
-    for e in ENGINES:
+def failures(res: dict) -> list[str]:
+    """The checks of ``res`` that miss their bound (empty: every engine passes)."""
+    bad = []
+    for e, err in res["free_fall_rel_error"].items():
+        if not err < FREE_FALL_MAX:
+            bad.append(f"free fall {e}: {err:.2%} >= {FREE_FALL_MAX:.0%}")
+    for e, s in res["slope_acceleration"].items():
+        if not abs(s["rel_error"]) < SLOPE_MAX:
+            bad.append(f"slope {e}: {s['rel_error']:+.2%}")
+    t = res["terrain_height_error_m"]
+    for e in res["free_fall_rel_error"]:
+        if not t[e] < t["bound_m"] + TERRAIN_SLACK_M:
+            bad.append(f"terrain height {e}: {t[e]:.1e} m")
+    for e, d in res["fk_disagreement_m"].items():
+        if not d < FK_MAX_M.get(e, 1e-6):
+            bad.append(f"FK {e}: {d:.1e} m from MuJoCo C")
+    for system, d in res["openloop_distance_m"].items():
+        for k, ratio in d.items():
+            if k.startswith("ratio_") and not OPENLOOP_RATIO[0] < ratio < OPENLOOP_RATIO[1]:
+                bad.append(f"open-loop {system} {k}: {ratio:.2f}")
+    return bad
+
+
+def run_crosscheck(steps: int = 1000, engines=ENGINES) -> dict:
+    """Every check in every engine of ``engines`` (MuJoCo C first: the others are compared to it)."""
+    engines = tuple(engines)
+    if engines[:1] != ("mujoco",):
+        raise ValueError(f"crosscheck engines must start with 'mujoco' (the reference), got {engines}")
+    res = {"engines": list(engines),
+           "mass_rel_error": {f"{r}/{e}": mass_error(e, r) for r in ("simple", "robosimian") for e in engines},
+           "fk_disagreement_m": fk_disagreement(engines=engines),
+           "terrain_height_error_m": terrain_errors(engines=engines),
+           "free_fall_rel_error": {e: free_fall_error(e) for e in engines},
+           "slope_acceleration": {}, "openloop_distance_m": openloop_distances(steps, engines)}
+    for e in engines:
         a, ref = slope_acceleration(e)
         res["slope_acceleration"][e] = {"measured": a, "analytic": ref, "rel_error": (a - ref) / ref}
+    res["failures"] = failures(res)
+    res["passed"] = not res["failures"]
     return res
 
 
 def format_table(res: dict) -> str:
-    rows = [("check", "mujoco", "pybullet", "reference")]
+    engines = res["engines"]
+    rows = [("check", *engines, "reference")]
+
+    def row(label, cell, ref):
+        rows.append((label, *(cell(e) for e in engines), ref))
+
     for r in ("simple", "robosimian"):
-        rows.append((f"mass/inertia rel. error ({r})", f"{res['mass_rel_error'][f'{r}/mujoco']:.1e}",
-                     f"{res['mass_rel_error'][f'{r}/pybullet']:.1e}", "description"))
-    rows.append(("FK skate sites, engines apart (m)", "", f"{res['fk_disagreement_m']:.1e}", "each other"))
+        row(f"mass/inertia rel. error ({r})", lambda e: f"{res['mass_rel_error'][f'{r}/{e}']:.1e}", "description")
+    fk = res["fk_disagreement_m"]
+    row("FK skate sites from MuJoCo C (m)", lambda e: f"{fk[e]:.1e}" if e in fk else "", "MuJoCo C")
     t = res["terrain_height_error_m"]
-    rows.append(("terrain height error (m)", f"{t['mujoco']:.1e}", f"{t['pybullet']:.1e}",
-                 f"formula, bound {t['bound_m']:.1e}"))
+    row("terrain height error (m)", lambda e: f"{t[e]:.1e}", f"formula, bound {t['bound_m']:.1e}")
     f = res["free_fall_rel_error"]
-    rows.append(("free fall rel. error", f"{f['mujoco']:.2%}", f"{f['pybullet']:.2%}", "0.5 g t^2"))
+    row("free fall rel. error", lambda e: f"{f[e]:.2%}", "0.5 g t^2")
     s = res["slope_acceleration"]
-    rows.append(("wheel on 10 deg slope (m/s^2)", f"{s['mujoco']['measured']:.4f}", f"{s['pybullet']['measured']:.4f}",
-                 f"{s['mujoco']['analytic']:.4f} analytic"))
+    row("wheel on 10 deg slope (m/s^2)", lambda e: f"{s[e]['measured']:.4f}", f"{s['mujoco']['analytic']:.4f} analytic")
     for system, d in res["openloop_distance_m"].items():
-        rows.append((f"open-loop gait distance, {system} (m)", f"{d['mujoco']:.2f}", f"{d['pybullet']:.2f}",
-                     f"ratio {d['ratio_pybullet_over_mujoco']:.2f}"))
-    w = [max(len(r[i]) for r in rows) for i in range(4)]
+        ratios = ", ".join(f"{k[6:-11]} {v:.2f}" for k, v in d.items() if k.startswith("ratio_"))
+        row(f"open-loop gait distance, {system} (m)", lambda e: f"{d[e]:.2f}", f"over mujoco: {ratios}")
+    rows.append(("passed", *[""] * len(engines), "yes" if res["passed"] else "; ".join(res["failures"])))
+    w = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w[i]) for i, c in enumerate(r)) for r in rows)

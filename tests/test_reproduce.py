@@ -47,18 +47,22 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     assert not (out / "parts" / "engines.json").exists()
 
 
-def test_crosscheck_reports_both_engines(capsys):
+def test_crosscheck_reports_every_engine(capsys):
     assert main(["crosscheck", "--steps", "200", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    for engine in ("mujoco", "pybullet"):
+    assert res["engines"] == ["mujoco", "pybullet", "warp"]
+    assert res["passed"], res["failures"]
+    for engine in ("mujoco", "pybullet", "warp"):
         assert res["free_fall_rel_error"][engine] < 0.01
         assert abs(res["slope_acceleration"][engine]["rel_error"]) < 0.05
         assert res["terrain_height_error_m"][engine] < 0.002 + res["terrain_height_error_m"]["bound_m"]
-    assert res["fk_disagreement_m"] < 1e-6
+    assert res["fk_disagreement_m"]["pybullet"] < 1e-6
+    assert res["fk_disagreement_m"]["warp"] < 1e-5  # float32
     for system in ("ss", "fs-cs"):
         d = res["openloop_distance_m"][system]
-        assert d["mujoco"] > 0 and d["pybullet"] > 0
+        assert d["mujoco"] > 0 and d["pybullet"] > 0 and d["warp"] > 0
         assert 0.75 < d["ratio_pybullet_over_mujoco"] < 1.25
+        assert 0.75 < d["ratio_warp_over_mujoco"] < 1.25
 
 
 def test_parallel_training_jobs_finish_in_order_and_resume(tmp_path):
