@@ -117,6 +117,11 @@ def _kernels():
 _K = None
 
 
+def _host(arr) -> np.ndarray:
+    """A host copy of a Warp array (never a view of it, on any device)."""
+    return np.array(arr.numpy(), copy=True)
+
+
 class WarpBatch(Backend):
     """N environments as N MJWarp worlds of one compiled scene.
 
@@ -183,14 +188,15 @@ class WarpBatch(Backend):
             self._reset_mask = wp.zeros(n, dtype=bool)
             self._terrain_xpos = wp.zeros(n, dtype=wp.vec3)
         # host mirrors of the per-world model fields, written back whole with assign()
-        self._friction = self.m.geom_friction.numpy()
+        # (copies: on the CPU device numpy() is a view, which would hide a missing assign)
+        self._friction = _host(self.m.geom_friction)
         self._slot_scale = np.ones(slots)
         self._world_slot = np.zeros(n, dtype=int)
         if not flat:
-            self._dataid = self.m.geom_dataid.numpy()
-            self._aabb = self.m.geom_aabb.numpy()
-            self._rbound = self.m.geom_rbound.numpy()
-            self._hsize = self.m.hfield_size.numpy()
+            self._dataid = _host(self.m.geom_dataid)
+            self._aabb = _host(self.m.geom_aabb)
+            self._rbound = _host(self.m.geom_rbound)
+            self._hsize = _host(self.m.hfield_size)
         self._slot_warned = False
         self.overflowed = np.zeros(n, dtype=bool)  # worlds whose last control step overflowed njmax
         self.overflow_count = 0
@@ -261,7 +267,7 @@ class WarpBatch(Backend):
         self._reset_mask.assign(mask)
         with wp.ScopedDevice(self.device):
             self._mjw.reset_data(self.m, self.d, reset=self._reset_mask)
-        qpos, qvel = self.d.qpos.numpy(), self.d.qvel.numpy()
+        qpos, qvel = _host(self.d.qpos), _host(self.d.qvel)
         qpos[ids, :3], qpos[ids, 3:7] = pos, quat
         qpos[np.ix_(ids, c.qpos_index)] = q
         qvel[ids, :3] = lin_vel
@@ -269,7 +275,7 @@ class WarpBatch(Backend):
         qvel[np.ix_(ids, c.qvel_index)] = qd
         self.d.qpos.assign(qpos)
         self.d.qvel.assign(qvel)
-        acc = self._acc.numpy()
+        acc = _host(self._acc)
         acc[ids] = 0.0
         self._acc.assign(acc)
         self._write_terrain_pose()  # reset_data recomputes nothing for world geoms, but be explicit

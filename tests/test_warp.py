@@ -267,12 +267,12 @@ def test_amplitude_slots_are_reused_and_quantised_when_full(terrain):
 
 def test_ball_rests_on_its_own_worlds_terrain(terrain):
     """A ball dropped in each world settles on that world's (shifted, scaled) surface,
-    including a world twice as tall as compiled (its bounding box grows with it)."""
+    including a world three times as tall as compiled (its bounding box grows with it)."""
     ball = free_ball()
     r = ball.standing_height
-    shifts = np.array([[0.0, 0.0], [1.3, 0.2], [0.4, -1.1]])
-    scales = np.array([1.0, 0.3, 2.0])
-    xy = np.array([3.3, 0.7])
+    shifts = np.array([[0.0, 0.0], [1.3, 0.2], [0.0, 0.0]])
+    scales = np.array([1.0, 0.3, 3.0])
+    xy = np.array([7.3, 0.1])  # a crest: world 2's top is 0.4 m above the compiled field's
     with warp(Scene(ball, terrain=terrain, decimation=10), 3) as b:
         b.set_terrain_params(None, shift=shifts, amplitude_scale=scales, friction=1.0)
         ground = np.array([analytic_height(terrain, xy[0], xy[1], shift=shifts[i], amplitude_scale=scales[i])
