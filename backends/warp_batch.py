@@ -64,7 +64,8 @@ def init_warp(cache_dir: str | None = None):
     import warp as wp
     from warp._src import context
 
-    wp.config.quiet = True  # no line per loaded kernel module
+    wp.config.quiet = True  # no start-up banner
+    wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)  # no line per loaded kernel module
     if context.runtime is None:
         wp.config.kernel_cache_dir = cache_dir or default_cache_dir()
         wp.init()
@@ -415,3 +416,38 @@ class WarpBatch(Backend):
 
     def close(self):
         self._graph = None
+
+
+def warmup_scenes() -> list[tuple[str, Scene]]:
+    """The scenes whose kernels the envs, the crosscheck and the tests compile: each
+    robot on flat ground and on the sinusoid, and the single-body probes."""
+    from skatesim.description import Terrain
+    from skatesim.robots import load_robot
+    from skatesim.robots.probes import free_ball, free_wheel
+    from skatesim.terrain import sinusoid_heightfield
+
+    rough = sinusoid_heightfield(0.1, seed=3)
+    out = []
+    for name in ("simple", "robosimian"):
+        out += [(f"{name}/flat", Scene(load_robot(name), terrain=Terrain())),
+                (f"{name}/sinusoid", Scene(load_robot(name), terrain=rough))]
+    return out + [("free_ball/flat", Scene(free_ball())), ("free_ball/sinusoid", Scene(free_ball(), terrain=rough)),
+                  ("free_wheel/flat", Scene(free_wheel()))]
+
+
+def warmup(device: str | None = None, cache_dir: str | None = None, progress=None) -> list[dict]:
+    """Compile (or load from the kernel cache) every kernel of :func:`warmup_scenes`, one
+    captured control step each. Returns seconds per scene; ``progress(line)`` is told of each."""
+    import time
+
+    rows = []
+    for label, scene in warmup_scenes():
+        t0 = time.perf_counter()
+        with WarpBatch(scene, 2, device=device, cache_dir=cache_dir) as b:
+            b.step(b.references.copy())
+            b.step(b.references.copy())  # the graph replay
+            dev = str(b.device)
+        rows.append({"scene": label, "seconds": round(time.perf_counter() - t0, 2), "device": dev})
+        if progress:
+            progress(f"warp-warmup: {label} on {dev} in {rows[-1]['seconds']:.1f} s")
+    return rows

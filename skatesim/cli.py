@@ -88,6 +88,14 @@ def _crosscheck(args) -> int:
     return 0
 
 
+def _warp_warmup(args) -> int:
+    from skatesim.backends.warp_batch import default_cache_dir, warmup
+
+    rows = warmup(device=args.device, cache_dir=args.cache_dir, progress=lambda line: print(line, file=sys.stderr))
+    print(json.dumps({"cache_dir": args.cache_dir or default_cache_dir(), "scenes": rows}))
+    return 0
+
+
 def _reproduce(args) -> int:
     from skatesim.train.reproduce import reproduce
 
@@ -169,6 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="engines to check (MuJoCo C always runs: it is the reference)")
     c.add_argument("--json", action="store_true")
     c.set_defaults(func=_crosscheck)
+
+    w = sub.add_parser("warp-warmup", help="compile the MuJoCo Warp kernels once (cached for later runs)")
+    w.add_argument("--device", default=None, help="Warp device: cpu, cuda:0 (default: Warp's preferred one)")
+    w.add_argument("--cache-dir", default=None, help="kernel cache (default $WARP_CACHE_PATH or ~/.cache/warp)")
+    w.set_defaults(func=_warp_warmup)
 
     r = sub.add_parser("reproduce", help="run the paper's comparison end to end and write DIR/report.md")
     size = r.add_mutually_exclusive_group()
