@@ -2,6 +2,8 @@
 until its deterministic policy skates at least as fast as the open-loop gait.
 
     python benchmarks/time_to_skate.py [--steps 1000000] [--out runs/time_to_skate]
+    python benchmarks/time_to_skate.py --evaluate-only --out RUN_DIR   # a run trained elsewhere
+                                                                       # (e.g. skatesim train --backend warp)
 
 Trains once (checkpoints every ``--every`` iterations), then evaluates each
 checkpoint's deterministic policy on flat ground (8 episodes of 1000 steps) and
@@ -33,14 +35,19 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=25, help="iterations between checkpoints")
     ap.add_argument("--out", default="runs/time_to_skate")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--evaluate-only", action="store_true",
+                    help="only evaluate the checkpoints already in --out (on MuJoCo C)")
     args = ap.parse_args()
     out = Path(args.out)
     gait = run_openloop("ss", "mujoco", 1000)
     print(f"open-loop gait: {gait.mean_speed_mps:.3f} m/s on flat ground")
-    cfg = TrainConfig(env=EnvConfig(), total_steps=args.steps, save_interval=args.every, seed=args.seed)
-    t0 = time.perf_counter()
-    summary = train(cfg, out, resume=(out / "checkpoints" / "latest.json").is_file())
-    train_wall = time.perf_counter() - t0
+    if args.evaluate_only:
+        last = load_checkpoint(sorted((out / "checkpoints").glob("model_*.pt"),
+                                      key=lambda p: int(p.stem.split("_")[1]))[-1])["infos"]["skatesim"]
+        summary = {"env_steps": last["env_steps"], "wall_clock_s": last["wall_clock_s"]}
+    else:
+        cfg = TrainConfig(env=EnvConfig(), total_steps=args.steps, save_interval=args.every, seed=args.seed)
+        summary = train(cfg, out, resume=(out / "checkpoints" / "latest.json").is_file())
     rows = []
     for ck in sorted((out / "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1])):
         meta = load_checkpoint(ck)["infos"]["skatesim"]
@@ -61,7 +68,7 @@ def main() -> None:
               "reached": hit is not None, "reached_at_env_steps": hit and hit["env_steps"],
               "reached_at_wall_clock_s": hit and hit["wall_clock_s"],
               "best_deterministic_speed_mps": max(r["deterministic_speed_mps"] for r in rows),
-              "time_split": _time_split()}
+              "time_split": None if args.evaluate_only else _time_split()}
     print(json.dumps(result))
 
 

@@ -43,8 +43,13 @@ def _train(args) -> int:
         if args.terrain_amplitude is not None:
             overrides["terrain_amplitude"] = args.terrain_amplitude
         env = EnvConfig.for_task(args.task, **overrides)
+        ppo = {}
+        if args.steps_per_env is not None:  # thousands of GPU envs: keep each env's rollout long
+            from skatesim.train.config import PPOConfig
+
+            ppo["ppo"] = PPOConfig(steps_per_update=args.steps_per_env * args.num_envs)
         cfg = TrainConfig(env=env, total_steps=args.steps, seed=args.seed, init_from=args.init_from,
-                          save_interval=args.save_interval)
+                          save_interval=args.save_interval, **ppo)
         summary = train(cfg, args.out, quiet=args.quiet)
     print(json.dumps(summary))
     return 0
@@ -139,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--save-interval", type=_positive_int, default=10, help="iterations between checkpoints")
     t.add_argument("--workers", type=_positive_int, default=1,
                    help="processes stepping the simulator (PyBullet runs on one core otherwise)")
+    t.add_argument("--steps-per-env", type=_positive_int, default=None,
+                   help="PPO rollout length per env and update (default: the paper's 2048-step batch "
+                        "split over the envs, which is 1 step each at 2048+ envs)")
     t.add_argument("--device", default=None, help="Warp device for --backend warp: cuda:0, cpu (PPO follows a CUDA one)")
     t.add_argument("--config", metavar="CONFIG_YAML", help="repeat a run from its config.yaml (other settings ignored)")
     t.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")

@@ -189,7 +189,7 @@ def format_table(res: dict) -> str:
     s = res["slope_acceleration"]
     row("wheel on 10 deg slope (m/s^2)", lambda e: f"{s[e]['measured']:.4f}", f"{s['mujoco']['analytic']:.4f} analytic")
     for system, d in res["openloop_distance_m"].items():
-        ratios = ", ".join(f"{k[6:-11]} {v:.2f}" for k, v in d.items() if k.startswith("ratio_"))
+        ratios = ", ".join(f"{k[6:-12]} {v:.2f}" for k, v in d.items() if k.startswith("ratio_"))
         row(f"open-loop gait distance, {system} (m)", lambda e: f"{d[e]:.2f}", f"over mujoco: {ratios}")
     rows.append(("passed", *[""] * len(engines), "yes" if res["passed"] else "; ".join(res["failures"])))
     w = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
