@@ -2,7 +2,7 @@
 # Install everything skatesim needs on a fresh Debian machine with Python 3.11:
 # the system libraries MuJoCo's offscreen renderer needs (EGL / OSMesa), the
 # CPU build of torch (first, so no dependency pulls a CUDA build), then the
-# project itself, editable, with its test extras.
+# project itself, editable, with its test extras; then MuJoCo Warp's kernel cache is warmed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,3 +20,6 @@ fi
 
 python -m pip install -q --disable-pip-version-check "torch==2.13.0"
 python -m pip install -q --disable-pip-version-check -e ".[test]"
+# compile MuJoCo Warp's CPU kernels once (about 2 minutes cold, seconds when cached in
+# $WARP_CACHE_PATH or ~/.cache/warp), so the tests load them instead of compiling
+python -m skatesim.cli warp-warmup --device cpu >/dev/null
