@@ -37,6 +37,8 @@ def _train(args) -> int:
 
         summary = train(read_config(args.config), args.out, quiet=args.quiet)
     else:
+        if args.device is not None and args.backend != "warp":
+            raise ValueError(f"--device {args.device} is for --backend warp (got --backend {args.backend})")
         overrides = {"system": args.system, "backend": args.backend, "num_envs": args.num_envs,
                      "ik_mode": args.ik, "seed": args.seed, "num_workers": args.workers,
                      "device": args.device}

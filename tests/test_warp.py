@@ -395,12 +395,24 @@ def settle_height(b, robot):
 
 
 # -- end to end ------------------------------------------------------------------
-@pytest.mark.slow
 def test_train_on_warp_cpu_end_to_end(tmp_path):
     from skatesim.cli import main
 
     out = tmp_path / "run"
-    assert main(["train", "--backend", "warp", "--device", "cpu", "--num-envs", "4", "--steps", "8",
-                 "--quiet", "--out", str(out)]) == 0
+    assert main(["train", "--backend", "warp", "--device", "cpu", "--num-envs", "4", "--steps-per-env", "8",
+                 "--steps", "64", "--quiet", "--out", str(out)]) == 0
     assert (out / "checkpoints" / "latest.json").is_file()
-    assert "backend: warp" in (out / "config.yaml").read_text()
+    config = (out / "config.yaml").read_text()
+    assert "backend: warp" in config and "device: cpu" in config and "steps_per_update: 32" in config
+    rows = (out / "progress.csv").read_text().splitlines()
+    assert len(rows) == 3  # header + 2 updates of 4 envs x 8 steps
+
+
+def test_device_flag_is_for_warp_only(capsys):
+    from skatesim.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["train", "--backend", "mujoco", "--device", "cpu", "--out", "/nonexistent/never-written"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "device" in err[0] and "warp" in err[0]

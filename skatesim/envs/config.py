@@ -48,7 +48,8 @@ class EnvConfig:
     # processes stepping the backend; > 1 splits the envs over worker processes
     # (PyBullet steps on one core otherwise). Same results as 1, bit for bit.
     num_workers: int = 1
-    # Warp device for backend 'warp' ("cuda:0", "cpu"; None: Warp's preferred device)
+    # Warp device for backend 'warp' ("cuda:0", "cpu"; None: Warp's preferred device); the
+    # other backends ignore it, so a policy trained on warp evaluates on them unchanged
     device: str | None = None
 
     def __post_init__(self):
@@ -63,8 +64,8 @@ class EnvConfig:
             bad("system", f"must be one of {SYSTEMS}")
         if self.backend not in ("mujoco", "pybullet", "warp"):
             bad("backend", "must be 'mujoco', 'pybullet' or 'warp'")
-        if self.device is not None and self.backend != "warp":
-            bad("device", "is for backend 'warp' only")
+        if self.device is not None and not (isinstance(self.device, str) and self.device):
+            bad("device", "must be a Warp device name such as 'cuda:0' or 'cpu'")
         if self.backend == "warp" and self.num_workers != 1:
             bad("num_workers", "must be 1 for backend 'warp' (its worlds run on one device)")
         if self.ik_mode not in IK_MODES:
