@@ -20,6 +20,6 @@ fi
 
 python -m pip install -q --disable-pip-version-check "torch==2.13.0"
 python -m pip install -q --disable-pip-version-check -e ".[test]"
-# compile MuJoCo Warp's CPU kernels once (about 2 minutes cold, seconds when cached in
+# compile MuJoCo Warp's CPU kernels once (3.4 minutes cold on 2 cores, 30 s when cached in
 # $WARP_CACHE_PATH or ~/.cache/warp), so the tests load them instead of compiling
 python -m skatesim.cli warp-warmup --device cpu >/dev/null
