@@ -15,9 +15,9 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from skatesim.backends.base import Backend, BatchState, SimulationError
-from skatesim.backends.mujoco_compile import compile_scene
+from skatesim.backends.mujoco_compile import batch_state, compile_scene, mass_table
 from skatesim.description import Scene
-from skatesim.rotations import rotate, rotate_inverse
+from skatesim.rotations import rotate_inverse
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -90,23 +90,10 @@ class MujocoBatch(Backend):
         return self.state()
 
     def state(self) -> BatchState:
-        c = self.compiled
         s = self._state
         qpos = s[:, 1:1 + self._nq]
         qvel = s[:, 1 + self._nq:1 + self._nq + self._nv]
-        quat = qpos[:, 3:7]
-        sens = self._sensors
-        return BatchState(
-            base_pos=qpos[:, :3].copy(),
-            base_quat=quat.copy(),
-            base_lin_vel=qvel[:, :3].copy(),
-            base_ang_vel=rotate(quat, qvel[:, 3:6]),
-            joint_pos=qpos[:, c.qpos_index],
-            joint_vel=qvel[:, c.qvel_index],
-            torso_contact=sens[:, c.sensor_torso] > 0,
-            nonskate_contact=(sens[:, c.sensor_nonskate] > 0).any(axis=1),
-            self_contact=sens[:, c.sensor_self] > 0,
-        )
+        return batch_state(self.compiled, qpos, qvel, self._sensors)
 
     def data_for(self, env_id: int) -> mujoco.MjData:
         """An MjData holding environment ``env_id``'s current state (forward-computed)."""
@@ -136,14 +123,7 @@ class MujocoBatch(Backend):
 
     def mass_properties(self):
         m = self.model
-        out = {}
-        for b in self.scene.robot.bodies:
-            bid = m.body(b.name).id
-            R = np.empty(9)
-            mujoco.mju_quat2Mat(R, m.body_iquat[bid])
-            R = R.reshape(3, 3)
-            out[b.name] = (float(m.body_mass[bid]), R @ np.diag(m.body_inertia[bid]) @ R.T)
-        return out
+        return mass_table(self.scene.robot, m, m.body_mass, m.body_inertia, m.body_iquat)
 
     def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
         d = self.data_for(env_id)

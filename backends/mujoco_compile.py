@@ -250,3 +250,35 @@ def compile_scene(scene: Scene, hfield_copies: int = 1) -> CompiledScene:
         sensor_nonskate=np.array([sadr(f"ground_{n}") for n in nonskate], dtype=int),
         sensor_self=sadr("self"), hfield_ids=hids,
     )
+
+
+def mass_table(robot, model: mujoco.MjModel, body_mass, body_inertia, body_iquat) -> dict:
+    """Per body of ``robot``: (mass, inertia matrix about the COM in the body frame) from an
+    engine's arrays of body masses, principal inertias and inertial-frame quaternions."""
+    out = {}
+    for b in robot.bodies:
+        bid = model.body(b.name).id
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, np.asarray(body_iquat[bid], dtype=float))
+        R = R.reshape(3, 3)
+        out[b.name] = (float(body_mass[bid]), R @ np.diag(np.asarray(body_inertia[bid], dtype=float)) @ R.T)
+    return out
+
+
+def batch_state(c: CompiledScene, qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray):
+    """The BatchState of N MuJoCo states (rows of qpos, qvel) and their accumulated sensordata."""
+    from skatesim.backends.base import BatchState
+    from skatesim.rotations import rotate
+
+    quat = qpos[:, 3:7]
+    return BatchState(
+        base_pos=qpos[:, :3].copy(),
+        base_quat=quat.copy(),
+        base_lin_vel=qvel[:, :3].copy(),
+        base_ang_vel=rotate(quat, qvel[:, 3:6]),  # MuJoCo's free-joint angular velocity is body-frame
+        joint_pos=qpos[:, c.qpos_index],
+        joint_vel=qvel[:, c.qvel_index],
+        torso_contact=sensors[:, c.sensor_torso] > 0,
+        nonskate_contact=(sensors[:, c.sensor_nonskate] > 0).any(axis=1),
+        self_contact=sensors[:, c.sensor_self] > 0,
+    )

@@ -42,9 +42,9 @@ import mujoco
 import numpy as np
 
 from skatesim.backends.base import Backend, BatchState, SimulationError
-from skatesim.backends.mujoco_compile import compile_scene
+from skatesim.backends.mujoco_compile import batch_state, compile_scene, mass_table
 from skatesim.description import Scene
-from skatesim.rotations import rotate, rotate_inverse
+from skatesim.rotations import rotate_inverse
 
 log = logging.getLogger("skatesim.warp")
 
@@ -343,21 +343,11 @@ class WarpBatch(Backend):
         self.overflowed = per_world
 
     def state(self) -> BatchState:
-        c = self.compiled
         qpos = self.d.qpos.numpy().astype(np.float64)
         qvel = self.d.qvel.numpy().astype(np.float64)
-        sens = self._acc.numpy()
-        quat = qpos[:, 3:7]
-        lin_vel = qvel[:, :3].copy()
-        lin_vel[self.overflowed] = np.nan  # an overflowed world's physics is wrong: the env resets it
-        return BatchState(
-            base_pos=qpos[:, :3].copy(), base_quat=quat.copy(), base_lin_vel=lin_vel,
-            base_ang_vel=rotate(quat, qvel[:, 3:6]),
-            joint_pos=qpos[:, c.qpos_index], joint_vel=qvel[:, c.qvel_index],
-            torso_contact=sens[:, c.sensor_torso] > 0,
-            nonskate_contact=(sens[:, c.sensor_nonskate] > 0).any(axis=1),
-            self_contact=sens[:, c.sensor_self] > 0,
-        )
+        s = batch_state(self.compiled, qpos, qvel, self._acc.numpy())
+        s.base_lin_vel[self.overflowed] = np.nan  # an overflowed world's physics is wrong: the env resets it
+        return s
 
     # -- probes for tests and cross-checks ---------------------------------
     def ray_heights(self, env_id: int, xy: np.ndarray) -> np.ndarray:
@@ -396,14 +386,7 @@ class WarpBatch(Backend):
 
     def mass_properties(self):
         mass, inertia, iquat = (a.numpy()[0] for a in (self.m.body_mass, self.m.body_inertia, self.m.body_iquat))
-        out = {}
-        for b in self.scene.robot.bodies:
-            bid = self.model.body(b.name).id
-            R = np.empty(9)
-            mujoco.mju_quat2Mat(R, iquat[bid].astype(float))
-            R = R.reshape(3, 3)
-            out[b.name] = (float(mass[bid]), R @ np.diag(inertia[bid].astype(float)) @ R.T)
-        return out
+        return mass_table(self.scene.robot, self.model, mass, inertia, iquat)
 
     def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
         """World rotation and position of the named sites in one environment (forward kinematics)."""
