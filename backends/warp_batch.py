@@ -228,7 +228,7 @@ class WarpBatch(Backend):
         return k
 
     def _apply_terrain_params(self, ids):
-        c, wp = self.compiled, self._wp
+        c = self.compiled
         tid = c.terrain_geom_id
         self._friction[ids, tid, 0] = self.friction[ids]
         self.m.geom_friction.assign(self._friction)
@@ -330,13 +330,14 @@ class WarpBatch(Backend):
         if pooled:
             raise SimulationError(
                 f"MJWarp contact overflow: more than nconmax={self.nconmax} contacts per world "
-                f"(pooled over {self.num_envs} worlds); raise nconmax (WarpBatch(nconmax=...))")
+                f"(pooled over {self.num_envs} worlds); raise nconmax (WarpBatch(nconmax=...), "
+                f"EnvConfig(warp_nconmax=...))")
         per_world = (flags & int(O.NEFC | O.NJMAX_NNZ)) != 0
         if per_world.any():
             if self.on_overflow == "raise":
                 raise SimulationError(
                     f"MJWarp constraint overflow in env(s) {np.flatnonzero(per_world).tolist()}: more than "
-                    f"njmax={self.njmax} constraint rows; raise njmax (WarpBatch(njmax=...))")
+                    f"njmax={self.njmax} constraint rows; raise njmax (WarpBatch(njmax=...), EnvConfig(warp_njmax=...))")
             self.overflow_count += int(per_world.sum())
             log.warning("warp: njmax=%d exceeded in env(s) %s; their state is reported as diverged",
                         self.njmax, np.flatnonzero(per_world).tolist())

@@ -218,10 +218,9 @@ def test_env_resets_and_counts_an_overflowed_world(fs_scene):
     from skatesim.envs.batch import SkateBatchEnv
     from skatesim.envs.config import EnvConfig
 
-    env = SkateBatchEnv(EnvConfig(system="fs-cs", backend="warp", device=DEVICE, num_envs=2))
+    env = SkateBatchEnv(EnvConfig(system="fs-cs", backend="warp", device=DEVICE, num_envs=2, warp_njmax=40))
     try:
-        env.sim.close()
-        env.sim = warp(env.scene, 2, njmax=40, use_graph=False)
+        assert env.sim.njmax == 40
         q = np.tile(env.robot.default_joint_vector(), (2, 1))
         env.sim.reset(None, base_pos=[[0, 0, 0.3], [0, 0, env.robot.standing_height]],
                       base_quat=[[math.cos(math.pi / 4), math.sin(math.pi / 4), 0, 0], [1, 0, 0, 0]], joint_pos=q)

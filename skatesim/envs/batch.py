@@ -64,8 +64,8 @@ class SkateBatchEnv:
         self.max_episode_length = cfg.episode_length
         self.rng = np.random.default_rng(cfg.seed)
         kwargs = {"num_threads": cfg.num_threads} if cfg.backend == "mujoco" and cfg.num_threads else {}
-        if cfg.backend == "warp" and cfg.device is not None:
-            kwargs["device"] = cfg.device
+        if cfg.backend == "warp":
+            kwargs.update(device=cfg.device, nconmax=cfg.warp_nconmax, njmax=cfg.warp_njmax)
         self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
         self.episode_length = np.zeros(n, dtype=np.int64)
         self.episode_return = np.zeros(n)

@@ -51,6 +51,8 @@ class EnvConfig:
     # Warp device for backend 'warp' ("cuda:0", "cpu"; None: Warp's preferred device); the
     # other backends ignore it, so a policy trained on warp evaluates on them unchanged
     device: str | None = None
+    warp_nconmax: int = 64  # MJWarp contacts per world, pooled over the worlds
+    warp_njmax: int = 256  # MJWarp constraint rows per world (an env over it is reset as diverged)
 
     def __post_init__(self):
         from skatesim.tasks import TASKS
@@ -70,7 +72,7 @@ class EnvConfig:
             bad("num_workers", "must be 1 for backend 'warp' (its worlds run on one device)")
         if self.ik_mode not in IK_MODES:
             bad("ik_mode", f"must be one of {IK_MODES}")
-        for f in ("num_envs", "episode_length", "decimation", "num_workers"):
+        for f in ("num_envs", "episode_length", "decimation", "num_workers", "warp_nconmax", "warp_njmax"):
             if not (isinstance(getattr(self, f), int) and getattr(self, f) >= 1):
                 bad(f, "must be a positive integer")
         for f in ("dt", "eps_y", "eps_phi", "eps_joint", "box_y", "box_phi", "terrain_period",
