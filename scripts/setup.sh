@@ -10,7 +10,8 @@
 #   otherwise `.venv` in the checkout, created with `python3 -m venv` (Debian's
 #   system Python refuses pip installs outside one, PEP 668);
 # - into it: the CPU build of torch first (so no dependency pulls a CUDA build),
-#   then this project, editable, with its test extras.
+#   then this project, editable, with its test extras;
+# - then MuJoCo Warp's CPU kernels are compiled once (cached in ~/.cache/warp).
 # COMMAND runs from the directory setup.sh was called from.
 set -euo pipefail
 caller_dir="$PWD"
@@ -45,17 +46,14 @@ if [ ! -x "$py" ]; then
   echo "setup: creating the virtual environment $env_dir" >&2
   python3 -m venv "$env_dir"
 fi
-# torch's CPU build: from the PyTorch CPU index when it answers (2.13.0+cpu outranks PyPI's
-# CUDA 2.13.0), else from whatever pip is configured with (a local wheel, a mirror).
-torch_index=https://download.pytorch.org/whl/cpu
-extra=()
-if "$py" -c "import urllib.request as u; u.urlopen('$torch_index/torch/', timeout=5)" >/dev/null 2>&1; then
-  extra=(--extra-index-url "$torch_index")
-fi
-"$py" -m pip install -q --disable-pip-version-check "${extra[@]}" "torch==2.13.0"
+# torch first, pinned: a bare torch requirement would pull a multi-GB CUDA build
+"$py" -m pip install -q --disable-pip-version-check "torch==2.13.0"
 "$py" -c "import torch; b = torch.__version__; print(f'setup: torch {b}' + ('' if '+cpu' in b else
   ' (not the CPU build: no CPU wheel was reachable; it works, at the size of a CUDA install)'))" >&2
 "$py" -m pip install -q --disable-pip-version-check -e ".[test]"
+# compile MuJoCo Warp's CPU kernels once (3.4 minutes cold on 2 cores, 30 s when cached in
+# $WARP_CACHE_PATH or ~/.cache/warp), so the tests load them instead of compiling
+"$py" -m skatesim.cli warp-warmup --device cpu >/dev/null
 
 if [ "$#" -gt 0 ]; then
   cd "$caller_dir"

@@ -13,7 +13,7 @@ import math
 import sys
 
 from skatesim import __version__
-from skatesim.backends.base import BACKENDS
+from skatesim.backends.base import BACKENDS, SimulationError
 from skatesim.systems import IK_MODES, SYSTEMS
 from skatesim.train.rundir import RunDirLocked
 from skatesim.validation import positive_int_arg
@@ -86,7 +86,8 @@ def _openloop(args) -> int:
 TRAIN_FIELDS = {"task": ("env", "task"), "system": ("env", "system"), "backend": ("env", "backend"),
                 "num_envs": ("env", "num_envs"), "ik": ("env", "ik_mode"), "workers": ("env", "num_workers"),
                 "terrain_amplitude": ("env", "terrain_amplitude"), "steps": ("", "total_steps"),
-                "seed": ("", "seed"), "init_from": ("", "init_from"), "save_interval": ("", "save_interval")}
+                "seed": ("", "seed"), "init_from": ("", "init_from"), "save_interval": ("", "save_interval"),
+                "device": ("env", "device"), "steps_per_env": ("ppo", "steps_per_update")}
 # what a resumed run may change: its length, and how many processes step it (same results)
 RESUMABLE = {"steps", "workers"}
 
@@ -98,7 +99,7 @@ def _with_flags(cfg, args, dests):
     from skatesim.train.config import apply_overrides
 
     env, top = {}, {}
-    for d in dests:
+    for d in dests - {"steps_per_env"}:
         section, name = TRAIN_FIELDS[d]
         (env if section == "env" else top)[name] = getattr(args, d)
     if "seed" in top:  # the run's seed seeds its envs too (the runner does the same)
@@ -110,6 +111,10 @@ def _with_flags(cfg, args, dests):
         cfg = replace(cfg, env=EnvConfig.for_task(env.pop("task"), **base))
     try:
         cfg = replace(cfg, env=cfg.env.replace(**env), **top)
+        if "steps_per_env" in dests and args.steps_per_env is not None:
+            # thousands of GPU envs: keep each env's rollout long instead of the paper's
+            # 2048-step batch split over the envs (1 step each at 2048+ envs)
+            cfg = replace(cfg, ppo=replace(cfg.ppo, steps_per_update=args.steps_per_env * cfg.env.num_envs))
     except (TypeError, ValueError) as e:
         raise CliError(str(e)) from None
     return apply_overrides(cfg, args.set or [])
@@ -161,6 +166,8 @@ def _train(args) -> int:
             if args.terrain_amplitude is not None:
                 flags.add("terrain_amplitude")
         cfg = _with_flags(base, args, flags)
+        if cfg.env.device is not None and cfg.env.backend != "warp":
+            raise CliError(f"--device {cfg.env.device} is for --backend warp (got --backend {cfg.env.backend})")
         _note_steps(cfg)
         summary = _train_to_stderr(train, cfg, args.out, quiet=args.quiet)
     print_json(_summary(summary))
@@ -294,11 +301,19 @@ def _view(args) -> int:
 def _crosscheck(args) -> int:
     from skatesim.crosscheck import format_table, run_crosscheck
 
-    res = run_crosscheck(args.steps)
+    res = run_crosscheck(args.steps, engines=("mujoco", *[e for e in args.engines if e != "mujoco"]))
     if args.json:
         print_json(res)
     else:
         print(format_table(res))
+    return 0
+
+
+def _warp_warmup(args) -> int:
+    from skatesim.backends.warp_batch import default_cache_dir, warmup
+
+    rows = warmup(device=args.device, cache_dir=args.cache_dir, progress=lambda line: print(line, file=sys.stderr))
+    print_json({"cache_dir": args.cache_dir or default_cache_dir(), "scenes": rows})
     return 0
 
 
@@ -358,6 +373,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--save-interval", type=_positive_int, default=10, help="iterations between checkpoints")
     t.add_argument("--workers", type=_positive_int, default=1,
                    help="processes stepping the simulator (PyBullet runs on one core otherwise)")
+    t.add_argument("--steps-per-env", type=_positive_int, default=None,
+                   help="PPO rollout length per env and update (default: the paper's 2048-step batch "
+                        "split over the envs, which is 1 step each at 2048+ envs)")
+    t.add_argument("--device", default=None, help="Warp device for --backend warp: cuda:0, cpu (PPO follows a CUDA one)")
     t.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
                    help="override any config field, e.g. ppo.learning_rate=3e-4 or env.num_envs=128 "
                         "(sections env, ppo; total_steps, seed, ... without one); repeatable")
@@ -407,9 +426,15 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--seconds", type=float, default=None, help="stop after this long (default: until closed)")
     w.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
 
-    c = _command(sub, "crosscheck", "the physics checks in both engines, side by side", _crosscheck)
+    c = _command(sub, "crosscheck", "the physics checks in every engine, side by side", _crosscheck)
     c.add_argument("--steps", type=_positive_int, default=1000, help="open-loop gait control steps")
+    c.add_argument("--engines", nargs="+", choices=BACKENDS, default=list(BACKENDS),
+                   help="engines to check (MuJoCo C always runs: it is the reference)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
+
+    ww = _command(sub, "warp-warmup", "compile the MuJoCo Warp kernels once (cached for later runs)", _warp_warmup)
+    ww.add_argument("--device", default=None, help="Warp device: cpu, cuda:0 (default: Warp's preferred one)")
+    ww.add_argument("--cache-dir", default=None, help="kernel cache (default $WARP_CACHE_PATH or ~/.cache/warp)")
 
     r = _command(sub, "reproduce", "run the paper's comparison end to end and write DIR/report.md", _reproduce)
     size = r.add_mutually_exclusive_group()
@@ -454,7 +479,7 @@ def main(argv=None) -> int:
     args.given = _given(sp, argv) if sp is not None else set()
     try:
         return int(args.func(args) or 0)
-    except (ValueError, OSError, RunDirLocked) as e:  # OSError: one line with the path and errno
+    except (ValueError, OSError, RunDirLocked, SimulationError) as e:  # OSError: one line with the path and errno
         parser.exit(2, f"skatesim {args.command}: error: {e}\n")
 
 

@@ -133,12 +133,18 @@ def check_compatible(meta: dict, num_obs: int, num_actions: int, what: str = "th
 
 
 def checkpoint_path(path) -> Path:
-    """A checkpoint file, or a run directory (its latest checkpoint)."""
+    """A checkpoint file, a run directory or its ``checkpoints/`` folder (the latest checkpoint)."""
     p = Path(path)
     if p.is_dir():
-        latest = latest_checkpoint(p)
+        # RUN/checkpoints holds latest.json itself: its run is the parent
+        latest = latest_checkpoint(p.parent if (p / "latest.json").is_file() else p)
         if latest is None:
-            raise FileNotFoundError(f"run directory '{p}' has no checkpoints")
+            numbered = sorted(p.glob("model_*.pt"), key=lambda f: int(f.stem.split("_")[-1])
+                              if f.stem.split("_")[-1].isdigit() else -1)
+            if not numbered:
+                raise FileNotFoundError(f"'{p}' is neither a run directory nor a checkpoints folder: "
+                                        "no checkpoints/latest.json, latest.json or model_*.pt")
+            latest = numbered[-1]
         return latest
     return p
 
@@ -267,6 +273,12 @@ def _truncate_csv(path: Path, last_iteration: int) -> None:
     w.writeheader()
     w.writerows(rows)
     atomic_write_bytes(path, buf.getvalue().encode())
+
+
+def policy_device(env_cfg) -> str:
+    """Where PPO runs: the Warp backend's CUDA device when it has one, else the CPU."""
+    dev = env_cfg.device or ""
+    return dev if env_cfg.backend == "warp" and dev.startswith("cuda") else "cpu"
 
 
 def _last_row(csv_path: Path) -> dict:
@@ -534,7 +546,7 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
             init_meta = checkpoint_meta(init)
         write_config(cfg, run_dir / "config.yaml")
     seed_everything(cfg.seed)
-    env = SkateVecEnv(cfg.env.replace(seed=cfg.seed))
+    env = SkateVecEnv(cfg.env.replace(seed=cfg.seed), device=policy_device(cfg.env))
     try:
         runner = SkateRunner(env, cfg, run_dir, quiet=quiet, label=label)
         if loaded is not None:

@@ -67,6 +67,8 @@ class SkateBatchEnv:
         # seeds each env like a lone one); None: all envs draw from ``rng``
         self.env_rngs: list[np.random.Generator] | None = None
         kwargs = {"num_threads": cfg.num_threads} if cfg.backend == "mujoco" and cfg.num_threads else {}
+        if cfg.backend == "warp":
+            kwargs.update(device=cfg.device, nconmax=cfg.warp_nconmax, njmax=cfg.warp_njmax)
         self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
         self.episode_length = np.zeros(n, dtype=np.int64)
         self.episode_return = np.zeros(n)

@@ -14,7 +14,7 @@ from skatesim.systems import DEFAULT_GOAL, IK_MODES, SYSTEMS
 # Integer fields and their upper limits: past these a run would not fit in
 # memory (decimation and num_envs size the per-step arrays) or make no sense.
 INTEGER_LIMITS = {"num_envs": 2**16, "episode_length": 10**7, "decimation": 1000, "num_workers": 256,
-                  "seed": 2**63 - 1, "terrain_seed": 2**32 - 1}
+                  "seed": 2**63 - 1, "terrain_seed": 2**32 - 1, "warp_nconmax": 2**24, "warp_njmax": 2**20}
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,11 @@ class EnvConfig:
     # processes stepping the backend; > 1 splits the envs over worker processes
     # (PyBullet steps on one core otherwise). Same results as 1, bit for bit.
     num_workers: int = 1
+    # Warp device for backend 'warp' ("cuda:0", "cpu"; None: Warp's preferred device); the
+    # other backends ignore it, so a policy trained on warp evaluates on them unchanged
+    device: str | None = None
+    warp_nconmax: int = 64  # MJWarp contacts per world, pooled over the worlds
+    warp_njmax: int = 256  # MJWarp constraint rows per world (an env over it is reset as diverged)
 
     def __post_init__(self):
         from skatesim.backends.base import BACKENDS
@@ -69,6 +74,10 @@ class EnvConfig:
         for f, hi in INTEGER_LIMITS.items():
             keep(f, v.integer(where, f, getattr(self, f), minimum=0 if f in ("seed", "terrain_seed") else 1,
                               maximum=hi))
+        if self.device is not None and not (isinstance(self.device, str) and self.device):
+            v.fail(where, "device", self.device, "must be a Warp device name such as 'cuda:0' or 'cpu'")
+        if self.backend == "warp" and self.num_workers != 1:
+            v.fail(where, "num_workers", self.num_workers, "must be 1 for backend 'warp' (its worlds run on one device)")
         if self.num_threads is not None:
             keep("num_threads", v.integer(where, "num_threads", self.num_threads, minimum=1, maximum=4096))
         keep("dt", v.number(where, "dt", self.dt, minimum=0, maximum=0.05, open_min=True))
