@@ -37,11 +37,12 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 
 import mujoco
 import numpy as np
 
-from skatesim.backends.base import Backend, BatchState, SimulationError
+from skatesim.backends.base import Backend, BatchState, SimulationError, slewed_references
 from skatesim.backends.mujoco_compile import batch_state, compile_scene, mass_table
 from skatesim.description import Scene
 from skatesim.rotations import rotate_inverse
@@ -301,9 +302,10 @@ class WarpBatch(Backend):
         t = self._check_targets(targets)
         self._ref0.assign(self.references.astype(np.float32))
         self._target.assign(t.astype(np.float32))
-        reach = self.vmax * self.scene.dt * self.scene.decimation
-        self.references = self.references + np.clip(t - self.references, -reach, reach)
+        self._last_slew = (self.references.copy(), t)
+        self.references = slewed_references(self.references, t, self.vmax, self.scene.dt, self.scene.decimation)[:, -1]
         wp = self._wp
+        t0 = time.perf_counter()
         with wp.ScopedDevice(self.device):
             if not self.use_graph:
                 self._launch_control_step()
@@ -317,7 +319,22 @@ class WarpBatch(Backend):
             else:
                 wp.capture_launch(self._graph)
         self._check_overflow()
-        return self.state()
+        out = self.state()  # reading the state waits for the device
+        self.physics_seconds += time.perf_counter() - t0
+        return out
+
+    @property
+    def last_references(self):
+        """The last control step's references per physics step (N, decimation, n_actuators),
+        slewed on the host only when asked for (the device slews its own copy)."""
+        slew = getattr(self, "_last_slew", None)
+        if slew is None:
+            return None
+        return slewed_references(slew[0], slew[1], self.vmax, self.scene.dt, self.scene.decimation)
+
+    @last_references.setter
+    def last_references(self, value) -> None:  # the base class starts it at None
+        self._last_slew = None
 
     def _step(self, refs: np.ndarray) -> BatchState:  # pragma: no cover - step() slews on the device
         raise NotImplementedError("WarpBatch.step slews the references on the device")
@@ -355,7 +372,7 @@ class WarpBatch(Backend):
         """Ground height under each (x, y) in one world by downward rays; a ray that hits the
         robot first is cast again from just below that hit (up to 8 times)."""
         wp, mjw = self._wp, self._mjw
-        env_id = int(self._ids(env_id)[0])
+        env_id = self.env_index(env_id)
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         nray, tid = len(xy), self.compiled.terrain_geom_id
         z = np.full(nray, 50.0)
@@ -386,12 +403,14 @@ class WarpBatch(Backend):
         return out
 
     def mass_properties(self):
+        """Per body: (mass, COM inertia in the body frame) from world 0's model arrays."""
         mass, inertia, iquat = (a.numpy()[0] for a in (self.m.body_mass, self.m.body_inertia, self.m.body_iquat))
         return mass_table(self.scene.robot, self.model, mass, inertia, iquat)
 
     def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
         """World rotation and position of the named sites in one environment (forward kinematics)."""
         wp = self._wp
+        env_id, names = self.env_index(env_id), self._site_names(names)
         with wp.ScopedDevice(self.device):
             self._mjw.kinematics(self.m, self.d)
         xpos, xmat = self.d.site_xpos.numpy()[env_id], self.d.site_xmat.numpy()[env_id]

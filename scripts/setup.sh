@@ -46,8 +46,15 @@ if [ ! -x "$py" ]; then
   echo "setup: creating the virtual environment $env_dir" >&2
   python3 -m venv "$env_dir"
 fi
-# torch first, pinned: a bare torch requirement would pull a multi-GB CUDA build
-"$py" -m pip install -q --disable-pip-version-check "torch==2.13.0"
+# torch first, pinned: a bare torch requirement would pull a multi-GB CUDA build. A local
+# folder of wheels (PIP_FIND_LINKS, or /opt/wheels where the machine keeps its CPU build) is
+# searched too, so a clean environment (env -i, a fresh HOME without pip's user config)
+# still finds the CPU wheel: 2.13.0+cpu outranks PyPI's 2.13.0.
+links=()
+for d in ${PIP_FIND_LINKS:-} /opt/wheels; do
+  [ -d "$d" ] && links+=(--find-links "$d")
+done
+"$py" -m pip install -q --disable-pip-version-check "${links[@]}" "torch==2.13.0"
 "$py" -c "import torch; b = torch.__version__; print(f'setup: torch {b}' + ('' if '+cpu' in b else
   ' (not the CPU build: no CPU wheel was reachable; it works, at the size of a CUDA install)'))" >&2
 "$py" -m pip install -q --disable-pip-version-check -e ".[test]"
