@@ -97,7 +97,9 @@ def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
 
 
 def _parts(out: Path) -> dict:
-    return {p.stem: json.loads(p.read_text()) for p in sorted((out / "parts").glob("*.json")) if p.stem != "timings"}
+    """The reproduction's results, its own folder's path written as OUT."""
+    return {p.stem: json.loads(p.read_text().replace(str(out), "OUT"))
+            for p in sorted((out / "parts").glob("*.json")) if p.stem != "timings"}
 
 
 def test_reproduce_smoke_killed_ten_times_ends_with_the_uninterrupted_results(tmp_path):
