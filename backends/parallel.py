@@ -162,13 +162,16 @@ class WorkerBatch(Backend):
         return self._all("mass_properties", [()] + [None] * (len(self._slices) - 1))[0]
 
     def engine_resets(self) -> np.ndarray:
+        """Every worker's :meth:`Backend.engine_resets`, in env order."""
         return np.concatenate(self._all("engine_resets", [() for _ in self._slices]))
 
     def get_physics_state(self) -> dict:
+        """Every worker's physics state, joined in env order."""
         parts = self._all("get_physics_state", [() for _ in self._slices])
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
     def set_physics_state(self, saved: dict) -> None:
+        """Split a saved state over the workers and put each part back."""
         self._all("set_physics_state", [({k: v[a:b] for k, v in saved.items()},) for a, b in self._slices])
         for k in ("references", "friction", "shift", "amplitude_scale"):
             getattr(self, k)[:] = saved[k]

@@ -334,6 +334,7 @@ class WarpBatch(Backend):
 
     @last_references.setter
     def last_references(self, value) -> None:  # the base class starts it at None
+        """Any assignment (the base class's None) drops the kept references."""
         self._last_slew = None
 
     def _step(self, refs: np.ndarray) -> BatchState:  # pragma: no cover - step() slews on the device
@@ -361,6 +362,7 @@ class WarpBatch(Backend):
         self.overflowed = per_world
 
     def state(self) -> BatchState:
+        """The current state of all worlds, copied to the host; overflowed worlds get NaN base velocity."""
         qpos = self.d.qpos.numpy().astype(np.float64)
         qvel = self.d.qvel.numpy().astype(np.float64)
         s = batch_state(self.compiled, qpos, qvel, self._acc.numpy())
@@ -418,6 +420,7 @@ class WarpBatch(Backend):
         return [(xmat[i].reshape(3, 3).astype(float), xpos[i].astype(float)) for i in ids]
 
     def close(self):
+        """Drop the captured CUDA graph."""
         self._graph = None
 
 

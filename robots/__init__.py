@@ -7,6 +7,7 @@ ROBOTS = ("simple", "robosimian")
 
 
 def load_robot(name: str) -> Robot:
+    """The robot description called ``name`` (ValueError naming the choices if unknown)."""
     if name == "simple":
         from skatesim.robots.simple import simple
         return simple()

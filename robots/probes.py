@@ -19,6 +19,7 @@ def free_wheel() -> Robot:
 
 
 def free_ball(mass: float = 1.0, radius: float = 0.1) -> Robot:
+    """A uniform solid ball floating free (for rolling and free-fall checks)."""
     I = 0.4 * mass * radius ** 2
     ball = Body("ball", None, Inertial(mass, (0, 0, 0), (I, I, I, 0, 0, 0)),
                 geoms=(Geom("sphere", (radius,), name="ball"),), sites=(Site("centre"),))

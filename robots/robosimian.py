@@ -157,6 +157,7 @@ def _limb_bodies(limb: str, mount_pos, mount_rpy) -> list[Body]:
 
 
 def nominal_qpos() -> dict[str, float]:
+    """The nominal skating pose by joint name: limbs 1 and 3 as given, 2 and 4 mirrored."""
     q = {}
     for k, limb in enumerate(LIMB_NAMES):
         sign = 1.0 if k in (0, 2) else -1.0  # limb1 and limb3 as given, limb2/limb4 flipped

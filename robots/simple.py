@@ -37,6 +37,7 @@ def _box_inertial(m, half):
 
 
 def simple() -> Robot:
+    """The simple system: RoboSimian's torso with an x/y/z slide, yaw hinge and wheel per skate."""
     nominal = rs.nominal_skate_states()
     bodies = [rs.torso_body()]
     actuators = []

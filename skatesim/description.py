@@ -44,6 +44,7 @@ def _unit_quat(where, name, q):
 
 @dataclass(frozen=True)
 class Inertial:
+    """A body's mass (kg), centre of mass (m, body frame) and inertia about it (kg m^2)."""
     mass: float
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # (ixx, iyy, izz, ixy, ixz, iyz) about the COM in the body frame.
@@ -67,11 +68,13 @@ class Inertial:
 
     @staticmethod
     def matrix_of(inertia) -> np.ndarray:
+        """The symmetric 3x3 inertia matrix of an (ixx, iyy, izz, ixy, ixz, iyz) tuple."""
         ixx, iyy, izz, ixy, ixz, iyz = inertia
         return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
     @property
     def matrix(self) -> np.ndarray:
+        """This inertia as a 3x3 matrix (kg m^2, about the COM, body frame)."""
         return self.matrix_of(self.inertia)
 
 
@@ -113,6 +116,7 @@ JOINT_KINDS = ("hinge", "slide")
 
 @dataclass(frozen=True)
 class Joint:
+    """A hinge or slide joint at its body's frame origin, with limits and passive dynamics."""
     name: str
     kind: str
     axis: tuple[float, float, float]
@@ -143,6 +147,7 @@ class Joint:
 
 @dataclass(frozen=True)
 class Site:
+    """A named frame on a body (pose relative to the body), e.g. a skate's wheel centre."""
     name: str
     pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
     quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
@@ -155,6 +160,7 @@ class Site:
 
 @dataclass(frozen=True)
 class Body:
+    """A rigid link: its frame relative to the parent, inertia, joints, collision shapes and sites."""
     name: str
     parent: str | None  # None only for the root body (which floats freely)
     inertial: Inertial | None
@@ -204,6 +210,7 @@ class Actuator:
 
 @dataclass(frozen=True)
 class Robot:
+    """A whole robot: bodies parent before child, servos, skates and the nominal pose."""
     name: str
     bodies: tuple[Body, ...]
     actuators: tuple[Actuator, ...]
@@ -275,17 +282,21 @@ class Robot:
 
     @property
     def joints(self) -> list[Joint]:
+        """All joints in state order (bodies in list order)."""
         return [j for b in self.bodies for j in b.joints]
 
     @property
     def joint_names(self) -> list[str]:
+        """Joint names in state order."""
         return [j.name for j in self.joints]
 
     @property
     def actuated_joint_names(self) -> list[str]:
+        """Names of the servo-driven joints, in actuator order."""
         return [a.joint for a in self.actuators]
 
     def body(self, name: str) -> Body:
+        """The body called ``name`` (KeyError if there is none)."""
         for b in self.bodies:
             if b.name == name:
                 return b
@@ -293,9 +304,11 @@ class Robot:
 
     @property
     def total_mass(self) -> float:
+        """Sum of the body masses (kg)."""
         return sum(b.inertial.mass for b in self.bodies if b.inertial is not None)
 
     def default_joint_vector(self) -> np.ndarray:
+        """The nominal pose as a joint vector in state order (0 for joints it leaves out)."""
         return np.array([self.default_qpos.get(n, 0.0) for n in self.joint_names])
 
 
@@ -353,6 +366,7 @@ class Terrain:
 
     @property
     def is_flat(self) -> bool:
+        """True for flat ground at z=0 (no height grid)."""
         return self.heights is None
 
     @property
@@ -366,6 +380,7 @@ class Terrain:
 
 @dataclass(frozen=True)
 class ContactOptions:
+    """Contact model settings shared by both engines."""
     # MuJoCo's friction cone and impedance ratio; PyBullet uses its own solver
     # with the same friction coefficients (the one inherent difference).
     cone: str = "elliptic"
@@ -384,6 +399,7 @@ class ContactOptions:
 
 @dataclass(frozen=True)
 class Scene:
+    """A robot on a terrain with the physics step, control decimation, gravity and contact model."""
     robot: Robot
     terrain: Terrain = field(default_factory=Terrain)
     dt: float = 0.002  # physics step (s)
@@ -401,6 +417,7 @@ class Scene:
 
     @property
     def control_dt(self) -> float:
+        """Control period (s): physics step times decimation."""
         return self.dt * self.decimation
 
 
@@ -414,6 +431,7 @@ def quat_from_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, 
 
 
 def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    """Hamilton product a * b of two (w, x, y, z) quaternions."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
@@ -421,6 +439,7 @@ def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, floa
 
 
 def quat_to_matrix(q: Sequence[float]) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) -> 3x3 rotation matrix."""
     w, x, y, z = q
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

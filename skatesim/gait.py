@@ -28,6 +28,7 @@ FRONT = np.array([True, False, False, True])
 
 @dataclass(frozen=True)
 class OpenLoopGait:
+    """Parameters of the open-loop skating gait (amplitudes, frequency, rear lag, ramp)."""
     amplitude_y: float = 0.1  # m, lateral skate excursion
     amplitude_phi: float = 0.2  # rad, skate yaw excursion
     frequency_hz: float = 0.6

@@ -45,6 +45,7 @@ class ForwardKinematics:
         }
 
     def bodies(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """(R, p) of every body in the root frame at joint vector(s) ``q`` (..., n_joints)."""
         q = np.asarray(q, dtype=float)
         lead = q.shape[:-1]
         out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -65,6 +66,7 @@ class ForwardKinematics:
         return out
 
     def site(self, q: np.ndarray, name: str, bodies=None) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p) of site ``name`` in the root frame; ``bodies`` reuses a :meth:`bodies` result."""
         body, Rs, ps = self._sites[name]
         Rb, pb = (bodies or self.bodies(q))[body]
         return Rb @ Rs, pb + Rb @ ps

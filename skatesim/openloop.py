@@ -21,6 +21,7 @@ from skatesim.systems import ROBOT_OF_SYSTEM, check_system
 
 @dataclass
 class OpenLoopResult:
+    """How far the open-loop gait went, and (if recorded) its trajectory."""
     system: str
     backend: str
     steps: int
@@ -34,6 +35,7 @@ class OpenLoopResult:
     trajectory: dict = field(default_factory=dict, repr=False)
 
     def summary(self) -> dict:
+        """The result's figures without the trajectory."""
         d = dict(self.__dict__)
         d.pop("trajectory")
         return d
@@ -52,6 +54,7 @@ def skate_targets(system: str, robot, offsets: np.ndarray, ik=None) -> np.ndarra
 def run_openloop(system: str = "ss", backend: str = "mujoco", steps: int = 1000,
                  gait: OpenLoopGait | None = None, terrain: Terrain | None = None,
                  scene_kwargs: dict | None = None, record: bool = False) -> OpenLoopResult:
+    """Run the open-loop gait for ``steps`` control steps on system 'ss' or 'fs-cs' and measure the motion."""
     check_system(system)
     if system == "fs-js":
         raise ValueError("the open-loop gait is defined in skate space: use system 'ss' or 'fs-cs'")

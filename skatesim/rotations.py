@@ -29,4 +29,5 @@ def rotate_inverse(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def wrap_angle(a):
+    """Angle(s) wrapped to [-pi, pi) (rad)."""
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi

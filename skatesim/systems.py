@@ -10,6 +10,7 @@ DEFAULT_GOAL = (5.0, 0.0)
 
 
 def check_system(system: str) -> str:
+    """``system`` if it is one of SYSTEMS; ValueError naming the choices otherwise."""
     if system not in SYSTEMS:
         raise ValueError(f"unknown system '{system}'; choose one of {SYSTEMS}")
     return system

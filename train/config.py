@@ -29,6 +29,7 @@ DISTRIBUTION = "skatesim.train.distribution:TernaryCategorical"
 
 @dataclass(frozen=True)
 class PPOConfig:
+    """PPO hyperparameters and network shape, as given to rsl_rl."""
     steps_per_update: int = 2048
     num_learning_epochs: int = 4
     num_mini_batches: int = 4
@@ -53,6 +54,7 @@ class PPOConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
+    """A training run: env and PPO configs, length, checkpointing, seed and warm start."""
     env: EnvConfig = field(default_factory=EnvConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     total_steps: int = 100_000  # env steps
@@ -68,14 +70,17 @@ class TrainConfig:
 
     @property
     def steps_per_env(self) -> int:
+        """Control steps each environment takes per PPO update."""
         return max(1, round(self.ppo.steps_per_update / self.env.num_envs))
 
     @property
     def steps_per_iteration(self) -> int:
+        """Env steps per PPO update, over all environments."""
         return self.steps_per_env * self.env.num_envs
 
     @property
     def iterations(self) -> int:
+        """PPO updates needed to reach ``total_steps``."""
         return max(1, -(-self.total_steps // self.steps_per_iteration))
 
     def rsl_rl_dict(self) -> dict:
@@ -100,10 +105,12 @@ class TrainConfig:
         }
 
     def to_dict(self) -> dict:
+        """The config as a plain (JSON-ready) dict."""
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainConfig":
+        """Rebuild a config from :meth:`to_dict`'s output (lists back to tuples)."""
         env = dict(d["env"])
         for k in ("friction_range", "shift_range", "terrain_amplitude_range", "goal"):
             if env.get(k) is not None:

@@ -18,6 +18,7 @@ from skatesim.envs.config import EnvConfig
 
 @dataclass
 class Episode:
+    """One finished episode: return, length, end position, outcome and forward speed (m/s)."""
     ret: float
     length: int
     end_position: list
@@ -26,6 +27,7 @@ class Episode:
     forward_speed_mps: float
 
     def to_dict(self) -> dict:
+        """The episode as a JSON-ready dict."""
         return {"return": self.ret, "length": self.length, "end_position": self.end_position,
                 "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps}
 
@@ -68,6 +70,7 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
 
 
 def summarise(episodes: list[Episode], task: str) -> dict:
+    """Means over episodes (return, length, speed, fell rate; success rate for skate-to-goal, else None)."""
     out = {"episodes": len(episodes),
            "mean_return": float(np.mean([e.ret for e in episodes])),
            "mean_length": float(np.mean([e.length for e in episodes])),
@@ -182,6 +185,7 @@ def _configs_for(path, backend, episodes, terrains, seed, overrides):
 
 
 def evaluate_gait(cfg: EnvConfig, episodes: int = 10, terrains=None, gait=None) -> dict:
+    """Summary of the open-loop gait over ``episodes`` episodes (on the ``terrains`` folder if given)."""
     eps_all: list[Episode] = []
     for cfg_k, ter in evaluation_configs(cfg, episodes, terrains):
         env = SkateBatchEnv(cfg_k, terrain=ter)

@@ -16,12 +16,14 @@ from skatesim.train.runner import (CheckpointError, SkateRunner, check_compatibl
 
 @dataclass
 class LoadedPolicy:
+    """A checkpoint's policy with its config and metadata, ready to act."""
     config: TrainConfig
     meta: dict
     runner: SkateRunner
     model: torch.nn.Module
 
     def act(self, obs: np.ndarray, stochastic: bool = False) -> np.ndarray:
+        """Actions for a batch of observations: the most likely, or sampled if ``stochastic``."""
         td = TensorDict({"policy": torch.from_numpy(np.asarray(obs, dtype=np.float32))},
                         batch_size=[len(obs)])
         with torch.inference_mode():

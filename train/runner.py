@@ -366,6 +366,7 @@ class SkateLogger(Logger):
 
     def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float,
             loss_dict: dict, learning_rate: float, action_std: torch.Tensor, rnd_weight=None, **_) -> None:
+        """Record an iteration: a progress.csv row, TensorBoard scalars, a progress line unless quiet."""
         env, r = self.runner.env, self.runner
         for ep in env.completed:
             for k in EPISODE_STATS:

@@ -27,6 +27,7 @@ log = logging.getLogger("skatesim.env")
 
 
 def build_terrain(cfg: EnvConfig) -> Terrain:
+    """The terrain a config compiles to: flat, or the sinusoid at the highest amplitude it asks for."""
     from skatesim.terrain import sinusoid_heightfield
 
     amp_hi = cfg.terrain_amplitude_range[1] if cfg.terrain_amplitude_range else cfg.terrain_amplitude
@@ -161,6 +162,7 @@ class SkateBatchEnv:
         self.task.reset(ids, self.state.base_pos[ids])
 
     def reset(self, seed: int | None = None) -> np.ndarray:
+        """Reset every environment (reseeding the randomisation if ``seed`` is given); returns obs."""
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         self.reset_envs(np.arange(self.num_envs))
@@ -188,6 +190,7 @@ class SkateBatchEnv:
         return 0.5 * (both[0] + both[1]), (both[1] - both[0]) / (2 * h)
 
     def observe(self) -> np.ndarray:
+        """(N, num_obs) float32: base state, skate (or joint) states and rates, task terms."""
         s = self.state
         parts = [s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel]
         if self.cfg.system == "fs-js":
@@ -255,6 +258,7 @@ class SkateBatchEnv:
         return self.observe(), reward, terminated, truncated, info
 
     def close(self) -> None:
+        """Release the backend."""
         self.sim.close()
 
     # -- exact resume --------------------------------------------------------

@@ -19,6 +19,7 @@ INTEGER_LIMITS = {"num_envs": 2**16, "episode_length": 10**7, "decimation": 1000
 
 @dataclass(frozen=True)
 class EnvConfig:
+    """Everything that defines a batch of skating environments; defaults follow the paper."""
     task: str = "skate-straight"
     system: str = "ss"
     backend: str = "mujoco"
@@ -110,10 +111,13 @@ class EnvConfig:
 
     @property
     def control_dt(self) -> float:
+        """Control period (s): physics step times decimation."""
         return self.dt * self.decimation
 
     def replace(self, **changes) -> "EnvConfig":
+        """A copy with the given fields changed."""
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
+        """The config as a plain (JSON-ready) dict."""
         return asdict(self)

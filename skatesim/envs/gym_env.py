@@ -27,6 +27,7 @@ def gym_to_ternary(action, shape: tuple[int, ...]) -> np.ndarray:
 
 
 class SkateEnv(gym.Env):
+    """One skating environment with Gymnasium's Env API and MultiDiscrete(3) actions."""
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, task: str = "skate-straight", system: str = "ss", backend: str = "mujoco",
@@ -54,6 +55,7 @@ class SkateEnv(gym.Env):
         self.observation_names = self.core.layout.names
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start a new episode; returns (observation, info)."""
         super().reset(seed=seed)
         if seed is not None:
             self.core.rng = np.random.default_rng(seed)
@@ -61,6 +63,7 @@ class SkateEnv(gym.Env):
         return self.core.observe()[0], {}
 
     def step(self, action):
+        """One control step; returns (obs, reward, terminated, truncated, info)."""
         a = gym_to_ternary(action, (self.core.num_actions,))
         obs, reward, terminated, truncated, info = self.core.step(a[None])
         info_out = {"success": bool(info["success"][0]), "fell": bool(info["fell"][0]),
@@ -68,6 +71,7 @@ class SkateEnv(gym.Env):
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info_out
 
     def render(self):
+        """The current frame as an RGB array (None unless render_mode is 'rgb_array')."""
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
@@ -79,6 +83,7 @@ class SkateEnv(gym.Env):
                                      amplitude_scale=self.core.sim.amplitude_scale[0])
 
     def close(self):
+        """Release the renderer and the backend."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -24,18 +24,22 @@ TASK_UNITS = {"goal_x": "m", "goal_y": "m", "goal_z": "m", "neg_goal_distance": 
 
 @dataclass(frozen=True)
 class ObservationLayout:
+    """Names and units of the observation vector's entries, in order."""
     names: tuple[str, ...]
     units: tuple[str, ...]
 
     @property
     def size(self) -> int:
+        """Length of the observation vector."""
         return len(self.names)
 
     def index(self, name: str) -> int:
+        """Position of entry ``name`` in the observation vector."""
         return self.names.index(name)
 
     @classmethod
     def for_system(cls, system: str, robot: Robot, task_names=()) -> "ObservationLayout":
+        """The layout for a system on a robot, with the task's extra entries last."""
         entries = list(BODY)
         if system == "fs-js":
             unit = {"hinge": ("rad", "rad/s"), "slide": ("m", "m/s")}

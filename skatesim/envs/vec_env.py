@@ -32,19 +32,23 @@ class SkateVecEnv(VecEnv):
     # rsl_rl may assign a fresh tensor (random initial episode lengths); keep the core in sync
     @property
     def episode_length_buf(self) -> torch.Tensor:
+        """Control steps taken so far in each environment's episode, (N,) int64."""
         return torch.from_numpy(self.core.episode_length)
 
     @episode_length_buf.setter
     def episode_length_buf(self, value: torch.Tensor) -> None:
+        """Set the episode step counters (rsl_rl randomises them at the start)."""
         self.core.episode_length[:] = np.asarray(value.cpu(), dtype=np.int64)
 
     def _td(self, obs: np.ndarray) -> TensorDict:
         return TensorDict({"policy": torch.from_numpy(obs)}, batch_size=[self.num_envs], device=self.device)
 
     def get_observations(self) -> TensorDict:
+        """The latest observations as rsl_rl's TensorDict (group 'policy')."""
         return self._td(self._obs)
 
     def step(self, actions: torch.Tensor):
+        """One control step; returns (obs, rewards, dones, extras) as rsl_rl expects."""
         if self.core is None:
             raise RuntimeError("SkateVecEnv.step after close(): make a new environment")
         a = actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else np.asarray(actions)
@@ -64,6 +68,7 @@ class SkateVecEnv(VecEnv):
                 torch.from_numpy(dones.astype(np.float32)), extras)
 
     def close(self) -> None:
+        """Release the environments; later steps raise."""
         if self.core is not None:
             self.core.close()
             self.core = None

@@ -15,6 +15,7 @@ TASKS = {"skate-straight": SkateStraight, "skate-to-goal": SkateToGoal}
 
 
 def make_task(name: str, **kwargs):
+    """The task called ``name``, built with ``kwargs`` (ValueError naming the choices if unknown)."""
     if name not in TASKS:
         raise ValueError(f"unknown task '{name}'; choose one of {tuple(TASKS)}")
     return TASKS[name](**kwargs)

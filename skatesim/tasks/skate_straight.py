@@ -9,6 +9,7 @@ import numpy as np
 
 
 class SkateStraight:
+    """Skate forward: reward is the base's forward (x) speed; no success condition."""
     name = "skate-straight"
     obs_names: tuple[str, ...] = ()
     has_success = False
@@ -17,13 +18,17 @@ class SkateStraight:
         self.control_dt = float(control_dt)
 
     def reset(self, env_ids, base_pos: np.ndarray) -> None:
+        """Nothing to reset: the task keeps no per-episode state."""
         pass
 
     def reward(self, prev_pos: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """Forward speed (m/s) of each base over the last control step."""
         return (pos[:, 0] - prev_pos[:, 0]) / self.control_dt
 
     def observe(self, base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
+        """No task observations: an (N, 0) array."""
         return np.zeros((len(base_pos), 0))
 
     def success(self, base_pos: np.ndarray) -> np.ndarray:
+        """Never succeeds: all False."""
         return np.zeros(len(base_pos), dtype=bool)
