@@ -35,6 +35,7 @@ def test_mass_properties_match_description(backend_name, robot_name, record_figu
     robot = load_robot(robot_name)
     with make_backend(backend_name, Scene(robot), 1) as batch:
         props = batch.mass_properties()
+    rel = 1e-6 if backend_name == "warp" else 1e-9  # MuJoCo Warp holds the model in float32
     worst = 0.0
     for b in robot.bodies:
         mass, inertia = props[b.name]
@@ -43,13 +44,13 @@ def test_mass_properties_match_description(backend_name, robot_name, record_figu
         if backend_name == "pybullet":
             # the engine holds the armature as extra link inertia (see pybullet_batch)
             inertia = inertia - armature_augmentation(b)
-        assert mass == pytest.approx(want_m, rel=1e-9, abs=1e-12), b.name
+        assert mass == pytest.approx(want_m, rel=rel, abs=1e-12), b.name
         assert np.allclose(inertia, inertia.T, atol=1e-15)
         if b.inertial is None:
             assert np.abs(inertia).max() < 1e-12, b.name
         else:
             err = _rel(inertia, want_I)
-            assert err < 1e-9, (b.name, inertia, want_I)
+            assert err < rel, (b.name, inertia, want_I)
             worst = max(worst, err)
     record_figure(f"inertia rel. error {backend_name}/{robot_name}", worst)
 
@@ -176,7 +177,10 @@ def test_ray_misses_are_nan(backend_name, sinusoid):
     scene = Scene(load_robot("simple"), terrain=sinusoid(0.1))
     with make_backend(backend_name, scene, 1) as b:
         h = b.ray_heights(0, [[20.0, 0.0], [0.0, 0.0], [5.0, 2.0]])  # off grid, robot, terrain
-    assert np.isnan(h[0]) and np.isnan(h[1]) and np.isfinite(h[2]), (backend_name, h)
+    assert np.isnan(h[0]) and np.isfinite(h[2]), (backend_name, h)
+    # MuJoCo C and PyBullet stop at the robot; WarpBatch casts on past it to the ground
+    # under it (a known difference of the probe, not of the physics)
+    assert np.isnan(h[1]) == (backend_name != "warp"), (backend_name, h)
 
 
 # -- (d), (e) free bodies ---------------------------------------------------
@@ -195,7 +199,8 @@ def test_free_fall(backend_name, record_figure):
     record_figure(f"free fall error at contact {backend_name} (% of drop)", 100 * err[-1] / exact[-1])
     assert err.max() < 0.01 * h0
     assert err[-1] < 0.01 * exact[-1]
-    assert np.allclose(f["vz"], -G * t, rtol=1e-6)
+    # MuJoCo Warp integrates in float32
+    assert np.allclose(f["vz"], -G * t, rtol=1e-5 if backend_name == "warp" else 1e-6)
 
 
 def test_wheel_rolls_down_slope(backend_name, record_figure):
