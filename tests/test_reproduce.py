@@ -6,6 +6,7 @@ import sys
 import time
 
 from skatesim.cli import main
+from skatesim.train.results import Results
 
 
 def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
@@ -31,10 +32,11 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
         assert f"]({fig})" in report
         assert (out / fig).stat().st_size > 5_000
     assert "The paper's claims, measured here" in report
-    engines = json.loads((out / "parts" / "engines.json").read_text())
-    assert len(engines["matrix"]) == 8  # 2 policies x 2 training engines x 2 evaluation engines
-    assert len(engines["heldout"]) == 4  # 2 goal policies x 2 engines on part 3's terrains
-    assert all(v["episodes"] == 2 for v in engines["heldout"].values())
+    results = Results.load(out)
+    assert len(results.rows("matrix")) == 8  # 2 policies x 2 training engines x 2 evaluation engines
+    assert len(results.rows("heldout")) == 4  # 2 goal policies x 2 engines on part 3's terrains
+    assert all(r.metrics["episodes"] == 2 for r in results.rows("heldout"))
+    assert len(results.rows("sweep")) == 32  # 4 policies x 2 engines x (2 frictions + 2 amplitudes)
     assert "held-out terrains" in report
     goal_row = next(r for r in report.splitlines() if r.startswith("| policy reaches the goal in >= 85"))
     det = json.loads((out / "parts" / "goal.json").read_text())["policy_deterministic"]["successes"]
@@ -45,6 +47,7 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     partial = (out / "report.md").read_text()
     assert "Not finished yet" in partial and "straight_return_vs_steps.png" in partial
     assert not (out / "parts" / "engines.json").exists()
+    assert not Results.load(out).has("matrix") and Results.load(out).has("training")
 
 
 def test_crosscheck_reports_both_engines(capsys):
@@ -68,18 +71,18 @@ def test_parallel_training_jobs_finish_in_order_and_resume(tmp_path):
 
     from skatesim.envs.config import EnvConfig
     from skatesim.train.config import TrainConfig
-    from skatesim.train.reproduce import _train_many
+    from skatesim.train.reproduce import train_runs
 
     jobs = [(tmp_path / name, TrainConfig(env=EnvConfig(system=system, num_envs=8, episode_length=50),
                                           total_steps=2048, seed=seed))
             for name, system, seed in (("a", "ss", 0), ("b", "fs-js", 1), ("c", "ss", 2))]
-    out = _train_many(jobs, processes=2)
+    out = train_runs(jobs, processes=2)
     assert [o["run_dir"] for o in out] == [str(d) for d, _ in jobs]
     assert all(o["env_steps"] == 2048 for o in out)
     for d, _ in jobs:
         assert "num_threads: 1" in (d / "config.yaml").read_text()
     logs = [(d / "progress.csv").read_text() for d, _ in jobs]
-    again = _train_many(jobs, processes=2)
+    again = train_runs(jobs, processes=2)
     assert [(d / "progress.csv").read_text() for d, _ in jobs] == logs
     assert [a["mean_return"] for a in again] == [o["mean_return"] for o in out]
     rows = list(csv.DictReader(open(tmp_path / "b" / "progress.csv")))
@@ -88,15 +91,13 @@ def test_parallel_training_jobs_finish_in_order_and_resume(tmp_path):
 
 def test_claims_table_judges_from_the_numbers():
     """The 'holds?' column follows the measured values, signs included."""
-    from skatesim.train.report import _section_claims
-    from skatesim.train.reproduce import ReproduceConfig
-
-    rc = ReproduceConfig.preset("smoke")
+    from skatesim.train.claims import judge_claims
+    from skatesim.train.evidence import Evidence, TrainingStats
 
     def claims(final, tr):
-        L = []
-        _section_claims(L, final, tr, (57, 23, 100), rc)
-        return {row.split(" | ")[0].lstrip("| "): row.rsplit(" | ", 1)[1].rstrip(" |") for row in L[4:]}
+        ev = Evidence(training={g: TrainingStats(*v) for g, v in final.items()}, transfer=tr,
+                      goal_counts=(57, 23, 100), episode_length=50)
+        return {v.claim: v.holds for v in judge_claims(ev, "paper")}
 
     row = "returns much higher in Cartesian space (ss, fs-cs) than joint space (fs-js)"
     mixed = {"ss": (5.0, 50, 1, 900), "fs-cs (table)": (-3.0, 50, 1, 700), "fs-js": (-1.0, 20, 1, 800)}
@@ -118,10 +119,10 @@ def test_killing_reproduce_stops_its_training_jobs(tmp_path):
 from pathlib import Path
 from skatesim.envs.config import EnvConfig
 from skatesim.train.config import TrainConfig
-from skatesim.train.reproduce import _train_many
+from skatesim.train.reproduce import train_runs
 if __name__ == "__main__":
     cfg = TrainConfig(env=EnvConfig(num_envs=16, episode_length=100), total_steps=400_000, save_interval=1)
-    _train_many([(Path(r"{tmp_path}") / "a", cfg), (Path(r"{tmp_path}") / "b", cfg)], processes=2)
+    train_runs([(Path(r"{tmp_path}") / "a", cfg), (Path(r"{tmp_path}") / "b", cfg)], processes=2)
 """)
     proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     logs = [tmp_path / "a" / "progress.csv", tmp_path / "b" / "progress.csv"]
@@ -139,7 +140,7 @@ if __name__ == "__main__":
 
 def test_goal_failures_are_counted_by_how_they_end():
     from skatesim.envs.config import EnvConfig
-    from skatesim.train.report import failure_breakdown
+    from skatesim.train.evidence import failure_breakdown
 
     def ep(x, y=0.0, length=1000, fell=False, success=False):
         return {"end_position": [x, y, 0.8], "length": length, "fell": fell, "success": success}
@@ -149,3 +150,45 @@ def test_goal_failures_are_counted_by_how_they_end():
     cfg = EnvConfig.for_task("skate-to-goal", episode_length=1000)  # goal (5, 0), radius 0.2
     assert failure_breakdown(eps, cfg) == {"failures": 4, "fell": 1, "timed_out": 3, "past": 2, "short": 1,
                                             "beside": 1}
+
+
+def test_goal_claims_are_judged_against_the_thresholds_in_the_claims_table():
+    """The project goals use CLAIMS' thresholds: 85 of 100 meets the goal, 84 does not, and
+    a run over the time limit fails it; each row's text shows its threshold."""
+    from dataclasses import replace
+
+    from skatesim.train.claims import CLAIMS, judge_claims
+    from skatesim.train.evidence import Evidence
+
+    parts = {p: 60.0 for p in ("straight", "transfer", "goal", "skates", "engines")}
+
+    def goals(successes, timings, claims=CLAIMS):
+        ev = Evidence(goal_counts=(successes, 23, 100), engine_loss={"mujoco -> pybullet": 15.0}, timings=timings)
+        return {v.claim: v.holds for v in judge_claims(ev, "goals", claims)}
+
+    goal = "policy reaches the goal in >= 85 of 100 (stochastic, as the paper), gait far below"
+    assert goals(85, parts)[goal] == "yes" and goals(84, parts)[goal] == "no"
+    assert goals(85, parts)["skate-to-goal policy loses <= 15 success points in the other engine"] == "yes"
+    assert goals(85, parts)["full reproduction within 90 minutes"] == "yes"
+    assert goals(85, {**parts, "engines": 5401 - 240.0})["full reproduction within 90 minutes"] == "no"
+    assert goals(85, {"straight": 60.0})["full reproduction within 90 minutes"] == "pending"
+    stricter = tuple(replace(c, threshold=90) if c.threshold == 85 else c for c in CLAIMS)
+    assert goals(85, parts, stricter)["policy reaches the goal in >= 90 of 100 (stochastic, as the paper), "
+                                      "gait far below"] == "no"
+
+
+def test_results_file_round_trips_records_and_config(tmp_path):
+    """Records written by reproduce come back equal; config tuples come back as tuples."""
+    from dataclasses import asdict
+
+    from skatesim.train.reproduce import ReproduceConfig
+    from skatesim.train.results import Record
+
+    rc = ReproduceConfig.preset("smoke")
+    recs = (Record("sweep", "goal_fs-cs", "mujoco", "pybullet", "friction", 0.5, {"speed": 0.1, "success": None}),
+            Record("training", "ss_s0", "mujoco", metrics={"curve": {"env_steps": [512.0, float("nan")]}}))
+    Results(asdict(rc), {"straight": 1.5}, recs).save(tmp_path)
+    back = Results.load(tmp_path)
+    assert back.config == asdict(rc) and back.config["backends"] == ("mujoco", "pybullet")
+    assert back.rows("sweep", knob="friction", evaluated_on="pybullet") == [recs[0]]
+    assert back.one("training").metrics["curve"]["env_steps"][0] == 512.0

@@ -26,6 +26,7 @@ import numpy as np
 
 from skatesim.envs.config import EnvConfig
 from skatesim.train.config import TrainConfig
+from skatesim.train.results import GOAL_CONTROLLERS, Record, Results
 from skatesim.train.runner import atomic_write_bytes, latest_checkpoint, train
 
 
@@ -82,9 +83,22 @@ class ReproduceConfig:
         raise ValueError(f"unknown preset '{name}'; choose smoke, quick or full")
 
 
+# named seeds: each evaluation draws its own stream, whatever ran before it
+TRANSFER_EVAL_SEED = 77  # part 2: the ss policy evaluated on ss and on fs-cs
+SKATES_TRACE_SEED = 5  # part 4: the sampled fs-cs policy whose skates are traced
+MATRIX_EVAL_SEED = 11  # part 5: the train-engine x eval-engine matrix
+SWEEP_EVAL_SEED = 21  # part 5: the friction / amplitude mismatch sweep
+HELDOUT_EVAL_SEED = 0  # parts 3 and 5: the held-out terrains (per-terrain seeds follow from it)
+GOAL_TRAIN_SEED = 0  # part 3: the MuJoCo skate-to-goal run
+STRAIGHT_BACKEND = "mujoco"  # parts 1, 2 and 4 train and run in MuJoCo
+
+
 def _done(out: Path, part: str) -> dict | None:
     p = out / "parts" / f"{part}.json"
-    return json.loads(p.read_text()) if p.is_file() else None
+    done = json.loads(p.read_text()) if p.is_file() else None
+    if part == "engines" and done is not None and "records" not in done:
+        return None  # written before typed records: redo it
+    return done
 
 
 def _finish(out: Path, part: str, result: dict) -> dict:
@@ -122,7 +136,7 @@ def _train_job(run_dir: str, cfg: TrainConfig, parent: int) -> dict:
     return _train_run(Path(run_dir), cfg)
 
 
-def _train_many(jobs: list[tuple[Path, TrainConfig]], processes: int) -> list[dict]:
+def train_runs(jobs: list[tuple[Path, TrainConfig]], processes: int) -> list[dict]:
     """Independent runs, ``processes`` at a time (each on one core), or one after another."""
     if processes <= 1 or len(jobs) <= 1:
         return [_train_run(d, c) for d, c in jobs]
@@ -145,12 +159,13 @@ def part_straight(out: Path, rc: ReproduceConfig) -> dict:
     names, jobs = [], []
     for system, ik, seed, steps in specs:
         name = f"{system}-{ik}_s{seed}" if system == "fs-cs" else f"{system}_s{seed}"
-        env = EnvConfig(system=system, ik_mode=ik, num_envs=rc.num_envs, episode_length=rc.episode_length)
+        env = EnvConfig(system=system, ik_mode=ik, backend=STRAIGHT_BACKEND, num_envs=rc.num_envs,
+                        episode_length=rc.episode_length)
         names.append(name)
         jobs.append((out / "straight" / name, TrainConfig(env=env, total_steps=steps, seed=seed, save_interval=25)))
     _say(f"straight: {len(jobs)} runs ({', '.join(names)}), {rc.processes} at a time")
     runs = {}
-    for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, _train_many(jobs, rc.processes)):
+    for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, train_runs(jobs, rc.processes)):
         runs[name] = {"system": system, "ik": ik if system == "fs-cs" else None, "seed": seed,
                       "run_dir": str(d), "wall_clock_s": s["wall_clock_s"],
                       "final_mean_return": s["mean_return"], "final_mean_length": s["mean_length"]}
@@ -163,8 +178,8 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
     src = latest_checkpoint(Path(straight["runs"][f"ss_s{rc.seeds[0]}"]["run_dir"]))
     _say(f"transfer: {src} -> fs-cs, {rc.transfer_steps:,} steps")
     episodes = 8 if rc.name != "smoke" else 1
-    on_ss = evaluate(src, episodes=episodes, seed=77)
-    on_fs = evaluate(src, episodes=episodes, seed=77, overrides={"system": "fs-cs", "ik_mode": "table"})
+    on_ss = evaluate(src, episodes=episodes, seed=TRANSFER_EVAL_SEED)
+    on_fs = evaluate(src, episodes=episodes, seed=TRANSFER_EVAL_SEED, overrides={"system": "fs-cs", "ik_mode": "table"})
     env = EnvConfig(system="fs-cs", ik_mode="table", num_envs=rc.num_envs, episode_length=rc.episode_length)
     cfg = TrainConfig(env=env, total_steps=rc.transfer_steps, seed=rc.seeds[0], init_from=str(src), save_interval=25)
     s = _train_run(out / "transfer" / "ss_to_fs-cs", cfg)
@@ -196,13 +211,15 @@ def part_goal(out: Path, rc: ReproduceConfig) -> dict:
 
     _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps")
     run = out / "goal" / "fs-cs_mujoco"
-    s = _train_run(run, TrainConfig(env=goal_env_config(rc, "mujoco"), total_steps=rc.goal_steps, seed=0,
+    s = _train_run(run, TrainConfig(env=goal_env_config(rc, "mujoco"), total_steps=rc.goal_steps, seed=GOAL_TRAIN_SEED,
                                     save_interval=25))
     index = heldout_terrain_set(out / "goal" / "terrains", rc)
     _say(f"goal: evaluating policy and open-loop gait on {rc.goal_terrains} held-out terrains")
-    pol = evaluate(run, episodes=rc.goal_terrains, terrains=index, stochastic=True, seed=0)  # as the paper
-    det = evaluate(run, episodes=rc.goal_terrains, terrains=index, stochastic=False, seed=0)  # its mode
-    gait = evaluate_gait(goal_env_config(rc, "mujoco").replace(seed=0), episodes=rc.goal_terrains, terrains=index)
+    held = {"episodes": rc.goal_terrains, "terrains": index, "seed": HELDOUT_EVAL_SEED}
+    pol = evaluate(run, stochastic=True, **held)  # as the paper
+    det = evaluate(run, stochastic=False, **held)  # its mode
+    gait = evaluate_gait(goal_env_config(rc, "mujoco").replace(seed=HELDOUT_EVAL_SEED), episodes=rc.goal_terrains,
+                         terrains=index)
     return {"run_dir": str(run), "train_wall_clock_s": s["wall_clock_s"], "terrains": str(index),
             "policy": pol, "policy_deterministic": det, "gait": gait}
 
@@ -213,8 +230,9 @@ def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
     from skatesim.train.policy import load_policy
 
     ck = latest_checkpoint(Path(straight["runs"][f"fs-cs-table_s{rc.seeds[0]}"]["run_dir"]))
-    policy, vec = load_policy(ck, num_envs=1, seed=5)
-    _, trace = run_episodes(vec.core, policy_controller(policy, stochastic=True, seed=5), record_skates=True)
+    policy, vec = load_policy(ck, num_envs=1, seed=SKATES_TRACE_SEED)
+    controller = policy_controller(policy, stochastic=True, seed=SKATES_TRACE_SEED)
+    _, trace = run_episodes(vec.core, controller, record_skates=True)
     vec.close()
     gait = run_openloop("fs-cs", "mujoco", 750, record=True)
     t = np.array(trace["t"])
@@ -224,73 +242,133 @@ def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
             "gait_speed_mps": gait.mean_speed_mps}
 
 
-def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> dict:
-    from skatesim.train.evaluate import evaluate
+def _workers(rc: ReproduceConfig, backend: str) -> dict:
+    """PyBullet steps on one core: spread its batches over processes."""
+    return {"num_workers": rc.workers if backend == "pybullet" else 1}
 
-    def workers(backend):  # PyBullet steps on one core: spread its batches over processes
-        return {"num_workers": rc.workers if backend == "pybullet" else 1}
 
-    policies = {}
+def engine_policies(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> list[tuple[str, str, Path]]:
+    """Part 5's policies as (name, trained on, run dir): ss skate-straight and fs-cs skate-to-goal
+    per engine, reusing part 1's and part 3's MuJoCo runs where they are the same run."""
+    policies = []
     for backend in rc.backends:
-        name = f"straight_ss_{backend}"
         same = f"ss_s{rc.seeds[0]}"
         if backend == "mujoco" and rc.engine_straight_steps == rc.straight_steps and same in straight["runs"]:
             # the very same run (config, seed, steps) as part 1's first ss seed: reuse it
-            policies[name] = Path(straight["runs"][same]["run_dir"])
+            policies.append(("straight_ss", backend, Path(straight["runs"][same]["run_dir"])))
         else:
             _say(f"engines: ss skate-straight trained on {backend}")
-            d = out / "engines" / name
-            _train_run(d, TrainConfig(env=EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs,
-                                                    episode_length=rc.episode_length, **workers(backend)),
-                                      total_steps=rc.engine_straight_steps, seed=rc.seeds[0], save_interval=25))
-            policies[name] = d
-        name = f"goal_fs-cs_{backend}"
+            d = out / "engines" / f"straight_ss_{backend}"
+            env = EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs, episode_length=rc.episode_length,
+                            **_workers(rc, backend))
+            _train_run(d, TrainConfig(env=env, total_steps=rc.engine_straight_steps, seed=rc.seeds[0],
+                                      save_interval=25))
+            policies.append(("straight_ss", backend, d))
         if backend == "mujoco":
-            policies[name] = Path(goal["run_dir"])
+            policies.append(("goal_fs-cs", backend, Path(goal["run_dir"])))
             continue
         _say(f"engines: fs-cs skate-to-goal trained on {backend}")
-        d = out / "engines" / name
-        _train_run(d, TrainConfig(env=goal_env_config(rc, backend).replace(**workers(backend)),
+        d = out / "engines" / f"goal_fs-cs_{backend}"
+        _train_run(d, TrainConfig(env=goal_env_config(rc, backend).replace(**_workers(rc, backend)),
                                   total_steps=rc.engine_goal_steps, save_interval=25))
-        policies[name] = d
-    matrix = {}
-    for name, run in policies.items():
-        for backend in rc.backends:
-            _say(f"engines: {name} evaluated on {backend}")
-            r = evaluate(run, backend=backend, episodes=rc.engine_eval_episodes, seed=11, overrides=workers(backend))
-            matrix[f"{name}|{backend}"] = {k: r[k] for k in ("mean_return", "mean_forward_speed_mps",
-                                                              "success_rate", "fell_rate") if k in r}
-    sweep = {}
-    for name, run in policies.items():
-        for backend in rc.backends:
-            _say(f"engines: {name} on {backend}, friction and amplitude sweep")
-            for mu in rc.sweep_frictions:
-                r = evaluate(run, backend=backend, episodes=rc.sweep_episodes, seed=21,
-                             overrides={"friction_range": (mu, mu), **workers(backend)})
-                sweep[f"{name}|{backend}|friction|{mu}"] = _sweep_value(r)
-            for amp in rc.sweep_amplitudes:
-                r = evaluate(run, backend=backend, episodes=rc.sweep_episodes, seed=21,
-                             overrides={"terrain_amplitude": max(amp, 1e-6), "terrain_amplitude_range": None,
-                                        **workers(backend)})
-                sweep[f"{name}|{backend}|amplitude|{amp}"] = _sweep_value(r)
-    heldout = {}  # the goal policies on part 3's held-out terrains, in both engines (one env per terrain)
-    for name, run in policies.items():
-        if name.startswith("goal"):
-            for backend in rc.backends:
-                if backend == "mujoco" and Path(run) == Path(goal["run_dir"]):
-                    r = goal["policy"]  # part 3 made this very evaluation
-                else:
-                    _say(f"engines: {name} on the {rc.goal_terrains} held-out terrains, {backend}")
-                    r = evaluate(run, backend=backend, episodes=rc.goal_terrains, terrains=goal["terrains"],
-                                 stochastic=True, seed=0)
-                heldout[f"{name}|{backend}"] = {"successes": r["successes"], "episodes": r["episodes"],
-                                                "fell_rate": r["fell_rate"]}
-    return {"policies": {k: str(v) for k, v in policies.items()}, "matrix": matrix, "sweep": sweep,
-            "heldout": heldout, "pybullet_workers": rc.workers}
+        policies.append(("goal_fs-cs", backend, d))
+    return policies
 
 
-def _sweep_value(r: dict) -> dict:
-    return {"speed": r["mean_forward_speed_mps"], "success": r.get("success_rate"), "return": r["mean_return"]}
+def engine_matrix(rc: ReproduceConfig, policies) -> list[Record]:
+    """Every part 5 policy evaluated in every engine, on its training distribution."""
+    from skatesim.train.evaluate import evaluate
+
+    rows = []
+    for name, trained, run in policies:
+        for backend in rc.backends:
+            _say(f"engines: {name}_{trained} evaluated on {backend}")
+            r = evaluate(run, backend=backend, episodes=rc.engine_eval_episodes, seed=MATRIX_EVAL_SEED,
+                         overrides=_workers(rc, backend))
+            rows.append(Record("matrix", name, trained, backend, metrics={
+                k: r[k] for k in ("mean_return", "mean_forward_speed_mps", "success_rate", "fell_rate") if k in r}))
+    return rows
+
+
+def mismatch_sweep(rc: ReproduceConfig, policies) -> list[Record]:
+    """Every part 5 policy in every engine at each friction and each terrain amplitude."""
+    from skatesim.train.evaluate import evaluate
+
+    knobs = [("friction", mu, {"friction_range": (mu, mu)}) for mu in rc.sweep_frictions]
+    knobs += [("amplitude", amp, {"terrain_amplitude": max(amp, 1e-6), "terrain_amplitude_range": None})
+              for amp in rc.sweep_amplitudes]
+    rows = []
+    for name, trained, run in policies:
+        for backend in rc.backends:
+            _say(f"engines: {name}_{trained} on {backend}, friction and amplitude sweep")
+            for knob, value, overrides in knobs:
+                r = evaluate(run, backend=backend, episodes=rc.sweep_episodes, seed=SWEEP_EVAL_SEED,
+                             overrides={**overrides, **_workers(rc, backend)})
+                rows.append(Record("sweep", name, trained, backend, knob, value, {
+                    "speed": r["mean_forward_speed_mps"], "success": r.get("success_rate"),
+                    "return": r["mean_return"]}))
+    return rows
+
+
+def heldout_evaluation(rc: ReproduceConfig, policies, goal: dict) -> list[Record]:
+    """The goal policies on part 3's held-out terrains, in both engines (one env per terrain)."""
+    from skatesim.train.evaluate import evaluate
+
+    rows = []
+    for name, trained, run in policies:
+        if not name.startswith("goal"):
+            continue
+        for backend in rc.backends:
+            if backend == "mujoco" and Path(run) == Path(goal["run_dir"]):
+                r = goal["policy"]  # part 3 made this very evaluation
+            else:
+                _say(f"engines: {name}_{trained} on the {rc.goal_terrains} held-out terrains, {backend}")
+                r = evaluate(run, backend=backend, episodes=rc.goal_terrains, terrains=goal["terrains"],
+                             stochastic=True, seed=HELDOUT_EVAL_SEED)
+            rows.append(Record("heldout", name, trained, backend, metrics={
+                "successes": r["successes"], "episodes": r["episodes"], "fell_rate": r["fell_rate"]}))
+    return rows
+
+
+def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> dict:
+    """Part 5: train the per-engine policies, then the matrix, the sweep and the held-out evaluation."""
+    policies = engine_policies(out, rc, straight, goal)
+    records = engine_matrix(rc, policies) + mismatch_sweep(rc, policies) + heldout_evaluation(rc, policies, goal)
+    return {"policies": {f"{n}_{b}": str(d) for n, b, d in policies}, "records": [r.to_dict() for r in records],
+            "pybullet_workers": rc.workers}
+
+
+def _curve(run_dir) -> dict[str, list[float]]:
+    """A run's progress.csv columns the figures use, as floats (empty cells NaN)."""
+    import csv
+    import math
+
+    with open(Path(run_dir) / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    num = lambda v: float(v) if v not in ("", None) else math.nan  # noqa: E731
+    return {k: [num(r[k]) for r in rows] for k in ("env_steps", "wall_clock_s", "mean_return", "mean_length")}
+
+
+def part_records(rc: ReproduceConfig, results: dict) -> list[Record]:
+    """The typed records of every finished part (what the results file holds)."""
+    recs = []
+    for name, r in results.get("straight", {}).get("runs", {}).items():
+        recs.append(Record("training", name, STRAIGHT_BACKEND, metrics={**r, "curve": _curve(r["run_dir"])}))
+    if "transfer" in results:
+        tr = results["transfer"]
+        recs.append(Record("transfer", "ss_to_fs-cs", STRAIGHT_BACKEND,
+                           metrics={**tr, "curve": _curve(tr["run_dir"])}))
+    if "goal" in results:
+        env = goal_env_config(rc, "mujoco").to_dict()
+        for key, name in GOAL_CONTROLLERS.items():
+            if key in results["goal"]:
+                trained = None if key == "gait" else "mujoco"
+                recs.append(Record("goal", name, trained, "mujoco", metrics={**results["goal"][key], "env": env}))
+    if "skates" in results:
+        recs.append(Record("skates", f"fs-cs-table_s{rc.seeds[0]}", STRAIGHT_BACKEND, STRAIGHT_BACKEND,
+                           metrics=results["skates"]))
+    recs += [Record.from_dict(r) for r in results.get("engines", {}).get("records", [])]
+    return recs
 
 
 def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = None,
@@ -333,8 +411,9 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
         results[part] = _finish(out, part, fn())
         timings[part] = timings.get(part, 0.0) + time.perf_counter() - t0
         _finish(out, "timings", timings)
+    Results(asdict(rc), timings, tuple(part_records(rc, results))).save(out)
     from skatesim.train.report import write_report
 
-    path = write_report(out, rc, results, timings)
+    path = write_report(out)
     _say(f"report written: {path}")
     return path

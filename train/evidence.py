@@ -1,0 +1,129 @@
+"""Numbers derived from a reproduction's records, shared by its tables, figures and claims."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skatesim.envs.config import EnvConfig
+from skatesim.train.results import GOAL_CONTROLLERS, Results, typed
+
+PARTS = ("straight", "transfer", "goal", "skates", "engines")
+
+
+def training_groups(results: Results) -> dict[str, list[dict]]:
+    """Part 1's runs by system (fs-cs by IK mode), each run's metrics with its curve as arrays."""
+    groups: dict[str, list] = {}
+    for r in results.rows("training"):
+        m = r.metrics
+        key = m["system"] if m["system"] != "fs-cs" else f"fs-cs ({m['ik']})"
+        curve = {k: np.array(v, dtype=float) for k, v in m["curve"].items()}
+        groups.setdefault(key, []).append({**m, "curve": curve})
+    return groups
+
+
+@dataclass(frozen=True)
+class TrainingStats:
+    """One group's end-of-training figures, over its seeds."""
+
+    mean_return: float
+    mean_length: float
+    wall_clock_s: float  # mean per run
+    steps_per_s: float
+    return_std: float = 0.0
+    seeds: int = 1
+
+
+def training_stats(groups: dict[str, list[dict]]) -> dict[str, TrainingStats]:
+    """Final return and length (NaN-aware mean over seeds), wall-clock and env steps/s per group."""
+    stats = {}
+    for g, runs in groups.items():
+        r_ = [float(r["final_mean_return"]) for r in runs]
+        l_ = [float(r["final_mean_length"]) for r in runs]
+        w_ = [float(r["wall_clock_s"]) for r in runs]
+        steps = runs[0]["curve"]["env_steps"][-1]
+        stats[g] = TrainingStats(np.nanmean(r_), np.nanmean(l_), np.mean(w_), steps / np.mean(w_),
+                                 return_std=np.nanstd(r_), seeds=len(runs))
+    return stats
+
+
+def goal_env(results: Results) -> EnvConfig:
+    """The environment part 3's policy was trained and evaluated in (goal, success radius)."""
+    return typed(EnvConfig, results.rows("goal")[0].metrics["env"])
+
+
+def goal_rows(results: Results) -> dict[str, dict]:
+    """Part 3's evaluation summaries by controller key (``policy``, ``policy_deterministic``, ``gait``)."""
+    out = {}
+    for key, name in GOAL_CONTROLLERS.items():
+        r = results.one("goal", policy=name)
+        if r is not None:
+            out[key] = r.metrics
+    return out
+
+
+def failure_breakdown(episodes: list[dict], cfg: EnvConfig) -> dict:
+    """Unsuccessful skate-to-goal episodes (run in ``cfg``) by how they ended: fell or
+    ran out of time, and where the body stopped relative to the goal circle."""
+    gx, r = cfg.goal[0], cfg.success_radius
+    failed = [e for e in episodes if not e["success"]]
+    x = np.array([e["end_position"][0] for e in failed])
+    return {"failures": len(failed), "fell": sum(bool(e["fell"]) for e in failed),
+            "timed_out": sum(e["length"] >= cfg.episode_length and not e["fell"] for e in failed),
+            "past": int((x > gx + r).sum()), "short": int((x < gx - r).sum()),
+            "beside": int((np.abs(x - gx) <= r).sum())}
+
+
+def engine_success_loss(results: Results, backends) -> dict[str, float]:
+    """Skate-to-goal success points lost when a policy moves from its training engine to the
+    other: on the training distribution (matrix) and on the held-out terrains."""
+    def rates(kind, rate):
+        return {(r.trained_on, r.evaluated_on): rate(r.metrics) for r in results.rows(kind)
+                if r.policy == "goal_fs-cs" and rate(r.metrics) is not None}
+
+    out = {}
+    matrix = rates("matrix", lambda m: None if m.get("success_rate") is None else 100 * m["success_rate"])
+    held = rates("heldout", lambda m: 100 * m["successes"] / m["episodes"])
+    for label, table in (("", matrix), (", held-out", held)):
+        for trn in backends:
+            home = table.get((trn, trn))
+            for ev in backends:
+                away = table.get((trn, ev))
+                if ev != trn and home is not None and away is not None:
+                    out[f"{trn} -> {ev}{label}"] = home - away
+    return out
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """Everything the claims are judged from (build it from results, or by hand in a test)."""
+
+    training: dict[str, TrainingStats] = field(default_factory=dict)
+    transfer: dict = field(default_factory=dict)  # the transfer record's metrics; empty: part 2 pending
+    goal_counts: tuple[int, int, int] | None = None  # policy successes, gait successes, terrains
+    goal_deterministic_successes: int | None = None
+    engine_loss: dict[str, float] | None = None  # None: part 5 pending
+    timings: dict = field(default_factory=dict)  # seconds per finished part
+    episode_length: int = 1000
+
+    @classmethod
+    def from_results(cls, results: Results) -> "Evidence":
+        """The evidence in a results file."""
+        tr = results.one("transfer")
+        goal = goal_rows(results)
+        counts = None
+        if "policy" in goal:
+            counts = (goal["policy"].get("successes", 0), goal["gait"].get("successes", 0),
+                      goal["policy"]["episodes"])
+        det = goal.get("policy_deterministic")
+        return cls(training=training_stats(training_groups(results)), transfer=tr.metrics if tr else {},
+                   goal_counts=counts, goal_deterministic_successes=det["successes"] if det else None,
+                   engine_loss=engine_success_loss(results, results.config["backends"])
+                   if results.has("matrix") else None,
+                   timings=results.timings, episode_length=results.config["episode_length"])
+
+    def final(self, group: str, field_name: str) -> float:
+        """A group's final figure, NaN when the group did not run."""
+        s = self.training.get(group)
+        return getattr(s, field_name) if s is not None else math.nan
