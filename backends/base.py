@@ -84,6 +84,9 @@ class Backend(ABC):
         self.friction = np.full(self.num_envs, scene.terrain.friction)
         self.shift = np.zeros((self.num_envs, 2))
         self.amplitude_scale = np.ones(self.num_envs)
+        # per-environment dynamics mismatch knobs (see set_dynamics_params)
+        self.mass_scale = np.ones(self.num_envs)
+        self.gain_scale = np.ones(self.num_envs)
 
     @property
     def num_actuators(self) -> int:
@@ -127,6 +130,23 @@ class Backend(ABC):
                 raise SimulationError(f"amplitude scale must be >= 0, got {np.asarray(amplitude_scale)}")
             self.amplitude_scale[ids] = a
         self._apply_terrain_params(ids)
+
+    def set_dynamics_params(self, env_ids=None, mass_scale=None, gain_scale=None):
+        """Per-environment total mass scale (every mass and inertia, armature included) and
+        servo gain scale (the PD law's stiffness kp; kd is kept: PyBullet's explicit servo
+        at dt = 2 ms goes unstable with twice the damping gain), applied without recompiling."""
+        ids = self._ids(env_ids)
+        for name, value in (("mass_scale", mass_scale), ("gain_scale", gain_scale)):
+            if value is None:
+                continue
+            v = np.broadcast_to(np.asarray(value, dtype=float), ids.shape)
+            if np.any(~np.isfinite(v)) or np.any(v <= 0):
+                raise SimulationError(f"{name} must be positive and finite, got {np.asarray(value)}")
+            getattr(self, name)[ids] = v
+        self._apply_dynamics_params(ids)
+
+    def _apply_dynamics_params(self, ids: np.ndarray) -> None:
+        raise SimulationError(f"backend '{self.name}' has no mass or gain scale knobs")
 
     def default_reset_state(self, n: int):
         """Standing in the default pose at the origin, wheels on flat ground."""

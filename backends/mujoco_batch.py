@@ -61,6 +61,19 @@ class MujocoBatch(Backend):
                 pos[2] = c.hfield_zmin * s
             m.geom_pos[c.terrain_geom_id] = pos
 
+    def _apply_dynamics_params(self, ids):
+        # the masses and gains live in each env's model copy too; mj_setConst redoes
+        # what the compiler derived from the masses (the solver's inverse weights)
+        base = self.model
+        for i in ids:
+            m, s, g = self.models[i], self.mass_scale[i], self.gain_scale[i]
+            m.body_mass[:] = base.body_mass * s
+            m.body_inertia[:] = base.body_inertia * s
+            m.dof_armature[:] = base.dof_armature * s
+            m.actuator_gainprm[:, 0] = base.actuator_gainprm[:, 0] * g
+            m.actuator_biasprm[:, 1] = base.actuator_biasprm[:, 1] * g
+            mujoco.mj_setConst(m, mujoco.MjData(m))
+
     # -- state -------------------------------------------------------------
     def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel):
         c, d = self.compiled, self._scratch

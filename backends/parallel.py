@@ -42,8 +42,8 @@ def _serve(conn, name: str, scene: Scene, num_envs: int, kwargs: dict) -> None:
                 sim.close()
                 conn.send(("ok", None))
                 break
-            if cmd in ("_reset", "_step", "set_terrain_params", "state", "ray_heights", "mass_properties",
-                       "site_poses"):
+            if cmd in ("_reset", "_step", "set_terrain_params", "set_dynamics_params", "state", "ray_heights",
+                       "mass_properties", "site_poses"):
                 out = getattr(sim, cmd)(*args)
             else:
                 raise SimulationError(f"unknown worker command '{cmd}'")
@@ -140,6 +140,11 @@ class WorkerBatch(Backend):
         self._all("set_terrain_params", [None if p is None else
                               (p[1], self.friction[ids[p[0]]], self.shift[ids[p[0]]],
                                self.amplitude_scale[ids[p[0]]]) for p in self._local(ids)])
+
+    def _apply_dynamics_params(self, ids: np.ndarray) -> None:
+        ids = np.asarray(ids, dtype=int)
+        self._all("set_dynamics_params", [None if p is None else
+                  (p[1], self.mass_scale[ids[p[0]]], self.gain_scale[ids[p[0]]]) for p in self._local(ids)])
 
     def state(self) -> BatchState:
         return self._join(self._all("state", [() for _ in self._slices]))

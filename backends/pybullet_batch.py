@@ -370,6 +370,17 @@ class PybulletBatch(Backend):
             pb.resetBasePositionAndOrientation(self.terrains[i], pos, [0, 0, 0, 1], physicsClientId=cid)
             pb.changeDynamics(self.terrains[i], -1, lateralFriction=float(self.friction[i]), physicsClientId=cid)
 
+    def _apply_dynamics_params(self, ids):
+        # masses and principal moments (armature flywheels included) scale in place; a mass
+        # change makes PyBullet recompute the inertia from the shape, so the moments follow it
+        root = self.scene.robot.bodies[0].inertial
+        for i in ids:
+            cid, rid, s = self.clients[i], self.robots[i], float(self.mass_scale[i])
+            for link, mass, moments in [(-1, root.mass, self._root_moments)] + [
+                    (k, l.mass, l.moments) for k, l in enumerate(self._links)]:
+                pb.changeDynamics(rid, link, mass=mass * s, physicsClientId=cid)
+                pb.changeDynamics(rid, link, localInertiaDiagonal=list(np.asarray(moments) * s), physicsClientId=cid)
+
     # -- state -------------------------------------------------------------
     def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel):
         for k, i in enumerate(ids):
@@ -402,7 +413,8 @@ class PybulletBatch(Backend):
                     qv = np.array([s[0] for s in js])
                     qdv = np.array([s[1] for s in js])
                     tau = np.zeros(len(torque_joints))
-                    tau[act_col] = pd_torque(refs[i, k], qv[ai], qdv[ai], kp, kd, tmax)
+                    g = self.gain_scale[i]
+                    tau[act_col] = pd_torque(refs[i, k], qv[ai], qdv[ai], kp * g, kd, tmax)
                     tau[damp_col] -= self._damping * qdv[self._damped]
                     pb.setJointMotorControlArray(rid, torque_joints, pb.TORQUE_CONTROL, forces=tau.tolist(),
                                                  physicsClientId=cid)

@@ -65,6 +65,8 @@ class SkateBatchEnv:
         self.rng = np.random.default_rng(cfg.seed)
         kwargs = {"num_threads": cfg.num_threads} if cfg.backend == "mujoco" and cfg.num_threads else {}
         self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
+        if (cfg.mass_scale, cfg.gain_scale) != (1.0, 1.0):  # the defaults leave the compiled batch as it is
+            self.sim.set_dynamics_params(mass_scale=cfg.mass_scale, gain_scale=cfg.gain_scale)
         self.episode_length = np.zeros(n, dtype=np.int64)
         self.episode_return = np.zeros(n)
         self.divergence_count = 0

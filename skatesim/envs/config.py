@@ -38,6 +38,10 @@ class EnvConfig:
     shift_range: tuple[float, float] = (-1.0, 1.0)  # m, per episode, in x and y (non-flat terrain)
     init_joint_noise: float = 0.01  # rad (or m for slides), uniform, on actuated joints
     init_velocity_noise: float = 0.05  # rad/s (or m/s), uniform
+    # dynamics mismatch, per environment on the built batch (evaluation sweeps): every mass
+    # and inertia (armature included) times mass_scale, the servos' kp times gain_scale
+    mass_scale: float = 1.0
+    gain_scale: float = 1.0
     goal: tuple[float, float] = (5.0, 0.0)
     success_radius: float = 0.2
     # divergence guard: a state beyond these is treated as a diverged simulation
@@ -67,7 +71,7 @@ class EnvConfig:
             if not (isinstance(getattr(self, f), int) and getattr(self, f) >= 1):
                 bad(f, "must be a positive integer")
         for f in ("dt", "eps_y", "eps_phi", "eps_joint", "box_y", "box_phi", "terrain_period",
-                  "success_radius", "max_base_speed", "max_joint_speed"):
+                  "success_radius", "max_base_speed", "max_joint_speed", "mass_scale", "gain_scale"):
             v = getattr(self, f)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 bad(f, "must be a positive finite number")
