@@ -91,7 +91,22 @@ def _reproduce(args) -> int:
     from skatesim.train.reproduce import reproduce
 
     preset = "smoke" if args.smoke else "quick" if args.quick else "full"
-    print(reproduce(args.out, preset, backends=args.backends, report_only=args.report_only, jobs=args.jobs))
+    print(reproduce(args.out, preset, backends=args.backends, report_only=args.report_only, jobs=args.jobs,
+                    address=args.address))
+    return 0
+
+
+def _sweep(args) -> int:
+    from skatesim.train.jobs import JobRunner
+    from skatesim.train.sweep import sweep
+
+    knobs = {k: v for k, v in (("friction", args.friction), ("amplitude", args.amplitude),
+                               ("mass", args.mass_scale), ("gain", args.gain_scale)) if v}
+    rows = sweep(args.checkpoints, args.engines, knobs, args.out, episodes=args.episodes, seed=args.seed,
+                 stochastic=args.stochastic, terrains=args.terrains, shard_size=args.shard_size,
+                 runner=JobRunner(address=args.address, what="cells"))
+    failed = sum("error" in r.metrics for r in rows)
+    print(f"{len(rows)} cells ({failed} failed): {args.out}/sweep.csv, sweep.json, sweep.png")
     return 0
 
 
@@ -176,8 +191,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train part 1's runs this many at a time, one core each (default: one per core)")
     r.add_argument("--report-only", action="store_true",
                    help="write DIR/report.md from the parts finished so far; run nothing")
+    r.add_argument("--address", help="a running Ray cluster (default: RAY_ADDRESS, else Ray started here)")
     r.add_argument("--out", required=True, metavar="DIR")
     r.set_defaults(func=_reproduce)
+
+    w = sub.add_parser("sweep", help="evaluate checkpoints x engines x knob values on Ray: CSV, JSON, heat map")
+    w.add_argument("--checkpoints", nargs="+", required=True, help="model_*.pt files or run directories")
+    w.add_argument("--engines", nargs="+", choices=BACKENDS, default=list(BACKENDS))
+    w.add_argument("--friction", nargs="+", type=float, metavar="MU", help="ground friction values")
+    w.add_argument("--amplitude", nargs="+", type=float, metavar="M", help="terrain amplitudes (m)")
+    w.add_argument("--mass-scale", nargs="+", type=float, metavar="S", help="total mass scales")
+    w.add_argument("--gain-scale", nargs="+", type=float, metavar="S", help="servo gain (kp) scales")
+    w.add_argument("--terrains", metavar="DIR", help="a terrain set: one episode per terrain in every cell")
+    w.add_argument("--episodes", type=_positive_int, default=10, help="per cell (with --terrains: at most)")
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    w.add_argument("--shard-size", type=_positive_int, default=16, help="terrains per unit")
+    w.add_argument("--address", help="a running Ray cluster (default: RAY_ADDRESS, else Ray started here)")
+    w.add_argument("--out", required=True, metavar="DIR")
+    w.set_defaults(func=_sweep)
 
     try:
         from skatesim.terrain.cli import add_terrain_commands

@@ -64,31 +64,6 @@ def test_crosscheck_reports_both_engines(capsys):
         assert 0.75 < d["ratio_pybullet_over_mujoco"] < 1.25
 
 
-def test_parallel_training_jobs_finish_in_order_and_resume(tmp_path):
-    """Part 1's runs trained two at a time (one core each): every run completes,
-    summaries come back in job order, and calling again trains nothing."""
-    import csv
-
-    from skatesim.envs.config import EnvConfig
-    from skatesim.train.config import TrainConfig
-    from skatesim.train.reproduce import train_runs
-
-    jobs = [(tmp_path / name, TrainConfig(env=EnvConfig(system=system, num_envs=8, episode_length=50),
-                                          total_steps=2048, seed=seed))
-            for name, system, seed in (("a", "ss", 0), ("b", "fs-js", 1), ("c", "ss", 2))]
-    out = train_runs(jobs, processes=2)
-    assert [o["run_dir"] for o in out] == [str(d) for d, _ in jobs]
-    assert all(o["env_steps"] == 2048 for o in out)
-    for d, _ in jobs:
-        assert "num_threads: 1" in (d / "config.yaml").read_text()
-    logs = [(d / "progress.csv").read_text() for d, _ in jobs]
-    again = train_runs(jobs, processes=2)
-    assert [(d / "progress.csv").read_text() for d, _ in jobs] == logs
-    assert [a["mean_return"] for a in again] == [o["mean_return"] for o in out]
-    rows = list(csv.DictReader(open(tmp_path / "b" / "progress.csv")))
-    assert len(rows) == 1
-
-
 def test_claims_table_judges_from_the_numbers():
     """The 'holds?' column follows the measured values, signs included."""
     from skatesim.train.claims import judge_claims
@@ -109,33 +84,6 @@ def test_claims_table_judges_from_the_numbers():
     assert c["ss is fastest in wall-clock"] == "yes"
     odd = claims(good, {"ss_policy_on_fscs_return_before_training": 2.8, "ss_policy_on_ss_return": -2.0})
     assert odd["transfer ss -> fs-cs starts well above zero, below ss on ss"] == "above zero, not below ss on ss"
-
-
-def test_killing_reproduce_stops_its_training_jobs(tmp_path):
-    """SIGKILL to the parent of parallel training jobs: no orphan keeps writing a
-    run that a restarted reproduce would resume."""
-    script = tmp_path / "jobs.py"
-    script.write_text(f"""
-from pathlib import Path
-from skatesim.envs.config import EnvConfig
-from skatesim.train.config import TrainConfig
-from skatesim.train.reproduce import train_runs
-if __name__ == "__main__":
-    cfg = TrainConfig(env=EnvConfig(num_envs=16, episode_length=100), total_steps=400_000, save_interval=1)
-    train_runs([(Path(r"{tmp_path}") / "a", cfg), (Path(r"{tmp_path}") / "b", cfg)], processes=2)
-""")
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    logs = [tmp_path / "a" / "progress.csv", tmp_path / "b" / "progress.csv"]
-    deadline = time.time() + 120
-    while time.time() < deadline and not all(p.is_file() and p.read_text().count("\n") >= 2 for p in logs):
-        time.sleep(0.2)
-    assert all(p.is_file() for p in logs), "the jobs did not start"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    time.sleep(3)  # the watchdog polls every 0.5 s
-    sizes = [p.stat().st_size for p in logs]
-    time.sleep(4)  # an iteration here takes about a second: a live orphan would have logged more
-    assert [p.stat().st_size for p in logs] == sizes, "a training job outlived its parent"
 
 
 def test_goal_failures_are_counted_by_how_they_end():

@@ -28,6 +28,11 @@ class Episode:
         return {"return": self.ret, "length": self.length, "end_position": self.end_position,
                 "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "Episode":
+        """The episode :meth:`to_dict` wrote (shards of one evaluation are merged from these)."""
+        return cls(d["return"], d["length"], d["end_position"], d["success"], d["fell"], d["forward_speed_mps"])
+
 
 def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False) -> tuple[list[Episode], dict]:
     """Run until every env finished one episode. ``controller(env, obs, t)`` returns
@@ -114,8 +119,12 @@ def gait_controller(gait=None):
     return control
 
 
-def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: int = 16):
-    """(EnvConfig, Terrain or None) per batch of episodes."""
+def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: int = 16,
+                       terrain_offset: int = 0, terrain_overrides: dict | None = None):
+    """(EnvConfig, Terrain or None) per batch of episodes. ``terrains_dir`` is a terrain
+    set (its directory or index.json, or a list of Terrain); terrain k of it gets seed
+    ``seed + terrain_offset + k`` (a slice of a set keeps its terrains' seeds), and
+    ``terrain_overrides`` are applied after each terrain's own friction and amplitude."""
     if terrains_dir is None:
         out, left, k = [], episodes, 0
         while left > 0:
@@ -124,28 +133,34 @@ def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: 
             left -= n
             k += 1
         return out
-    from skatesim.terrain import load_terrain_set
+    if isinstance(terrains_dir, (list, tuple)):
+        terrains = list(terrains_dir)[:episodes]
+    else:
+        from skatesim.terrain import load_terrain_set
 
-    index = Path(terrains_dir)
-    if index.is_dir():
-        index = index / "index.json"
-    terrains = load_terrain_set(index)[:episodes]
+        index = Path(terrains_dir)
+        if index.is_dir():
+            index = index / "index.json"
+        terrains = load_terrain_set(index)[:episodes]
     out = []
     for k, ter in enumerate(terrains):
-        c = cfg.replace(num_envs=1, seed=cfg.seed + k, friction_range=(ter.friction, ter.friction),
+        c = cfg.replace(num_envs=1, seed=cfg.seed + terrain_offset + k, friction_range=(ter.friction, ter.friction),
                         terrain_amplitude=max(ter.amplitude, 1e-6), terrain_amplitude_range=None)
-        out.append((c, ter))
+        out.append((c.replace(**terrain_overrides) if terrain_overrides else c, ter))
     return out
 
 
 def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=None,
-             stochastic: bool = False, seed: int = 0, overrides: dict | None = None) -> dict:
+             stochastic: bool = False, seed: int = 0, overrides: dict | None = None,
+             terrain_offset: int = 0, terrain_overrides: dict | None = None) -> dict:
+    """A checkpoint's episodes summarised (see :func:`evaluation_configs` for terrains)."""
     from skatesim.train.policy import checkpoint_path, load_policy
 
     path = checkpoint_path(checkpoint)
     policy = None
     all_eps: list[Episode] = []
-    for cfg_k, ter in _configs_for(path, backend, episodes, terrains, seed, overrides or {}):
+    for cfg_k, ter in _configs_for(path, backend, episodes, terrains, seed, overrides or {}, terrain_offset,
+                                   terrain_overrides):
         from skatesim.envs.vec_env import SkateVecEnv
 
         vec = SkateVecEnv(cfg_k, terrain=ter)
@@ -159,13 +174,14 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
     return out
 
 
-def _configs_for(path, backend, episodes, terrains, seed, overrides):
+def _configs_for(path, backend, episodes, terrains, seed, overrides, terrain_offset=0, terrain_overrides=None):
     from skatesim.train.runner import checkpoint_meta, load_checkpoint
     from skatesim.train.config import TrainConfig
 
     cfg = TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path))["config"]).env
     cfg = cfg.replace(backend=backend, seed=seed, **overrides)
-    return evaluation_configs(cfg, episodes, terrains)
+    return evaluation_configs(cfg, episodes, terrains, terrain_offset=terrain_offset,
+                              terrain_overrides=terrain_overrides)
 
 
 def evaluate_gait(cfg: EnvConfig, episodes: int = 10, terrains=None, gait=None) -> dict:

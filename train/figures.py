@@ -131,7 +131,7 @@ def fig_engines(results: Results, backends, out: Path) -> list[str]:
     figs = [_save(fig, plt, out, "crossengine_matrix.png")]
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
     for row, g in enumerate(groups[:2]):
-        val = "success" if g.startswith("goal") else "speed"
+        val = "success_rate" if g.startswith("goal") else "mean_forward_speed_mps"
         for col, knob in enumerate(("friction", "amplitude")):
             ax = axes[row, col]
             for tr in backends:
@@ -141,7 +141,7 @@ def fig_engines(results: Results, backends, out: Path) -> list[str]:
                     if pts:
                         ax.plot(*zip(*pts), "o-", label=f"trained {tr}, eval {ev}")
             ax.set_xlabel("friction mu" if knob == "friction" else "terrain amplitude (m)")
-            ax.set_ylabel("success rate" if val == "success" else "forward speed (m/s)")
+            ax.set_ylabel("success rate" if val == "success_rate" else "forward speed (m/s)")
             ax.set_title(f"{g}: {knob} sweep")
             ax.legend(fontsize=7)
     figs.append(_save(fig, plt, out, "mismatch_sweep.png"))

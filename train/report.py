@@ -128,6 +128,6 @@ def _section_engines(L, res: Results, out: Path) -> None:
               f"{r.metrics['fell_rate']:.2f} |" for r in res.rows("heldout")]
     L.append("")
     _table(L, ("policy / trained on", "evaluated on", "knob", "value", "speed (m/s)", "success"))
-    L += [f"| {r.policy}_{r.trained_on} | {r.evaluated_on} | {r.knob} | {r.value} | {r.metrics['speed']:.2f} | "
-          f"{fmt(r.metrics['success'])} |" for r in res.rows("sweep")]
+    L += [f"| {r.policy}_{r.trained_on} | {r.evaluated_on} | {r.knob} | {r.value} | "
+          f"{r.metrics['mean_forward_speed_mps']:.2f} | {fmt(r.metrics.get('success_rate'))} |" for r in res.rows("sweep")]
 

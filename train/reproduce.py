@@ -26,8 +26,11 @@ import numpy as np
 
 from skatesim.envs.config import EnvConfig
 from skatesim.train.config import TrainConfig
+from skatesim.train.jobs import JobRunner, Unit, unit_resources
 from skatesim.train.results import GOAL_CONTROLLERS, Record, Results
-from skatesim.train.runner import atomic_write_bytes, latest_checkpoint, train
+from skatesim.train.runner import atomic_write_bytes, latest_checkpoint
+from skatesim.train.runs import train_runs
+from skatesim.train.sweep import METRICS, Cell, grid, run_cells
 
 
 @dataclass(frozen=True)
@@ -51,14 +54,16 @@ class ReproduceConfig:
     num_envs: int = 64
     episode_length: int = 1000  # control steps, training and evaluation (the paper's 1000)
     backends: tuple[str, ...] = ("mujoco", "pybullet")
-    # processes per PyBullet batch (None: one per core); results do not depend on it
+    # processes per PyBullet batch in process (None: one per core); results do not depend on it
     pybullet_workers: int | None = None
-    # part 1's independent runs trained this many at a time, each on one core (None:
-    # one per core); 1: one after another, each using every core for physics
+    # CPUs of the local Ray instance that runs every unit (a training run, an evaluation
+    # shard), one CPU each (None: every core); 1: no Ray, one unit after another in
+    # this process, each using every core for physics
     jobs: int | None = None
 
     @property
     def processes(self) -> int:
+        """Units run at once on this machine."""
         return int(self.jobs or os.cpu_count() or 1)
 
     @property
@@ -107,53 +112,12 @@ def _finish(out: Path, part: str, result: dict) -> dict:
     return result
 
 
-def _train_run(run_dir: Path, cfg: TrainConfig) -> dict:
-    """Train, or resume a run a kill interrupted, or return a finished run's summary."""
-    resume = latest_checkpoint(run_dir) is not None
-    t0 = time.perf_counter()
-    summary = train(cfg, run_dir, resume=resume, quiet=False, label=Path(run_dir).name)
-    summary["session_wall_s"] = time.perf_counter() - t0
-    return summary
-
-
-def _exit_with_parent(parent: int) -> None:
-    """A killed reproduce must not leave runs training on: they would race the resumed one."""
-    import threading
-
-    def watch():
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-    threading.Thread(target=watch, daemon=True).start()
-
-
-def _train_job(run_dir: str, cfg: TrainConfig, parent: int) -> dict:
-    """One run in a worker process of its own, on one core (one torch and one MuJoCo thread)."""
-    import torch
-
-    _exit_with_parent(parent)
-    torch.set_num_threads(1)
-    return _train_run(Path(run_dir), cfg)
-
-
-def train_runs(jobs: list[tuple[Path, TrainConfig]], processes: int) -> list[dict]:
-    """Independent runs, ``processes`` at a time (each on one core), or one after another."""
-    if processes <= 1 or len(jobs) <= 1:
-        return [_train_run(d, c) for d, c in jobs]
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(processes, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(_train_job, str(d), replace(c, env=c.env.replace(num_threads=1)), os.getpid())
-                   for d, c in jobs]
-        return [f.result() for f in futures]
-
-
 def _say(msg: str) -> None:
     print(f"[reproduce] {msg}", flush=True)
 
 
-def part_straight(out: Path, rc: ReproduceConfig) -> dict:
+def part_straight(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
+    """Part 1: every skate-straight run, as independent units."""
     specs = [(s, "table", seed, rc.straight_steps) for s in ("ss", "fs-cs", "fs-js") for seed in rc.seeds]
     specs += [("fs-cs", mode, rc.seeds[0], rc.ik_mode_steps) for mode in ("function", "cache")]
     names, jobs = [], []
@@ -163,26 +127,26 @@ def part_straight(out: Path, rc: ReproduceConfig) -> dict:
                         episode_length=rc.episode_length)
         names.append(name)
         jobs.append((out / "straight" / name, TrainConfig(env=env, total_steps=steps, seed=seed, save_interval=25)))
-    _say(f"straight: {len(jobs)} runs ({', '.join(names)}), {rc.processes} at a time")
+    _say(f"straight: {len(jobs)} runs ({', '.join(names)})")
     runs = {}
-    for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, train_runs(jobs, rc.processes)):
+    for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, train_runs(jobs, runner)):
         runs[name] = {"system": system, "ik": ik if system == "fs-cs" else None, "seed": seed,
                       "run_dir": str(d), "wall_clock_s": s["wall_clock_s"],
                       "final_mean_return": s["mean_return"], "final_mean_length": s["mean_length"]}
     return {"runs": runs, "jobs": rc.processes}
 
 
-def part_transfer(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
-    from skatesim.train.evaluate import evaluate
-
+def part_transfer(out: Path, rc: ReproduceConfig, straight: dict, runner: JobRunner) -> dict:
+    """Part 2: the ss policy evaluated on ss and on fs-cs, then trained further on fs-cs."""
     src = latest_checkpoint(Path(straight["runs"][f"ss_s{rc.seeds[0]}"]["run_dir"]))
     _say(f"transfer: {src} -> fs-cs, {rc.transfer_steps:,} steps")
     episodes = 8 if rc.name != "smoke" else 1
-    on_ss = evaluate(src, episodes=episodes, seed=TRANSFER_EVAL_SEED)
-    on_fs = evaluate(src, episodes=episodes, seed=TRANSFER_EVAL_SEED, overrides={"system": "fs-cs", "ik_mode": "table"})
+    evals = [Cell("transfer", "ss", STRAIGHT_BACKEND, str(src), STRAIGHT_BACKEND, episodes=episodes,
+                  seed=TRANSFER_EVAL_SEED, overrides=o) for o in ((), (("system", "fs-cs"), ("ik_mode", "table")))]
+    on_ss, on_fs = (r.metrics for r in _cells_or_raise(evals, runner))
     env = EnvConfig(system="fs-cs", ik_mode="table", num_envs=rc.num_envs, episode_length=rc.episode_length)
     cfg = TrainConfig(env=env, total_steps=rc.transfer_steps, seed=rc.seeds[0], init_from=str(src), save_interval=25)
-    s = _train_run(out / "transfer" / "ss_to_fs-cs", cfg)
+    [s] = train_runs([(out / "transfer" / "ss_to_fs-cs", cfg)], runner)
     return {"source": str(src), "ss_policy_on_ss_return": on_ss["mean_return"],
             "ss_policy_on_fscs_return_before_training": on_fs["mean_return"],
             "run_dir": str(out / "transfer" / "ss_to_fs-cs"), "final_mean_return": s["mean_return"]}
@@ -206,25 +170,48 @@ def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
     return index
 
 
-def part_goal(out: Path, rc: ReproduceConfig) -> dict:
-    from skatesim.train.evaluate import evaluate, evaluate_gait
+def _cells_or_raise(cells: list[Cell], runner: JobRunner, terrain_sets=None, done_dir=None) -> list[Record]:
+    """The cells' records; the reproduction needs every number, so a failed cell stops it."""
+    records = run_cells(cells, {c.checkpoint: c.checkpoint for c in cells}, runner, terrain_sets, done_dir=done_dir)
+    for c, r in zip(cells, records):
+        if "error" in r.metrics:
+            raise RuntimeError(f"{c.policy} on {c.engine} ({c.kind}) failed: {r.metrics['error']}")
+    return records
+
+
+def gait_unit(cfg: EnvConfig, episodes: int, terrains) -> dict:
+    """The open-loop gait's evaluation as a unit (``terrains``: a list of Terrain)."""
+    from skatesim.train.evaluate import evaluate_gait
+
+    return evaluate_gait(cfg, episodes=episodes, terrains=terrains)
+
+
+def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
+    """Part 3: fs-cs skate-to-goal trained on terrain, then the policy (sampled and its mode)
+    and the open-loop gait on the held-out terrains."""
+    from skatesim.terrain import load_terrain_set
 
     _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps")
     run = out / "goal" / "fs-cs_mujoco"
-    s = _train_run(run, TrainConfig(env=goal_env_config(rc, "mujoco"), total_steps=rc.goal_steps, seed=GOAL_TRAIN_SEED,
-                                    save_interval=25))
+    [s] = train_runs([(run, TrainConfig(env=goal_env_config(rc, "mujoco"), total_steps=rc.goal_steps,
+                                        seed=GOAL_TRAIN_SEED, save_interval=25))], runner)
     index = heldout_terrain_set(out / "goal" / "terrains", rc)
     _say(f"goal: evaluating policy and open-loop gait on {rc.goal_terrains} held-out terrains")
-    held = {"episodes": rc.goal_terrains, "terrains": index, "seed": HELDOUT_EVAL_SEED}
-    pol = evaluate(run, stochastic=True, **held)  # as the paper
-    det = evaluate(run, stochastic=False, **held)  # its mode
-    gait = evaluate_gait(goal_env_config(rc, "mujoco").replace(seed=HELDOUT_EVAL_SEED), episodes=rc.goal_terrains,
-                         terrains=index)
+    terrains = load_terrain_set(index)
+    gait_cfg = goal_env_config(rc, "mujoco").replace(seed=HELDOUT_EVAL_SEED,
+                                                     **({} if runner.in_process else {"num_threads": 1}))
+    [gait] = runner.run([Unit("gait on the held-out terrains", gait_unit,
+                              (gait_cfg, rc.goal_terrains, runner.put(terrains)), **unit_resources("mujoco"))])
+    cells = [Cell("goal", GOAL_CONTROLLERS[key], "mujoco", str(run), "mujoco", episodes=rc.goal_terrains,
+                  seed=HELDOUT_EVAL_SEED, stochastic=stochastic, terrains="heldout", keep_episodes=True)
+             for key, stochastic in (("policy", True), ("policy_deterministic", False))]  # as the paper; its mode
+    pol, det = (r.metrics for r in _cells_or_raise(cells, runner, {"heldout": terrains}))
     return {"run_dir": str(run), "train_wall_clock_s": s["wall_clock_s"], "terrains": str(index),
-            "policy": pol, "policy_deterministic": det, "gait": gait}
+            "policy": pol, "policy_deterministic": det, "gait": gait.value}
 
 
 def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
+    """Part 4: one sampled fs-cs episode's skate offsets beside the gait's (in this process: a trace)."""
     from skatesim.openloop import run_openloop
     from skatesim.train.evaluate import policy_controller, run_episodes
     from skatesim.train.policy import load_policy
@@ -242,100 +229,74 @@ def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
             "gait_speed_mps": gait.mean_speed_mps}
 
 
-def _workers(rc: ReproduceConfig, backend: str) -> dict:
-    """PyBullet steps on one core: spread its batches over processes."""
-    return {"num_workers": rc.workers if backend == "pybullet" else 1}
-
-
-def engine_policies(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> list[tuple[str, str, Path]]:
+def engine_policies(out: Path, rc: ReproduceConfig, straight: dict, goal: dict,
+                    runner: JobRunner) -> list[tuple[str, str, Path]]:
     """Part 5's policies as (name, trained on, run dir): ss skate-straight and fs-cs skate-to-goal
-    per engine, reusing part 1's and part 3's MuJoCo runs where they are the same run."""
-    policies = []
+    per engine, reusing part 1's and part 3's MuJoCo runs where they are the same run; the
+    others are trained as units, all at once."""
+    workers = {"num_workers": rc.workers}  # PyBullet in process: spread its batches over processes
+    policies, jobs = [], []
     for backend in rc.backends:
         same = f"ss_s{rc.seeds[0]}"
         if backend == "mujoco" and rc.engine_straight_steps == rc.straight_steps and same in straight["runs"]:
             # the very same run (config, seed, steps) as part 1's first ss seed: reuse it
             policies.append(("straight_ss", backend, Path(straight["runs"][same]["run_dir"])))
         else:
-            _say(f"engines: ss skate-straight trained on {backend}")
             d = out / "engines" / f"straight_ss_{backend}"
             env = EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs, episode_length=rc.episode_length,
-                            **_workers(rc, backend))
-            _train_run(d, TrainConfig(env=env, total_steps=rc.engine_straight_steps, seed=rc.seeds[0],
-                                      save_interval=25))
+                            **(workers if backend == "pybullet" else {}))
+            jobs.append((d, TrainConfig(env=env, total_steps=rc.engine_straight_steps, seed=rc.seeds[0],
+                                        save_interval=25)))
             policies.append(("straight_ss", backend, d))
         if backend == "mujoco":
             policies.append(("goal_fs-cs", backend, Path(goal["run_dir"])))
             continue
-        _say(f"engines: fs-cs skate-to-goal trained on {backend}")
         d = out / "engines" / f"goal_fs-cs_{backend}"
-        _train_run(d, TrainConfig(env=goal_env_config(rc, backend).replace(**_workers(rc, backend)),
-                                  total_steps=rc.engine_goal_steps, save_interval=25))
+        jobs.append((d, TrainConfig(env=goal_env_config(rc, backend).replace(**workers),
+                                    total_steps=rc.engine_goal_steps, save_interval=25)))
         policies.append(("goal_fs-cs", backend, d))
+    _say(f"engines: training {', '.join(d.name for d, _ in jobs) or 'nothing new'}")
+    train_runs(jobs, runner)
     return policies
 
 
-def engine_matrix(rc: ReproduceConfig, policies) -> list[Record]:
-    """Every part 5 policy evaluated in every engine, on its training distribution."""
-    from skatesim.train.evaluate import evaluate
-
-    rows = []
-    for name, trained, run in policies:
-        for backend in rc.backends:
-            _say(f"engines: {name}_{trained} evaluated on {backend}")
-            r = evaluate(run, backend=backend, episodes=rc.engine_eval_episodes, seed=MATRIX_EVAL_SEED,
-                         overrides=_workers(rc, backend))
-            rows.append(Record("matrix", name, trained, backend, metrics={
-                k: r[k] for k in ("mean_return", "mean_forward_speed_mps", "success_rate", "fell_rate") if k in r}))
-    return rows
-
-
-def mismatch_sweep(rc: ReproduceConfig, policies) -> list[Record]:
-    """Every part 5 policy in every engine at each friction and each terrain amplitude."""
-    from skatesim.train.evaluate import evaluate
-
-    knobs = [("friction", mu, {"friction_range": (mu, mu)}) for mu in rc.sweep_frictions]
-    knobs += [("amplitude", amp, {"terrain_amplitude": max(amp, 1e-6), "terrain_amplitude_range": None})
-              for amp in rc.sweep_amplitudes]
-    rows = []
-    for name, trained, run in policies:
-        for backend in rc.backends:
-            _say(f"engines: {name}_{trained} on {backend}, friction and amplitude sweep")
-            for knob, value, overrides in knobs:
-                r = evaluate(run, backend=backend, episodes=rc.sweep_episodes, seed=SWEEP_EVAL_SEED,
-                             overrides={**overrides, **_workers(rc, backend)})
-                rows.append(Record("sweep", name, trained, backend, knob, value, {
-                    "speed": r["mean_forward_speed_mps"], "success": r.get("success_rate"),
-                    "return": r["mean_return"]}))
-    return rows
+def engine_cells(rc: ReproduceConfig, policies, goal: dict) -> list[Cell]:
+    """Part 5's evaluations: every policy in every engine on its training distribution (matrix),
+    at each friction and terrain amplitude (sweep), and the goal policies on part 3's held-out
+    terrains (but part 3's own MuJoCo evaluation, reused)."""
+    named = [(name, trained, str(run)) for name, trained, run in policies]
+    cells = grid(named, rc.backends, kind="matrix", episodes=rc.engine_eval_episodes, seed=MATRIX_EVAL_SEED)
+    cells += grid(named, rc.backends, {"friction": rc.sweep_frictions, "amplitude": rc.sweep_amplitudes},
+                  episodes=rc.sweep_episodes, seed=SWEEP_EVAL_SEED)
+    goals = [p for p in named if p[0].startswith("goal")]
+    return cells + [c for c in grid(goals, rc.backends, kind="heldout", episodes=rc.goal_terrains, stochastic=True,
+                                    seed=HELDOUT_EVAL_SEED, terrains="heldout")
+                    if not (c.engine == "mujoco" and Path(c.checkpoint) == Path(goal["run_dir"]))]
 
 
-def heldout_evaluation(rc: ReproduceConfig, policies, goal: dict) -> list[Record]:
-    """The goal policies on part 3's held-out terrains, in both engines (one env per terrain)."""
-    from skatesim.train.evaluate import evaluate
+def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict, runner: JobRunner) -> dict:
+    """Part 5: train the per-engine policies, then the matrix, the sweep and the held-out
+    evaluation as one sweep of cells (finished cells survive a kill)."""
+    from skatesim.terrain import load_terrain_set
 
-    rows = []
-    for name, trained, run in policies:
-        if not name.startswith("goal"):
-            continue
-        for backend in rc.backends:
-            if backend == "mujoco" and Path(run) == Path(goal["run_dir"]):
-                r = goal["policy"]  # part 3 made this very evaluation
-            else:
-                _say(f"engines: {name}_{trained} on the {rc.goal_terrains} held-out terrains, {backend}")
-                r = evaluate(run, backend=backend, episodes=rc.goal_terrains, terrains=goal["terrains"],
-                             stochastic=True, seed=HELDOUT_EVAL_SEED)
-            rows.append(Record("heldout", name, trained, backend, metrics={
-                "successes": r["successes"], "episodes": r["episodes"], "fell_rate": r["fell_rate"]}))
-    return rows
-
-
-def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> dict:
-    """Part 5: train the per-engine policies, then the matrix, the sweep and the held-out evaluation."""
-    policies = engine_policies(out, rc, straight, goal)
-    records = engine_matrix(rc, policies) + mismatch_sweep(rc, policies) + heldout_evaluation(rc, policies, goal)
-    return {"policies": {f"{n}_{b}": str(d) for n, b, d in policies}, "records": [r.to_dict() for r in records],
+    policies = engine_policies(out, rc, straight, goal, runner)
+    cells = engine_cells(rc, policies, goal)
+    _say(f"engines: {len(cells)} evaluation cells")
+    records = _cells_or_raise(cells, runner, {"heldout": load_terrain_set(goal["terrains"])},
+                              done_dir=out / "engines" / ".cells")
+    reused = [Record("heldout", name, trained, "mujoco", metrics={k: v for k, v in goal["policy"].items()
+                                                                   if k in METRICS}) for name, trained, run in policies
+        if trained == "mujoco" and Path(run) == Path(goal["run_dir"])]  # part 3 made this very evaluation
+    held = [r for r in records if r.kind == "heldout"]
+    rows = [r for r in records if r.kind != "heldout"] + _in_policy_order(reused + held, policies, rc.backends)
+    return {"policies": {f"{n}_{b}": str(d) for n, b, d in policies}, "records": [r.to_dict() for r in rows],
             "pybullet_workers": rc.workers}
+
+
+def _in_policy_order(rows: list[Record], policies, backends) -> list[Record]:
+    """Held-out rows ordered as the policies, then the engines they were evaluated on."""
+    order = {(n, b): k for k, (n, b, _) in enumerate(policies)}
+    return sorted(rows, key=lambda r: (order[(r.policy, r.trained_on)], list(backends).index(r.evaluated_on)))
 
 
 def _curve(run_dir) -> dict[str, list[float]]:
@@ -372,10 +333,11 @@ def part_records(rc: ReproduceConfig, results: dict) -> list[Record]:
 
 
 def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = None,
-              report_only: bool = False, jobs: int | None = None) -> Path:
+              report_only: bool = False, jobs: int | None = None, address: str | None = None) -> Path:
     """Run (or finish) a reproduction and write its report; ``report_only``
-    writes the report from the parts finished so far and runs nothing;
-    ``jobs`` trains part 1's runs that many at a time."""
+    writes the report from the parts finished so far and runs nothing. Every unit
+    runs on Ray: a local instance of ``jobs`` CPUs (default every core; 1: in this
+    process, no Ray), or the cluster at ``address`` (or ``RAY_ADDRESS``)."""
     rc = ReproduceConfig.preset(preset)
     if backends:
         rc = replace(rc, backends=tuple(backends))
@@ -392,25 +354,28 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
     atomic_write_bytes(prev, json.dumps(asdict(rc), indent=1).encode())
     timings = _done(out, "timings") or {}
     results = {}
-    steps = [("straight", lambda: part_straight(out, rc)),
-             ("transfer", lambda: part_transfer(out, rc, results["straight"])),
-             ("goal", lambda: part_goal(out, rc)),
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    runner = JobRunner(address=address, num_cpus=rc.jobs, in_process=rc.jobs == 1 and not address)
+    steps = [("straight", lambda: part_straight(out, rc, runner)),
+             ("transfer", lambda: part_transfer(out, rc, results["straight"], runner)),
+             ("goal", lambda: part_goal(out, rc, runner)),
              ("skates", lambda: part_skates(out, rc, results["straight"])),
-             ("engines", lambda: part_engines(out, rc, results["straight"], results["goal"]))]
-    for part, fn in steps:
-        done = _done(out, part)
-        if report_only:
+             ("engines", lambda: part_engines(out, rc, results["straight"], results["goal"], runner))]
+    with runner:  # Ray starts with the first unit: --report-only starts nothing
+        for part, fn in steps:
+            done = _done(out, part)
+            if report_only:
+                if done is not None:
+                    results[part] = done
+                continue
             if done is not None:
+                _say(f"{part}: already done, skipped")
                 results[part] = done
-            continue
-        if done is not None:
-            _say(f"{part}: already done, skipped")
-            results[part] = done
-            continue
-        t0 = time.perf_counter()
-        results[part] = _finish(out, part, fn())
-        timings[part] = timings.get(part, 0.0) + time.perf_counter() - t0
-        _finish(out, "timings", timings)
+                continue
+            t0 = time.perf_counter()
+            results[part] = _finish(out, part, fn())
+            timings[part] = timings.get(part, 0.0) + time.perf_counter() - t0
+            _finish(out, "timings", timings)
     Results(asdict(rc), timings, tuple(part_records(rc, results))).save(out)
     from skatesim.train.report import write_report
 

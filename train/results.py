@@ -14,10 +14,14 @@ transfer      part 2's ss -> fs-cs run (returns before and after, ``curve``)
 goal          part 3 controller on the held-out terrains (``GOAL_CONTROLLERS``;
               metrics: an evaluation summary with per-episode rows, ``env``)
 skates        part 4's skate traces, policy and gait
-matrix        part 5 policy x engine it was evaluated on (mean return, speed, ...)
+matrix        part 5 policy x engine it was evaluated on
 heldout       part 5 goal policy x engine on part 3's held-out terrains
-sweep         part 5 policy x engine x knob value (speed, success, return)
+sweep         a policy x engine x knob value (part 5, and ``skatesim sweep``)
 ============  =====================================================================
+
+Evaluation rows (matrix, heldout, sweep, goal) hold ``sweep.METRICS`` (episodes,
+mean_return, mean_forward_speed_mps, success_rate and successes for skate-to-goal,
+fell_rate), or ``error`` alone for a cell that failed.
 
 New kinds and knobs need no change here: a record is plain data, and readers pick
 rows with :meth:`Results.rows`.

@@ -1,0 +1,185 @@
+"""Units of work on a real multi-node Ray cluster started here (``ray.cluster_utils.Cluster``,
+nodes of one CPU each): sweeps give the same table on one node and on two, survive a
+node removed mid-sweep, report an unreadable checkpoint as a row, and the smoke
+reproduction on Ray gives the numbers it gives in process."""
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import ray
+from ray.cluster_utils import Cluster
+
+from skatesim.envs.config import EnvConfig
+from skatesim.train.config import TrainConfig
+from skatesim.train.jobs import JobRunner
+from skatesim.train.runs import SCRATCH_ENV, train_runs
+from skatesim.train.sweep import grid, run_cells, sweep
+
+NODE = {"num_cpus": 1, "object_store_memory": 80 * 1024**2}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    c = Cluster(initialize_head=True, head_node_args={**NODE, "include_dashboard": False})
+    ray.init(address=c.address, logging_level="WARNING")
+    yield c
+    ray.shutdown()
+    c.shutdown()
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    """Two tiny ss policies (seeds 0 and 1), trained in this process."""
+    root = tmp_path_factory.mktemp("policies")
+    jobs = [(root / f"ss_s{s}", TrainConfig(env=EnvConfig(num_envs=8, episode_length=50), total_steps=512, seed=s))
+            for s in (0, 1)]
+    train_runs(jobs, JobRunner(in_process=True))
+    return [str(d) for d, _ in jobs]
+
+
+def _cells(checkpoints):
+    return grid([(f"p{k}", "mujoco", ck) for k, ck in enumerate(checkpoints)], ["mujoco", "pybullet"],
+                {"friction": [0.4, 0.7, 1.0]}, episodes=2, seed=3)
+
+
+@pytest.fixture(scope="module")
+def table(checkpoints):
+    """The sweep's table computed in this process, one cell after another."""
+    return run_cells(_cells(checkpoints), {ck: ck for ck in checkpoints}, JobRunner(in_process=True))
+
+
+def _alive():
+    return sum(n["Alive"] for n in ray.nodes())
+
+
+def _two_nodes(cluster):
+    if len(cluster.worker_nodes) == 0:
+        cluster.add_node(**NODE)
+        cluster.wait_for_nodes()
+
+
+def test_sweep_table_is_the_same_on_one_node_and_on_two(cluster, checkpoints, table):
+    cells = _cells(checkpoints)
+    inputs = {ck: ck for ck in checkpoints}
+    assert _alive() == 1
+    one = run_cells(cells, inputs, JobRunner().start())
+    _two_nodes(cluster)
+    assert _alive() == 2
+    two = run_cells(cells, inputs, JobRunner().start())
+    assert len(one) == 12 and all("error" not in r.metrics and r.metrics["episodes"] == 2 for r in one)
+    assert len({r.metrics["mean_return"] for r in one}) > 1  # the cells do differ
+    assert one == two == table  # and the same as in this process, one cell after another
+
+
+def test_removing_a_node_mid_sweep_completes_every_cell_exactly_once(cluster, checkpoints, table):
+    _two_nodes(cluster)
+    cells = _cells(checkpoints)
+    inputs = {ck: ck for ck in checkpoints}
+    removed = []
+
+    def remove_the_worker_node(i, record):
+        if not removed:  # the first finished cell: the other node is busy with its own
+            removed.append(next(iter(cluster.worker_nodes)))
+            cluster.remove_node(removed[0])
+
+    rows = run_cells(cells, inputs, JobRunner().start(), on_record=remove_the_worker_node)
+    assert removed and _alive() == 1
+    assert rows == table  # every cell once, in order, with the numbers it has anywhere
+
+
+def test_unreadable_checkpoint_is_a_row_with_its_error_and_the_rest_completes(cluster, checkpoints, tmp_path):
+    bad = tmp_path / "model_0.pt"
+    bad.write_bytes(b"not a checkpoint")
+    rows = sweep([checkpoints[0], str(bad)], ["mujoco"], {"friction": [0.5, 1.0]}, tmp_path / "out", episodes=2,
+                 runner=JobRunner())
+    assert len(rows) == 4
+    good, failed = rows[:2], rows[2:]
+    assert all("error" not in r.metrics and r.metrics["episodes"] == 2 for r in good)
+    assert all("cannot be read" in r.metrics["error"] and str(bad) in r.metrics["error"] for r in failed)
+    table = (tmp_path / "out" / "sweep.csv").read_text().splitlines()
+    assert len(table) == 5 and table[3].count("cannot be read") == 1
+    assert len(json.loads((tmp_path / "out" / "sweep.json").read_text())) == 4
+    assert (tmp_path / "out" / "sweep.png").stat().st_size > 5_000
+
+
+def test_training_units_come_back_in_order_and_are_not_trained_again(cluster, tmp_path):
+    """Runs trained on the cluster come back in job order; the driver writes each run
+    directory; calling again trains nothing and rewrites nothing."""
+    _two_nodes(cluster)
+    jobs = [(tmp_path / name, TrainConfig(env=EnvConfig(system=system, num_envs=8, episode_length=50),
+                                          total_steps=2048, seed=seed))
+            for name, system, seed in (("a", "ss", 0), ("b", "fs-js", 1), ("c", "ss", 2))]
+    out = train_runs(jobs, JobRunner().start())
+    assert [o["run_dir"] for o in out] == [str(d) for d, _ in jobs]
+    assert all(o["env_steps"] == 2048 for o in out)
+    for d, _ in jobs:
+        assert "num_threads: 1" in (d / "config.yaml").read_text()
+        assert (d / "checkpoints" / "latest.json").is_file()
+    stamps = [(d / "progress.csv").stat().st_mtime_ns for d, _ in jobs]
+    again = train_runs(jobs, JobRunner().start())
+    assert [(d / "progress.csv").stat().st_mtime_ns for d, _ in jobs] == stamps
+    assert [a["mean_return"] for a in again] == [o["mean_return"] for o in out]
+    # the same run in this process gives the same numbers
+    solo = train_runs([(tmp_path / "a-here", jobs[0][1])], JobRunner(in_process=True))
+    assert solo[0]["mean_return"] == out[0]["mean_return"]
+
+
+@pytest.mark.slow
+def test_smoke_reproduction_on_ray_gives_the_numbers_it_gives_in_process(cluster, tmp_path):
+    from skatesim.train.reproduce import reproduce
+    from skatesim.train.results import Results
+
+    _two_nodes(cluster)
+    reproduce(tmp_path / "here", "smoke", jobs=1)
+    reproduce(tmp_path / "ray", "smoke")
+    here, there = Results.load(tmp_path / "here"), Results.load(tmp_path / "ray")
+
+    def numbers(rec):  # what was measured, less wall-clock and where files are
+        skip = {"wall_clock_s", "session_wall_s", "run_dir", "source", "terrains", "checkpoint", "train_wall_clock_s"}
+        m = {k: v for k, v in rec.metrics.items() if k not in skip}
+        if "curve" in m:
+            m["curve"] = {k: v for k, v in m["curve"].items() if k != "wall_clock_s"}
+        return rec.kind, rec.policy, rec.trained_on, rec.evaluated_on, rec.knob, rec.value, json.dumps(m)
+
+    assert len(here.records) == len(there.records) > 50
+    assert [numbers(r) for r in here.records] == [numbers(r) for r in there.records]
+
+
+def test_killed_driver_leaves_no_unit_training(tmp_path):
+    """SIGKILL to a driver with training units in flight on its local Ray: no unit keeps
+    training (it would race the resumed driver's)."""
+    script = tmp_path / "driver.py"
+    script.write_text(f"""
+from pathlib import Path
+from skatesim.envs.config import EnvConfig
+from skatesim.train.config import TrainConfig
+from skatesim.train.jobs import JobRunner
+from skatesim.train.runs import train_runs
+cfg = TrainConfig(env=EnvConfig(num_envs=16, episode_length=100), total_steps=400_000, save_interval=1)
+train_runs([(Path(r"{tmp_path}") / "a", cfg), (Path(r"{tmp_path}") / "b", cfg)], JobRunner(num_cpus=2).start())
+""")
+    scratch = tmp_path / "scratch"
+    env = {**__import__("os").environ, SCRATCH_ENV: str(scratch)}
+    env.pop("RAY_ADDRESS", None)
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=env)
+
+    def started(logs):
+        return len(logs) == 2 and all(p.is_file() and p.read_text().count("\n") >= 2 for p in logs)
+    deadline = time.time() + 180
+    while time.time() < deadline and not started(sorted(scratch.rglob("progress.csv"))):
+        time.sleep(0.5)
+    logs = sorted(scratch.rglob("progress.csv"))
+    assert started(logs), "the units did not start"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+
+    def sizes():  # a unit that stopped may have had its scratch directory removed: -1
+        return [p.stat().st_size if p.exists() else -1 for p in logs]
+    time.sleep(5)  # Ray notices its driver is gone
+    before = sizes()
+    time.sleep(5)  # an iteration here takes about a second: a live unit would have logged more
+    assert sizes() == before, "a unit outlived its driver"

@@ -1,0 +1,97 @@
+"""Training runs as units of work (see ``jobs.py``): each run trains in a scratch directory
+of the worker that got it, and comes back to the driver as bytes, which writes it.
+
+A finished run leaves ``<run dir>/../.done/<name>.json`` (its summary, written by the
+driver after the run directory is in place): a killed driver that starts again skips
+it. A run directory without that mark (one a kill interrupted in process, or written
+by an earlier skatesim) is sent along to its unit, which resumes it from its last
+checkpoint.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from skatesim.train.config import TrainConfig
+from skatesim.train.jobs import JobRunner, Unit, pack_dir, unit_resources, unpack_dir
+
+SCRATCH_ENV = "SKATESIM_SCRATCH"  # where units train (default: the worker's temporary directory)
+
+
+def _done_mark(run_dir: Path) -> Path:
+    return run_dir.parent / ".done" / f"{run_dir.name}.json"
+
+
+def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previous: bytes | None,
+               threads: int) -> tuple[dict, bytes]:
+    """Train one run (resuming ``previous``, a packed run directory, if given) in a scratch
+    directory on this worker; returns its summary and the packed run directory."""
+    import torch
+
+    from skatesim.train.runner import latest_checkpoint, train, write_config
+
+    torch.set_num_threads(threads)
+    scratch = os.environ.get(SCRATCH_ENV) or None
+    if scratch:
+        Path(scratch).mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="skatesim-run-", dir=scratch) as tmp:
+        run = Path(tmp) / name
+        if previous is not None:
+            unpack_dir(previous, run)
+        local = cfg
+        if init_checkpoint is not None:  # the source policy, as bytes: no shared filesystem
+            src = Path(tmp) / "init" / Path(cfg.init_from).name
+            src.parent.mkdir()
+            src.write_bytes(init_checkpoint)
+            local = replace(cfg, init_from=str(src))
+        t0 = time.perf_counter()
+        summary = train(local, run, resume=latest_checkpoint(run) is not None, quiet=False, label=name)
+        summary["session_wall_s"] = time.perf_counter() - t0
+        if local is not cfg:
+            write_config(cfg, run / "config.yaml")  # the run names its source as the driver knows it
+        return summary, pack_dir(run)
+
+
+def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[dict]:
+    """Independent runs as units on ``runner``; summaries in job order. Finished runs are not
+    trained again; each run directory is written by this process as its unit returns."""
+    summaries: list[dict | None] = [None] * len(jobs)
+    units, index = [], []
+    for k, (run_dir, cfg) in enumerate(jobs):
+        run_dir = Path(run_dir)
+        mark = _done_mark(run_dir)
+        if mark.is_file():
+            summaries[k] = json.loads(mark.read_text())
+            continue
+        env = cfg.env
+        if not runner.in_process:  # one unit per CPU: a run steps its batch on one thread or process
+            env = env.replace(num_threads=1, num_workers=1)
+        cfg_k = replace(cfg, env=env)
+        init = Path(cfg.init_from).read_bytes() if cfg.init_from else None
+        previous = pack_dir(run_dir) if run_dir.is_dir() else None
+        threads = 1 if not runner.in_process else (os.cpu_count() or 1)
+        res = unit_resources(env.backend, threads=env.num_threads or 1)
+        units.append(Unit(f"train {run_dir.name}", train_unit, (run_dir.name, cfg_k, init, previous, threads),
+                          **res))
+        index.append(k)
+
+    def arrived(i, outcome):
+        k = index[i]
+        run_dir = Path(jobs[k][0])
+        summary, packed = outcome.value
+        summary = {**summary, "run_dir": str(run_dir)}
+        unpack_dir(packed, run_dir)
+        mark = _done_mark(run_dir)
+        mark.parent.mkdir(parents=True, exist_ok=True)
+        from skatesim.train.runner import atomic_write_bytes
+
+        atomic_write_bytes(mark, json.dumps(summary).encode())
+        summaries[k] = summary
+
+    if units:
+        runner.run(units, on_result=arrived)
+    return summaries
