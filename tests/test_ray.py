@@ -183,3 +183,19 @@ train_runs([(Path(r"{tmp_path}") / "a", cfg), (Path(r"{tmp_path}") / "b", cfg)],
     before = sizes()
     time.sleep(5)  # an iteration here takes about a second: a live unit would have logged more
     assert sizes() == before, "a unit outlived its driver"
+
+
+def test_terrain_set_cells_are_the_same_however_the_set_is_sliced(checkpoints, tmp_path):
+    """Terrain k of a set gets seed + k in whichever unit evaluates it: shards of one
+    terrain, or all in one, give the same rows, knobs applied per terrain."""
+    from skatesim.terrain import generate_terrain_set, load_terrain_set
+
+    generate_terrain_set(tmp_path / "t", 2, 7, amplitude=(0.05, 0.15), friction=(0.6, 1.0))
+    terrains = {"t": load_terrain_set(tmp_path / "t" / "index.json")}
+    cells = grid([("p0", "mujoco", checkpoints[0])], ["mujoco"], {"amplitude": [0.1], "mass": [1.3]}, episodes=2,
+                 terrains="t")
+    runner = JobRunner(in_process=True)
+    whole = run_cells(cells, {checkpoints[0]: checkpoints[0]}, runner, terrains, shard_size=16)
+    sliced = run_cells(cells, {checkpoints[0]: checkpoints[0]}, runner, terrains, shard_size=1)
+    assert whole == sliced and all(r.metrics["episodes"] == 2 for r in whole)
+    assert whole[0].metrics != whole[1].metrics
