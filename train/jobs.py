@@ -162,8 +162,10 @@ class JobRunner:
         self.start()
         refs = {}
         for i, u in enumerate(units):
+            # SPREAD: units are alike and independent, so fill every node rather than the local one first
             ref = self._remote.options(num_cpus=u.num_cpus, num_gpus=u.num_gpus, max_retries=RETRIES,
-                                       retry_exceptions=False, name=u.label[:100]).remote(u.fn, *u.args)
+                                       retry_exceptions=False, scheduling_strategy="SPREAD",
+                                       name=u.label[:100]).remote(u.fn, *u.args)
             refs[ref] = i
         pending = list(refs)
         while pending:  # many at a time: one wait per finished unit is slow for 10,000s of units

@@ -139,17 +139,12 @@ def _slices(cell: Cell, num_terrains: int | None, shard_size: int) -> list[tuple
     return [(a, min(a + shard_size, n)) for a in range(0, n, shard_size)]
 
 
-def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner, terrain_sets: dict | None = None,
-              shard_size: int = 16, done_dir=None, on_record=None) -> list[Record]:
-    """One record per cell, in the cells' order (errors as rows with ``metrics['error']``).
-    ``checkpoints`` maps a cell's key to a checkpoint file; ``terrain_sets`` to lists of
-    Terrain. With ``done_dir``, finished cells are kept there and not run again.
-    ``on_record(c, record)`` sees each cell's record as it completes."""
-    terrain_sets = terrain_sets or {}
-    done_dir = Path(done_dir) if done_dir else None
+def _plan(cells, checkpoints, runner, terrain_sets, shard_size, done_dir):
+    """Records already known (kept cells, unreadable checkpoints) and the units for the rest;
+    owner[i] is unit i's (cell, shard)."""
     records: list[Record | None] = [None] * len(cells)
     refs: dict = {}  # checkpoint bytes and terrain slices, each put in the object store once
-    units, owner = [], []  # owner[i]: (cell, shard) of unit i
+    units, owner = [], []
     threads = None if runner.in_process else 1  # in process: leave the threads as they are
     for c, cell in enumerate(cells):
         mark = done_dir / f"{cell.key()}.json" if done_dir else None
@@ -171,6 +166,17 @@ def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner,
                               evaluate_shard, (cell, refs[cell.checkpoint], chunk, a, threads),
                               **unit_resources(cell.engine)))
             owner.append((c, k))
+    return records, units, owner
+
+
+def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner, terrain_sets: dict | None = None,
+              shard_size: int = 16, done_dir=None, on_record=None) -> list[Record]:
+    """One record per cell, in the cells' order (errors as rows with ``metrics['error']``).
+    ``checkpoints`` maps a cell's key to a checkpoint file; ``terrain_sets`` to lists of
+    Terrain. With ``done_dir``, finished cells are kept there and not run again.
+    ``on_record(c, record)`` sees each cell's record as it completes."""
+    done_dir = Path(done_dir) if done_dir else None
+    records, units, owner = _plan(cells, checkpoints, runner, terrain_sets or {}, shard_size, done_dir)
     pending: dict[int, int] = {}
     for c, _ in owner:
         pending[c] = pending.get(c, 0) + 1
