@@ -61,6 +61,19 @@ class MujocoBatch(Backend):
             m.geom_friction[c.terrain_geom_id, 0] = self.friction[i]
             place_terrain(m, c, self.shift[i], self.amplitude_scale[i])
 
+    def _apply_dynamics_params(self, ids):
+        # the masses and gains live in each env's model copy too; mj_setConst redoes
+        # what the compiler derived from the masses (the solver's inverse weights)
+        base = self.model
+        for i in ids:
+            m, s, g = self.models[i], self.mass_scale[i], self.gain_scale[i]
+            m.body_mass[:] = base.body_mass * s
+            m.body_inertia[:] = base.body_inertia * s
+            m.dof_armature[:] = base.dof_armature * s
+            m.actuator_gainprm[:, 0] = base.actuator_gainprm[:, 0] * g
+            m.actuator_biasprm[:, 1] = base.actuator_biasprm[:, 1] * g
+            mujoco.mj_setConst(m, mujoco.MjData(m))
+
     # -- state -------------------------------------------------------------
     def _reset(self, ids, pos, quat, q, qd, lin_vel, ang_vel):
         c, d = self.compiled, self._scratch

@@ -71,6 +71,8 @@ class SkateBatchEnv:
         if cfg.backend == "warp":
             kwargs.update(device=cfg.device, nconmax=cfg.warp_nconmax, njmax=cfg.warp_njmax)
         self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
+        if (cfg.mass_scale, cfg.gain_scale) != (1.0, 1.0):  # the defaults leave the compiled batch as it is
+            self.sim.set_dynamics_params(mass_scale=cfg.mass_scale, gain_scale=cfg.gain_scale)
         self.episode_length = np.zeros(n, dtype=np.int64)
         self.episode_return = np.zeros(n)
         self.divergence_count = 0

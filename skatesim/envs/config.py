@@ -43,6 +43,10 @@ class EnvConfig:
     shift_range: tuple[float, float] = (-1.0, 1.0)  # m, per episode, in x and y (non-flat terrain)
     init_joint_noise: float = 0.01  # rad (or m for slides), uniform, on actuated joints
     init_velocity_noise: float = 0.05  # rad/s (or m/s), uniform
+    # dynamics mismatch, per environment on the built batch (evaluation sweeps): every mass
+    # and inertia (armature included) times mass_scale, the servos' kp times gain_scale
+    mass_scale: float = 1.0
+    gain_scale: float = 1.0
     goal: tuple[float, float] = DEFAULT_GOAL
     success_radius: float = 0.2
     # divergence guard: a state beyond these is treated as a diverged simulation
@@ -83,7 +87,7 @@ class EnvConfig:
             keep("num_threads", v.integer(where, "num_threads", self.num_threads, minimum=1, maximum=4096))
         keep("dt", v.number(where, "dt", self.dt, minimum=0, maximum=0.05, open_min=True))
         for f in ("eps_y", "eps_phi", "eps_joint", "box_y", "box_phi", "terrain_period",
-                  "success_radius", "max_base_speed", "max_joint_speed"):
+                  "success_radius", "max_base_speed", "max_joint_speed", "mass_scale", "gain_scale"):
             keep(f, v.number(where, f, getattr(self, f), minimum=0, open_min=True))
         for f in ("terrain_amplitude", "init_joint_noise", "init_velocity_noise"):
             keep(f, v.number(where, f, getattr(self, f), minimum=0))
