@@ -179,6 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, metavar="DIR")
     r.set_defaults(func=_reproduce)
 
+    from skatesim.pretrained.cli import add_pretrained_commands
+
+    add_pretrained_commands(sub)
     try:
         from skatesim.terrain.cli import add_terrain_commands
     except ImportError:  # pragma: no cover - terrain module missing

@@ -49,9 +49,12 @@ def load_policy(checkpoint, env: SkateVecEnv | None = None, **env_overrides) -> 
 
 
 def checkpoint_path(path) -> Path:
-    """A checkpoint file, or a run directory (its latest checkpoint)."""
+    """A checkpoint file, a run directory (its latest checkpoint) or ``pretrained:NAME``."""
+    from skatesim import pretrained
     from skatesim.train.runner import latest_checkpoint
 
+    if pretrained.is_spec(path):
+        return Path(pretrained.PREFIX + pretrained.folder(str(path)).name)
     p = Path(path)
     if p.is_dir():
         latest = latest_checkpoint(p)

@@ -59,6 +59,10 @@ def seed_everything(seed: int) -> None:
 
 
 def load_checkpoint(path) -> dict:
+    from skatesim import pretrained
+
+    if pretrained.is_spec(path):  # pretrained:NAME, a policy shipped in the package
+        return pretrained.checkpoint_dict(str(path))
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint '{path}' does not exist")

@@ -1,0 +1,65 @@
+"""`skatesim pretrained list | check | export`: the policies shipped in the package."""
+from __future__ import annotations
+
+import json
+
+
+def _list(args) -> int:
+    from skatesim import pretrained
+
+    rows = []
+    for n in pretrained.names():
+        m = pretrained.manifest(n)
+        figs = "; ".join(f"{e['spec']['key']} {e['value']:.3g} ({e['spec']['backend']})" for e in m["metrics"])
+        rows.append({"name": n, "task": m["task"], "system": m["system"], "trained_in": m["trained_in"],
+                     "env_steps": m["env_steps"], "seed": m["seed"], "commit": (m["commit"] or "?")[:10],
+                     "metrics": figs, "description": m["description"]})
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    for r in rows:
+        print(f"{r['name']:36s} {r['task']:15s} {r['system']:6s} {r['trained_in']:9s} {r['env_steps']:>10,} steps "
+              f"seed {r['seed']} commit {r['commit']}  {r['metrics']}")
+        if r["description"]:
+            print(f"{'':36s} {r['description']}")
+    print(f"{len(rows)} shipped policies, {pretrained.total_size_bytes() / 1e6:.2f} MB "
+          f"(use as --checkpoint pretrained:NAME)")
+    return 0
+
+
+def _check(args) -> int:
+    from skatesim import pretrained
+    from skatesim.train.pretrained_export import check
+
+    bad = 0
+    for n in args.names or pretrained.names():
+        for r in check(n):
+            print(f"{'ok  ' if r.ok else 'FAIL'} {n}: {r.key} {r.now:.4g} now vs {r.shipped:.4g} shipped "
+                  f"({r.tolerance})")
+            bad += not r.ok
+    return 1 if bad else 0
+
+
+def _export(args) -> int:
+    from skatesim.train.pretrained_export import export_pretrained
+
+    print(export_pretrained(args.run, args.name, commit=args.commit, description=args.description))
+    return 0
+
+
+def add_pretrained_commands(sub) -> None:
+    """Add `pretrained {list,check,export}` to the skatesim parser's subcommands."""
+    p = sub.add_parser("pretrained", help="policies shipped in the package (pretrained:NAME)")
+    ps = p.add_subparsers(dest="pretrained_command", required=True)
+    ls = ps.add_parser("list", help="the shipped policies, their training and their figures")
+    ls.add_argument("--json", action="store_true")
+    ls.set_defaults(func=_list)
+    ck = ps.add_parser("check", help="measure each manifest figure again now (what tests/test_pretrained.py does)")
+    ck.add_argument("names", nargs="*", metavar="NAME", help="default: all")
+    ck.set_defaults(func=_check)
+    ex = ps.add_parser("export", help="ship a finished run's final policy as skatesim/pretrained/NAME")
+    ex.add_argument("--run", required=True, metavar="RUN_DIR")
+    ex.add_argument("--name", required=True, help="<task>_<system>_<engine>_<recipe>, e.g. goal_fs-cs_mujoco_paper")
+    ex.add_argument("--commit", help="the commit the run was trained at (default: this checkout's HEAD)")
+    ex.add_argument("--description", default="", help="what to use it for, one line")
+    ex.set_defaults(func=_export)

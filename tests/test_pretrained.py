@@ -1,0 +1,124 @@
+"""The policies shipped in the package: present, loadable everywhere a checkpoint is,
+still reaching their manifests' figures with the current physics, inside the wheel."""
+import json
+import shutil
+import subprocess
+import sys
+import warnings
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from skatesim import pretrained
+
+ROOT = Path(__file__).resolve().parents[1]
+# the full reproduction's final policies (issue 17): three systems, the transfer, the goal policy
+PAPER_POLICIES = ("straight_ss_mujoco_paper", "straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper",
+                  "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper")
+SIZE_LIMIT_BYTES = 5_000_000
+
+
+def test_the_package_ships_the_paper_policies_under_5_mb():
+    missing = [n for n in PAPER_POLICIES if n not in pretrained.names()]
+    assert not missing, f"not shipped: {missing}; regenerate: {pretrained.manifest(pretrained.names()[0])['regenerate']}" \
+        if pretrained.names() else f"nothing shipped in {pretrained.ROOT}"
+    assert pretrained.total_size_bytes() < SIZE_LIMIT_BYTES
+    for n in pretrained.names():
+        m = pretrained.manifest(n)
+        assert m["commit"] and m["env_steps"] > 0 and m["training_wall_clock_s"] > 0 and m["metrics"]
+        assert (pretrained.folder(n) / "progress.csv").read_text().startswith("iteration,env_steps")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", pretrained.names())
+def test_shipped_policy_reaches_its_manifest_figures(name):
+    """Each figure measured at export (seeded, deterministic episodes) measured again now must
+    stay within the manifest's tolerance: speed within 10 %, goal successes at most 1 of 10 lower."""
+    from skatesim.train.pretrained_export import check
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pretrained.PretrainedMismatchWarning)
+        results = check(name)
+    assert results
+    for r in results:
+        assert r.ok, r.message()
+
+
+def _copy_to(tmp_path, monkeypatch, name="straight_ss_mujoco_paper") -> dict:
+    shutil.copytree(pretrained.folder(name), tmp_path / name)
+    monkeypatch.setattr(pretrained, "ROOT", tmp_path)
+    return json.loads((tmp_path / name / "manifest.json").read_text())
+
+
+def test_a_changed_robot_or_env_config_warns_naming_what_differs(tmp_path, monkeypatch):
+    name = "straight_ss_mujoco_paper"
+    m = _copy_to(tmp_path, monkeypatch, name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pretrained.checkpoint_dict(name)  # as shipped: no warning
+    m["expects"]["robot_description_sha256"] = "0" * 64
+    m["expects"]["env_config"]["dt"] = 0.005
+    (tmp_path / name / "manifest.json").write_text(json.dumps(m))
+    with pytest.warns(pretrained.PretrainedMismatchWarning, match=r"robot description 'simple'.*env config.*dt: 0\.005"):
+        pretrained.checkpoint_dict(name)
+
+
+def test_pretrained_name_works_wherever_a_checkpoint_does(tmp_path):
+    import torch
+
+    from skatesim.train.config import TrainConfig
+    from skatesim.train.evaluate import evaluate
+    from skatesim.train.runner import load_checkpoint, train
+
+    name = "straight_ss_mujoco_paper"
+    shipped = torch.load(pretrained.folder(name) / "policy.pt", weights_only=True)
+    policy, env = pretrained.load(name, num_envs=1)
+    actor = policy.runner.alg.actor.state_dict()
+    assert all(torch.equal(actor[k], v) for k, v in shipped["actor_state_dict"].items())
+    env.close()
+    r = evaluate(f"pretrained:{name}", episodes=1, overrides={"episode_length": 20})
+    assert r["system"] == "ss" and r["episodes"] == 1
+    cfg = TrainConfig.from_dict(pretrained.manifest(name)["training_config"])
+    cfg = TrainConfig(env=cfg.env.replace(system="fs-cs", num_envs=8, episode_length=20), total_steps=8,
+                      init_from=f"pretrained:{name}", save_interval=1)
+    train(cfg, tmp_path / "transfer", quiet=True)  # networks start from the shipped ss policy
+    assert load_checkpoint(f"pretrained:{name}")["infos"]["skatesim"]["system"] == "ss"
+    out = subprocess.run([sys.executable, "-m", "skatesim.cli", "export", "--checkpoint", f"pretrained:{name}",
+                          "--onnx", str(tmp_path / "p.onnx")], capture_output=True, text=True)
+    assert out.returncode == 0 and (tmp_path / "p.onnx").is_file(), out.stderr[-2000:]
+
+
+def test_unknown_pretrained_name_is_one_line_exit_2():
+    out = subprocess.run([sys.executable, "-m", "skatesim.cli", "eval", "--checkpoint", "pretrained:nope"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "no shipped policy 'nope'" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_export_ships_a_finished_run_whose_figures_check(tmp_path, monkeypatch):
+    from skatesim.envs.config import EnvConfig
+    from skatesim.train.config import TrainConfig
+    from skatesim.train.pretrained_export import check, export_pretrained
+    from skatesim.train.runner import train
+
+    run = tmp_path / "run"
+    train(TrainConfig(env=EnvConfig(num_envs=8, episode_length=30), total_steps=64, save_interval=1), run, quiet=True)
+    monkeypatch.setattr(pretrained, "ROOT", tmp_path / "shipped")
+    m = json.loads(export_pretrained(run, "straight_ss_mujoco_tiny", commit="f" * 40).read_text())
+    assert pretrained.names() == ["straight_ss_mujoco_tiny"]
+    assert m["env_steps"] == 64 and m["seed"] == 0 and m["commit"] == "f" * 40
+    assert m["metrics"][0]["command"].startswith("skatesim eval --checkpoint pretrained:straight_ss_mujoco_tiny")
+    [r] = check("straight_ss_mujoco_tiny")
+    assert r.ok and r.now == r.shipped  # same code, seeded deterministic episodes: the same figure
+
+
+@pytest.mark.slow
+def test_the_wheel_contains_the_shipped_policies(tmp_path):
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w",
+                    str(tmp_path), str(ROOT)], check=True, capture_output=True, cwd=tmp_path)
+    [wheel] = tmp_path.glob("skatesim-*.whl")
+    inside = set(zipfile.ZipFile(wheel).namelist())
+    assert pretrained.names()
+    for n in pretrained.names():
+        for f in ("policy.pt", "manifest.json", "progress.csv"):
+            assert f"skatesim/pretrained/{n}/{f}" in inside
