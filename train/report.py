@@ -238,7 +238,17 @@ def write_report(out, rc, results: dict, timings: dict) -> Path:
         _section_engines(L, results["engines"], rc, out)
     else:
         L.append(PENDING)
+    L += ["", "## 6. The ss policy on ss and on fs-cs over terrain amplitude (paper Sec. on terrain)", ""]
+    amp_rows = (results.get("amplitude") or {}).get("rows")
+    if amp_rows:
+        _section_amplitude(L, amp_rows, out)
+    else:
+        L.append(PENDING)
     _section_claims(L, final, tr, goal_counts, rc)
+    if amp_rows:
+        from skatesim.train.amplitude import CLAIM, amplitude_claim
+
+        L.append(f"| {CLAIM} | " + " | ".join(amplitude_claim(amp_rows)) + " |")
     _section_goals(L, final, goal_counts, results.get("engines"), timings, rc, results.get("goal"))
     path = out / "report.md"
     path.write_text("\n".join(L) + "\n")
@@ -322,6 +332,14 @@ def _section_engines(L, eng, rc, out) -> None:
     for k, v in eng["sweep"].items():
         name, ev, knob, val = k.split("|")
         L.append(f"| {name} | {ev} | {knob} | {val} | {v['speed']:.2f} | {_fmt(v['success'])} |")
+
+
+def _section_amplitude(L, rows, out) -> None:
+    from skatesim.train.amplitude import amplitude_table, plot_amplitude_sweep
+
+    fig = plot_amplitude_sweep(rows, Path(out) / "amplitude_sweep.png").name
+    L += [f"![{fig}]({fig})", "", "The ss skate-straight policy of part 1 (first seed), deterministic, on ss and "
+          "on fs-cs through the IK table without further training:", ""] + amplitude_table(rows)
 
 
 def _section_claims(L, final, tr, goal_counts, rc) -> None:

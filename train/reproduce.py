@@ -289,6 +289,17 @@ def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> 
             "heldout": heldout, "pybullet_workers": rc.workers}
 
 
+def part_amplitude(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
+    """The ss skate-straight policy (part 1, first seed) on ss and on fs-cs (zero-shot, IK)
+    over the amplitude sweep, forward speed per amplitude in every engine (issue 17.4)."""
+    from skatesim.train.amplitude import amplitude_sweep
+
+    run = straight["runs"][f"ss_s{rc.seeds[0]}"]["run_dir"]
+    _say(f"amplitude: ss policy on ss and fs-cs over amplitudes {rc.sweep_amplitudes}, {rc.backends}")
+    return {"policy": run, "rows": amplitude_sweep(run, rc.sweep_amplitudes, rc.backends, rc.sweep_episodes,
+                                                   workers=rc.workers)}
+
+
 def _sweep_value(r: dict) -> dict:
     return {"speed": r["mean_forward_speed_mps"], "success": r.get("success_rate"), "return": r["mean_return"]}
 
@@ -307,6 +318,8 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
         rc = replace(rc, jobs=jobs)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if preset == "quick":  # its own pipeline: live ss training and the shipped policies evaluated now
+        return _reproduce_quick(out, report_only)
     prev = out / "reproduce_config.json"
     if prev.is_file() and json.loads(prev.read_text())["name"] != rc.name:
         raise ValueError(f"'{out}' holds a '{json.loads(prev.read_text())['name']}' reproduction; "
@@ -318,7 +331,8 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
              ("transfer", lambda: part_transfer(out, rc, results["straight"])),
              ("goal", lambda: part_goal(out, rc)),
              ("skates", lambda: part_skates(out, rc, results["straight"])),
-             ("engines", lambda: part_engines(out, rc, results["straight"], results["goal"]))]
+             ("engines", lambda: part_engines(out, rc, results["straight"], results["goal"])),
+             ("amplitude", lambda: part_amplitude(out, rc, results["straight"]))]
     for part, fn in steps:
         done = _done(out, part)
         if report_only:
@@ -336,5 +350,22 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
     from skatesim.train.report import write_report
 
     path = write_report(out, rc, results, timings)
+    _say(f"report written: {path}")
+    return path
+
+
+def _reproduce_quick(out: Path, report_only: bool) -> Path:
+    """`reproduce --quick` (train/quick.py): trains ss live, evaluates the shipped policies now."""
+    from skatesim.train.quick import QuickConfig, run_quick
+    from skatesim.train.quick_report import write_quick_report
+
+    qc = QuickConfig()
+    prev = out / "reproduce_config.json"
+    if prev.is_file() and json.loads(prev.read_text())["name"] != "quick":
+        raise ValueError(f"'{out}' holds a '{json.loads(prev.read_text())['name']}' reproduction; "
+                         f"use another --out for 'quick'")
+    atomic_write_bytes(prev, json.dumps({"name": "quick", **asdict(qc)}, indent=1).encode())
+    results, walls = run_quick(out, qc, report_only=report_only)
+    path = write_quick_report(out, qc, results, walls)
     _say(f"report written: {path}")
     return path

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import warnings
 from pathlib import Path
 
 PREFIX = "pretrained:"
-ROOT = Path(__file__).resolve().parent
+# SKATESIM_PRETRAINED_DIR points at another folder of the same layout (tests, own policies)
+ROOT = Path(os.environ.get("SKATESIM_PRETRAINED_DIR") or Path(__file__).resolve().parent)
 WEIGHTS, MANIFEST, CURVE = "policy.pt", "manifest.json", "progress.csv"
 
 
