@@ -57,10 +57,13 @@ def test_a_changed_robot_or_env_config_warns_naming_what_differs(tmp_path, monke
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         pretrained.checkpoint_dict(name)  # as shipped: no warning
+    # as if exported by a code whose robot differed, which had a knob since removed and not yet eps_phi
     m["expects"]["robot_description_sha256"] = "0" * 64
-    m["expects"]["env_config"]["dt"] = 0.005
+    m["expects"]["env_config"]["old_knob"] = 1
+    del m["expects"]["env_config"]["eps_phi"]
     (tmp_path / name / "manifest.json").write_text(json.dumps(m))
-    with pytest.warns(pretrained.PretrainedMismatchWarning, match=r"robot description 'simple'.*env config.*dt: 0\.005"):
+    with pytest.warns(pretrained.PretrainedMismatchWarning, match=r"robot description 'simple' \(sha256 000000000000 "
+                      r".*env config .*eps_phi: '<absent>' -> 0\.01, old_knob: 1 -> '<absent>'"):
         pretrained.checkpoint_dict(name)
 
 
@@ -102,11 +105,12 @@ def test_export_ships_a_finished_run_whose_figures_check(tmp_path, monkeypatch):
     from skatesim.train.runner import train
 
     run = tmp_path / "run"
-    train(TrainConfig(env=EnvConfig(num_envs=8, episode_length=30), total_steps=64, save_interval=1), run, quiet=True)
+    cfg = TrainConfig(env=EnvConfig(num_envs=8, episode_length=30), total_steps=64, save_interval=1)
+    train(cfg, run, quiet=True)
     monkeypatch.setattr(pretrained, "ROOT", tmp_path / "shipped")
     m = json.loads(export_pretrained(run, "straight_ss_mujoco_tiny", commit="f" * 40).read_text())
     assert pretrained.names() == ["straight_ss_mujoco_tiny"]
-    assert m["env_steps"] == 64 and m["seed"] == 0 and m["commit"] == "f" * 40
+    assert m["env_steps"] == cfg.steps_per_iteration and m["seed"] == 0 and m["commit"] == "f" * 40
     assert m["metrics"][0]["command"].startswith("skatesim eval --checkpoint pretrained:straight_ss_mujoco_tiny")
     [r] = check("straight_ss_mujoco_tiny")
     assert r.ok and r.now == r.shipped  # same code, seeded deterministic episodes: the same figure

@@ -118,9 +118,10 @@ def _git_head() -> str | None:
 
 
 def export_pretrained(run_dir, name: str, commit: str | None = None, description: str = "",
-                      trained_wall_clock_s: float | None = None) -> Path:
+                      trained_wall_clock_s: float | None = None, note: str = "") -> Path:
     """Ship the final checkpoint of ``run_dir`` as pretrained policy ``name``; returns its manifest path.
-    ``commit``: the commit the run was trained at (default: this checkout's HEAD, noted as such)."""
+    ``commit``: the commit the run was trained at (default: this checkout's HEAD, noted as such);
+    ``note``: anything a reader of the figures should know (e.g. how loaded the machine was)."""
     import re
 
     import torch
@@ -151,7 +152,7 @@ def export_pretrained(run_dir, name: str, commit: str | None = None, description
          "expects": {"robot": _robot(env["system"]), "robot_description_sha256":
                      pretrained.robot_description_hash(env["system"]),
                      "env_config_sha256": pretrained.env_config_hash(env_now), "env_config": env_now},
-         "checkpoint_meta": json.loads(json.dumps(meta)), "regenerate": REGENERATE, "metrics": []}
+         "checkpoint_meta": json.loads(json.dumps(meta)), "note": note, "regenerate": REGENERATE, "metrics": []}
     atomic_write_bytes(out / pretrained.MANIFEST, json.dumps(m, indent=1).encode())
     for spec in metric_specs(env["task"], env["backend"]):
         m["metrics"].append({"spec": spec.to_dict(), "value": measure(pretrained.PREFIX + name, spec),

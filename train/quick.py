@@ -7,7 +7,8 @@ Two kinds of numbers, and every claims row says which it rests on:
   past the point where it first out-skates the open-loop gait; its checkpoints'
   speeds against the gait's; training throughput of each system, timed now;
 - shipped policy, evaluated now: the full run's final policies
-  (``skatesim/pretrained``) evaluated with today's code in both engines: skate
+  (``skatesim/pretrained``) evaluated with today's code in both engines (a
+  claim whose policy this build does not ship is reported as not measured): skate
   to goal on the full run's 100 held-out terrains against the open-loop gait,
   the goal policy in the other engine, the transfer row, the amplitude sweep;
 - curve from the full run: the shipped progress.csv files.
@@ -41,9 +42,9 @@ SHIPPED = "shipped policy, evaluated now"
 class QuickConfig:
     """Sizes of the quick reproduction (the defaults fit 10 minutes on 2 cores)."""
 
-    # 225 PPO iterations of 2,048 steps: past the first checkpoint of seed 0 that out-skates
-    # the gait (iteration 200 in the full run's ss curve)
-    ss_steps: int = 460_800
+    # 201 PPO iterations of 2,048 steps: up to the first checkpoint of seed 0 that out-skates
+    # the gait in the full run (iteration 200; checkpoints every 25 iterations)
+    ss_steps: int = 411_648
     ss_seed: int = 0
     speed_episodes: int = 2  # deterministic episodes per checkpoint speed
     straight_episodes: int = 4  # shipped straight policies, per engine
@@ -110,9 +111,9 @@ def task_timing(out: str, qc: dict) -> dict:
         d = Path(out) / "timing" / label.replace(" ", "").replace("(", "-").replace(")", "")
         shutil.rmtree(d, ignore_errors=True)
         train(cfg, d, quiet=True)
-        c = _read_curve(d / "progress.csv")  # from the end of the first iteration: no start-up in the rate
-        rates[label] = (c["env_steps"][-1] - c["env_steps"][0]) / (c["wall_clock_s"][-1] - c["wall_clock_s"][0])
-    return {"steps_per_s": rates, "iterations": qc["timing_iterations"]}
+        c = _read_curve(d / "progress.csv")  # per iteration after the first: no start-up in the rates
+        rates[label] = (np.diff(c["env_steps"]) / np.diff(c["wall_clock_s"])).tolist()
+    return {"steps_per_s_per_iteration": rates, "iterations": qc["timing_iterations"]}
 
 
 def task_straight(out: str, qc: dict, backend: str) -> dict:
@@ -120,7 +121,7 @@ def task_straight(out: str, qc: dict, backend: str) -> dict:
     from skatesim.train.evaluate import evaluate
 
     res = {}
-    for name in (SS, FSCS, FSJS):
+    for name in filter(shipped, (SS, FSCS, FSJS)):
         r = evaluate(pretrained.PREFIX + name, backend=backend, episodes=qc["straight_episodes"], seed=11)
         res[name] = _brief(r)
     return res
@@ -135,7 +136,8 @@ def task_transfer(out: str, qc: dict) -> dict:
     return {"ss_on_ss": _brief(evaluate(pretrained.PREFIX + SS, episodes=n, seed=77)),
             "ss_on_fscs": _brief(evaluate(pretrained.PREFIX + SS, episodes=n, seed=77,
                                           overrides={"system": "fs-cs", "ik_mode": "table"})),
-            "transfer_on_fscs": _brief(evaluate(pretrained.PREFIX + TRANSFER, episodes=n, seed=77))}
+            "transfer_on_fscs": _brief(evaluate(pretrained.PREFIX + TRANSFER, episodes=n, seed=77))
+            if shipped(TRANSFER) else None}
 
 
 def _heldout(out: str, qc: dict) -> Path:
@@ -195,13 +197,21 @@ def _read_curve(path: Path) -> dict:
             for k in ("iteration", "env_steps", "wall_clock_s", "mean_return", "mean_length", "steps_per_s")}
 
 
-# the task list: (name, function, extra args, rough cost in seconds on one core, for ordering)
-def tasks() -> list[tuple[str, object, tuple, float]]:
-    return [("ss_live", task_ss_live, (), 240), ("goal_policy_mujoco", task_goal_policy, ("mujoco",), 160),
-            ("goal_policy_pybullet", task_goal_policy, ("pybullet",), 130), ("goal_gait_mujoco", task_goal_gait, (), 120),
-            ("amplitude_pybullet", task_amplitude, ("pybullet",), 110), ("amplitude_mujoco", task_amplitude, ("mujoco",), 45),
-            ("timing", task_timing, (), 40), ("straight_pybullet", task_straight, ("pybullet",), 30),
-            ("transfer", task_transfer, (), 20), ("straight_mujoco", task_straight, ("mujoco",), 15)]
+# the task list: (name, function, extra args, rough cost in seconds on one core for ordering,
+# the shipped policies it needs)
+def tasks() -> list[tuple[str, object, tuple, float, tuple[str, ...]]]:
+    return [("ss_live", task_ss_live, (), 240, (SS,)), ("goal_policy_mujoco", task_goal_policy, ("mujoco",), 160, (GOAL,)),
+            ("goal_policy_pybullet", task_goal_policy, ("pybullet",), 130, (GOAL,)),
+            ("goal_gait_mujoco", task_goal_gait, (), 120, (GOAL,)),
+            ("amplitude_pybullet", task_amplitude, ("pybullet",), 110, (SS,)),
+            ("amplitude_mujoco", task_amplitude, ("mujoco",), 45, (SS,)), ("timing", task_timing, (), 40, ()),
+            ("straight_pybullet", task_straight, ("pybullet",), 30, (SS,)), ("transfer", task_transfer, (), 20, (SS,)),
+            ("straight_mujoco", task_straight, ("mujoco",), 15, (SS,))]
+
+
+def shipped(name: str) -> bool:
+    """Whether this build ships policy ``name``."""
+    return name in pretrained.names()
 
 
 def _run_task(out: str, name: str, fn, args: tuple, qc: dict, parent: int) -> tuple[str, dict, float]:
@@ -237,13 +247,13 @@ def run_quick(out, qc: QuickConfig | None = None, report_only: bool = False) -> 
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     qc = qc or QuickConfig()
-    missing = [n for n in (SS, FSCS, FSJS, TRANSFER, GOAL) if n not in pretrained.names()]
-    if missing:
-        raise FileNotFoundError(f"the quick reproduction evaluates the shipped policies, but {missing} are not "
-                                f"in {pretrained.ROOT}")
+    if not shipped(SS):
+        raise FileNotFoundError(f"the quick reproduction needs the shipped policy {SS}, not in {pretrained.ROOT}")
     out = Path(out)
     results, walls, todo = {}, {}, []
-    for name, fn, args, _ in sorted(tasks(), key=lambda t: -t[3]):
+    for name, fn, args, _, needs in sorted(tasks(), key=lambda t: -t[3]):
+        if not all(map(shipped, needs)):  # the report says the claim was not measured
+            continue
         p = out / "parts" / "quick" / f"{name}.json"
         if p.is_file():
             saved = json.loads(p.read_text())

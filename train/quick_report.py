@@ -10,23 +10,35 @@ import numpy as np
 from skatesim import pretrained
 from skatesim.train.amplitude import CLAIM as AMPLITUDE_CLAIM
 from skatesim.train.amplitude import amplitude_claim, amplitude_table, plot_amplitude_sweep
-from skatesim.train.quick import FSCS, FSJS, GOAL, SHIPPED, SS, TRAINED_NOW, TRANSFER, full_run_source
+from skatesim.train.quick import FSCS, FSJS, GOAL, SHIPPED, SS, TRAINED_NOW, TRANSFER, full_run_source, shipped
 
 UNDECIDED = "undecided at this size"
+ENGINE_CLAIM = "project goal: the goal policy loses <= 15 success points in the other engine"
+
+
+# every claim is directional (a above b): decided at 95 % one-sided, z = 1.645 standard errors
+Z = 1.645
+MIN_EPISODES_FOR_COUNTS = 10  # fewer episodes: a success count decides nothing
 
 
 def separated(a: float, sa: float, na: int, b: float, sb: float, nb: int) -> str:
-    """'greater', 'smaller' or 'undecided': a - b against two standard errors of the two means."""
-    margin = 2 * math.hypot(sa / math.sqrt(max(na - 1, 1)), sb / math.sqrt(max(nb - 1, 1)))
+    """'greater', 'smaller' or 'undecided': a - b against Z standard errors of the two means
+    (``sa``, ``sb``: the episodes' standard deviations); one episode a side decides nothing."""
+    if min(na, nb) < 2:
+        return "undecided"
+    margin = Z * math.hypot(sa / math.sqrt(max(na - 1, 1)), sb / math.sqrt(max(nb - 1, 1)))
     return "greater" if a - b > margin else "smaller" if b - a > margin else "undecided"
 
 
 def proportions_differ(k1: int, n1: int, k2: int, n2: int) -> str:
-    """'greater', 'smaller' or 'undecided' for success counts: two standard errors of the difference."""
+    """'greater', 'smaller' or 'undecided' for success counts k of n: Z standard errors of
+    the difference of the two rates (pooled), and at least MIN_EPISODES_FOR_COUNTS each."""
+    if min(n1, n2) < MIN_EPISODES_FOR_COUNTS:
+        return "undecided"
     p = (k1 + k2) / (n1 + n2)
     se = math.sqrt(max(p * (1 - p) * (1 / n1 + 1 / n2), 1e-12))
     d = k1 / n1 - k2 / n2
-    return "greater" if d > 2 * se else "smaller" if d < -2 * se else "undecided"
+    return "greater" if d > Z * se else "smaller" if d < -Z * se else "undecided"
 
 
 def _full_curve(name: str) -> dict:
@@ -89,6 +101,20 @@ def _prefix_match(live: dict) -> str:
     return f"differs from the full run's from iteration {int(np.argmin(same))} of {n}"
 
 
+def not_measured(claim: str, *names: str) -> tuple[str, str, str, str]:
+    """A claims row for a claim whose shipped policy this build lacks."""
+    lacking = ", ".join(n for n in names if not shipped(n))
+    return (claim, f"not measured: {lacking} not shipped in this build (the full run's own figures: "
+            f"docs/results-2026-12-14/report.md)", "none", "undecided: not measured")
+
+
+def _steps_note(name: str) -> str:
+    """' (policy trained N of M configured steps)' where a shipped run was stopped early."""
+    m = pretrained.manifest(name)
+    total = m["training_config"]["total_steps"]
+    return "" if m["env_steps"] >= total else f" (policy trained {m['env_steps']:,} of {total:,} configured steps)"
+
+
 def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
     """DIR/report.md of the quick reproduction."""
     out = Path(out)
@@ -122,7 +148,7 @@ def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
                        (f"first faster at {f['env_steps']:,} steps ({f['wall_clock_s']:.0f} s of training): "
                         f"{f['speed']:.2f} vs gait {g['speed']:.2f} m/s" if f else
                         f"best {best['speed']:.2f} m/s at {best['env_steps']:,} steps vs gait {g['speed']:.2f} m/s"),
-                       TRAINED_NOW, "yes" if f else (UNDECIDED if best["speed"] >= g["speed"] else "no")))
+                       TRAINED_NOW, "yes" if f else f"{UNDECIDED}: not faster within {qc.ss_steps:,} steps"))
     st = R.get("straight_mujoco")
     L += ["", "## 2. Shipped skate-straight policies (evaluated now)", ""]
     if st:
@@ -132,48 +158,60 @@ def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
             for name, r in (R.get(f"straight_{backend}") or {}).items():
                 L.append(f"| {name} | {backend} | {r['mean_return']:.1f} +- {r['return_std']:.1f} | "
                          f"{r['mean_length']:.0f} | {r['mean_forward_speed_mps']:.2f} |")
+    claim = "returns much higher in Cartesian space (ss, fs-cs) than joint space (fs-js)"
+    if st and FSCS in st and FSJS in st:
         ss, cs, js = st[SS], st[FSCS], st[FSJS]
         low = min((ss, cs), key=lambda r: r["mean_return"])
         v = separated(low["mean_return"], low["return_std"], low["episodes"], js["mean_return"], js["return_std"],
                       js["episodes"])
         curves = {n: _full_curve(n)["mean_return"][-1] for n in (SS, FSCS, FSJS)}
-        claims.append(("returns much higher in Cartesian space (ss, fs-cs) than joint space (fs-js)",
-                       f"final policies, MuJoCo: ss {ss['mean_return']:.0f}, fs-cs {cs['mean_return']:.0f}, fs-js "
-                       f"{js['mean_return']:.0f}; final training returns {curves[SS]:.0f} / {curves[FSCS]:.0f} / "
+        claims.append((claim, f"final policies, MuJoCo: ss {ss['mean_return']:.0f}, fs-cs {cs['mean_return']:.0f}, "
+                       f"fs-js {js['mean_return']:.0f}; final training returns {curves[SS]:.0f} / {curves[FSCS]:.0f} / "
                        f"{curves[FSJS]:.0f}", f"{SHIPPED}; {full_run_source()}",
                        {"greater": "yes", "smaller": "no"}.get(v, UNDECIDED)))
+    else:
+        claims.append(not_measured(claim, FSCS, FSJS))
+    claim = "fs-js episodes end early (self-collision, non-skate contact)"
+    if shipped(FSJS):
         js_len = _full_curve(FSJS)["mean_length"][-1]
-        claims.append(("fs-js episodes end early (self-collision, non-skate contact)",
-                       f"fs-js final training episode length {js_len:.0f} of 1000", full_run_source(),
+        claims.append((claim, f"fs-js final training episode length {js_len:.0f} of 1000", full_run_source(),
                        "yes" if js_len < 990 else "no"))
+    else:
+        claims.append(not_measured(claim, FSJS))
     tm = R.get("timing")
     if tm:
-        rates = tm["steps_per_s"]
-        L += ["", f"Training throughput, timed now ({tm['iterations']} PPO iterations each, the first not timed, one core): " +
-              ", ".join(f"{k} {v:,.0f} env steps/s" for k, v in rates.items()) + "."]
-        straight3 = {k: rates[k] for k in ("ss", "fs-cs (table)", "fs-js")}
-        claims.append(("ss is fastest in wall-clock", ", ".join(f"{k} {v:,.0f}" for k, v in straight3.items()) +
-                       " env steps/s", TRAINED_NOW + " (timed)",
-                       "yes" if max(straight3, key=straight3.get) == "ss" else "no"))
+        per = {k: (float(np.mean(v)), float(np.std(v)), len(v)) for k, v in tm["steps_per_s_per_iteration"].items()}
+        L += ["", f"Training throughput, timed now ({tm['iterations']} PPO iterations each, the first not timed, one "
+              "core, env steps/s per iteration): " + ", ".join(f"{k} {m:,.0f} +- {sd:,.0f}" for k, (m, sd, _) in
+                                                               per.items()) + "."]
+
+        def faster(a, b):
+            return {"greater": "yes", "smaller": "no"}.get(separated(*per[a], *per[b]), UNDECIDED)
+        others = [faster("ss", k) for k in ("fs-cs (table)", "fs-js")]
+        claims.append(("ss is fastest in wall-clock", ", ".join(f"{k} {per[k][0]:,.0f}" for k in
+                                                                ("ss", "fs-cs (table)", "fs-js")) + " env steps/s",
+                       TRAINED_NOW + " (timed)", "yes" if all(v == "yes" for v in others) else
+                       "no" if "no" in others else UNDECIDED))
         claims.append(("IK table overhead small, live IK large",
-                       f"fs-cs table {rates['fs-cs (table)']:,.0f}, live IK {rates['fs-cs (function)']:,.0f} env steps/s",
-                       TRAINED_NOW + " (timed)",
-                       "yes" if rates["fs-cs (table)"] > rates["fs-cs (function)"] else "no"))
+                       f"fs-cs table {per['fs-cs (table)'][0]:,.0f}, live IK {per['fs-cs (function)'][0]:,.0f} "
+                       "env steps/s", TRAINED_NOW + " (timed)", faster("fs-cs (table)", "fs-cs (function)")))
     tr = R.get("transfer")
     L += ["", "## 3. Transfer ss -> fs-cs (shipped policies, evaluated now)", ""]
     if tr:
         L += ["| quantity | deterministic return |", "| --- | --- |",
               f"| ss policy on ss | {tr['ss_on_ss']['mean_return']:.1f} |",
-              f"| ss policy on fs-cs, zero-shot | {tr['ss_on_fscs']['mean_return']:.1f} |",
-              f"| after {pretrained.manifest(TRANSFER)['env_steps']:,} more steps on fs-cs (shipped {TRANSFER}) | "
-              f"{tr['transfer_on_fscs']['mean_return']:.1f} |"]
+              f"| ss policy on fs-cs, zero-shot | {tr['ss_on_fscs']['mean_return']:.1f} |"]
+        after = tr.get("transfer_on_fscs")
+        if after:
+            L.append(f"| after {pretrained.manifest(TRANSFER)['env_steps']:,} more steps on fs-cs (shipped "
+                     f"{TRANSFER}) | {after['mean_return']:.1f} |")
         pre, own = tr["ss_on_fscs"], tr["ss_on_ss"]
         v = separated(own["mean_return"], own["return_std"], own["episodes"], pre["mean_return"], pre["return_std"],
                       pre["episodes"])
         holds = "yes" if pre["mean_return"] > 0 and v == "greater" else UNDECIDED if v == "undecided" else "no"
         claims.append(("transfer ss -> fs-cs starts well above zero, below ss on ss",
-                       f"{pre['mean_return']:.1f} vs {own['mean_return']:.1f}; after training "
-                       f"{tr['transfer_on_fscs']['mean_return']:.1f}", SHIPPED, holds))
+                       f"{pre['mean_return']:.1f} vs {own['mean_return']:.1f}" +
+                       (f"; after training {after['mean_return']:.1f}" if after else ""), SHIPPED, holds))
     gp, gg = R.get("goal_policy_mujoco"), R.get("goal_gait_mujoco")
     L += ["", "## 4. Skate to goal on the full run's held-out terrains (evaluated now)", ""]
     if gp and gg:
@@ -183,8 +221,10 @@ def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
               f"{gg['fell_rate']:.2f} |"]
         v = proportions_differ(gp["successes"], gp["episodes"], gg["successes"], gg["episodes"])
         claims.append(("skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)",
-                       f"{gp['successes']} vs {gg['successes']} of {gp['episodes']}", f"{SHIPPED} (gait: run now)",
-                       {"greater": "yes", "smaller": "no"}.get(v, UNDECIDED)))
+                       f"{gp['successes']} vs {gg['successes']} of {gp['episodes']}" + _steps_note(GOAL),
+                       f"{SHIPPED} (gait: run now)", {"greater": "yes", "smaller": "no"}.get(v, UNDECIDED)))
+    else:
+        claims.append(not_measured("skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)", GOAL))
     gb = R.get("goal_policy_pybullet")
     if gp and gb:
         n = gb["episodes"]
@@ -193,10 +233,12 @@ def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
                  f"{home}/{n}) | {gb['fell_rate']:.2f} |")
         loss = 100 * (home - gb["successes"]) / n
         se = 100 * math.sqrt(max(home / n * (1 - home / n), 1 / n) / n) * math.sqrt(2)
-        verdict = "yes" if loss + 2 * se <= 15 else "no" if loss - 2 * se > 15 else UNDECIDED
-        claims.append(("project goal: the goal policy loses <= 15 success points in the other engine",
-                       f"MuJoCo-trained, first {n} held-out terrains: {home} in MuJoCo, {gb['successes']} in "
-                       f"PyBullet ({loss:+.0f} points, +- {2 * se:.0f})", SHIPPED, verdict))
+        verdict = ("yes" if loss + Z * se <= 15 else "no" if loss - Z * se > 15 else UNDECIDED) \
+            if n >= MIN_EPISODES_FOR_COUNTS else UNDECIDED
+        claims.append((ENGINE_CLAIM, f"MuJoCo-trained, first {n} held-out terrains: {home} in MuJoCo, "
+                       f"{gb['successes']} in PyBullet ({loss:+.0f} points, +- {Z * se:.0f})", SHIPPED, verdict))
+    elif not shipped(GOAL):
+        claims.append(not_measured(ENGINE_CLAIM, GOAL))
     rows = (R.get("amplitude_mujoco") or {}).get("rows", []) + (R.get("amplitude_pybullet") or {}).get("rows", [])
     L += ["", "## 5. ss policy on ss and on fs-cs over terrain amplitude (shipped policy, evaluated now)", ""]
     if rows:
@@ -207,7 +249,9 @@ def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
     L += ["", "## The paper's claims, measured here", "", "| paper's claim | measured here | source | holds? |",
           "| --- | --- | --- | --- |"]
     L += [f"| {c} | {m} | {s} | {h} |" for c, m, s, h in claims]
-    L += ["", f"Judged {UNDECIDED!r} where the difference lies inside two standard errors of the episodes; "
+    L += ["", f"Each claim is directional and judged at 95 % one-sided ({Z} standard errors of the episodes); "
+          f"{UNDECIDED!r} where the difference lies inside that, or a success count has fewer than "
+          f"{MIN_EPISODES_FOR_COUNTS} episodes; "
           "`skatesim reproduce --out DIR` (full size) trains everything anew."]
     path = out / "report.md"
     path.write_text("\n".join(L) + "\n")
