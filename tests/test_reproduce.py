@@ -28,7 +28,7 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     report = (out / "report.md").read_text()
     for fig in ("straight_return_vs_steps.png", "straight_length_vs_steps.png", "straight_return_vs_wallclock.png",
                 "goal_end_positions.png", "skates_policy_vs_gait.png", "crossengine_matrix.png",
-                "mismatch_sweep.png"):
+                "mismatch_sweep.png", "amplitude_sweep.png"):
         assert f"]({fig})" in report
         assert (out / fig).stat().st_size > 5_000
     assert "The paper's claims, measured here" in report
@@ -37,6 +37,11 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     assert len(results.rows("heldout")) == 4  # 2 goal policies x 2 engines on part 3's terrains
     assert all(r.metrics["episodes"] == 2 for r in results.rows("heldout"))
     assert len(results.rows("sweep")) == 32  # 4 policies x 2 engines x (2 frictions + 2 amplitudes)
+    # part 6: the ss policy on ss and on fs-cs x 2 engines x 2 amplitudes, and its claims row
+    assert sorted({(r.evaluated_on, r.metrics["system"]) for r in results.rows("amplitude")}) == [
+        ("mujoco", "fs-cs"), ("mujoco", "ss"), ("pybullet", "fs-cs"), ("pybullet", "ss")]
+    assert len(results.rows("amplitude")) == 8
+    assert "| ss policy stalls on steep terrain" in report
     assert "held-out terrains" in report
     goal_row = next(r for r in report.splitlines() if r.startswith("| policy reaches the goal in >= 85"))
     det = json.loads((out / "parts" / "goal.json").read_text())["policy_deterministic"]["successes"]
