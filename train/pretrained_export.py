@@ -26,7 +26,7 @@ from skatesim.train.runner import atomic_write_bytes, checkpoint_meta, latest_ch
 CHECK_TERRAINS = {"count": 10, "seed": 10_000, "amplitude": (0.0, 0.2), "friction": (0.5, 1.0)}
 STRAIGHT_EPISODES = 4
 SPEED_TOLERANCE = 0.10  # relative
-GOAL_TOLERANCE = 1  # successes of 10 the policy may lose
+GOAL_TOLERANCE = 1  # successes of 10 the count may move
 
 REGENERATE = ("skatesim reproduce --out runs/full (full size), then "
               "skatesim pretrained export --run RUN_DIR --name NAME --commit SHA for each shipped policy")
@@ -44,7 +44,7 @@ class MetricSpec:
     terrains: bool = False  # on CHECK_TERRAINS (one episode per terrain)
     overrides: tuple = ()  # EnvConfig overrides as (field, value) pairs, e.g. zero-shot on fs-cs
     relative_tolerance: float | None = None
-    may_lose: int | None = None  # absolute, for counts
+    absolute_tolerance: float | None = None  # for counts
 
     def to_dict(self) -> dict:
         return {k: (list(map(list, v)) if k == "overrides" else v) for k, v in self.__dict__.items()}
@@ -55,18 +55,18 @@ class MetricSpec:
 
     def tolerance_text(self) -> str:
         return (f"within {100 * self.relative_tolerance:.0f} %" if self.relative_tolerance is not None
-                else f"at most {self.may_lose} below")
+                else f"within {self.absolute_tolerance:g}")
 
     def holds(self, shipped: float, now: float) -> bool:
-        if self.relative_tolerance is not None:
-            return abs(now - shipped) <= self.relative_tolerance * abs(shipped)
-        return now >= shipped - self.may_lose
+        """Both ways: a change that makes a policy better also means the physics it was trained in moved."""
+        tol = self.relative_tolerance * abs(shipped) if self.relative_tolerance is not None else self.absolute_tolerance
+        return abs(now - shipped) <= tol
 
 
 def metric_specs(task: str, backend: str) -> list[MetricSpec]:
     """What a shipped policy of ``task`` trained in ``backend`` is checked on."""
     if task == "skate-to-goal":
-        return [MetricSpec("successes", backend, CHECK_TERRAINS["count"], terrains=True, may_lose=GOAL_TOLERANCE)]
+        return [MetricSpec("successes", backend, CHECK_TERRAINS["count"], terrains=True, absolute_tolerance=GOAL_TOLERANCE)]
     return [MetricSpec("mean_forward_speed_mps", backend, STRAIGHT_EPISODES, relative_tolerance=SPEED_TOLERANCE)]
 
 

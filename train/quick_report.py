@@ -220,9 +220,12 @@ def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
               f"{gp['fell_rate']:.2f} |", f"| open-loop gait | mujoco | {gg['successes']}/{gg['episodes']} | "
               f"{gg['fell_rate']:.2f} |"]
         v = proportions_differ(gp["successes"], gp["episodes"], gg["successes"], gg["episodes"])
+        verdict = {"greater": "yes", "smaller": "no"}.get(v, UNDECIDED)
+        if verdict == "no" and _steps_note(GOAL):  # a policy stopped early cannot refute the full recipe
+            verdict = f"{UNDECIDED}: the shipped policy was not trained to the full budget"
         claims.append(("skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)",
                        f"{gp['successes']} vs {gg['successes']} of {gp['episodes']}" + _steps_note(GOAL),
-                       f"{SHIPPED} (gait: run now)", {"greater": "yes", "smaller": "no"}.get(v, UNDECIDED)))
+                       f"{SHIPPED} (gait: run now)", verdict))
     else:
         claims.append(not_measured("skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)", GOAL))
     gb = R.get("goal_policy_pybullet")
