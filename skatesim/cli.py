@@ -42,8 +42,12 @@ def _train(args) -> int:
         if args.terrain_amplitude is not None:
             overrides["terrain_amplitude"] = args.terrain_amplitude
         env = EnvConfig.for_task(args.task, **overrides)
-        cfg = TrainConfig(env=env, total_steps=args.steps, seed=args.seed, init_from=args.init_from,
+        cfg = TrainConfig(env=env, total_steps=args.steps or 100_000, seed=args.seed, init_from=args.init_from,
                           save_interval=args.save_interval)
+        if args.recipe:
+            from skatesim.train.recipes import apply_recipe
+
+            cfg = apply_recipe(cfg, args.recipe, steps_given=args.steps is not None)
         summary = train(cfg, args.out, quiet=args.quiet)
     print(json.dumps(summary))
     return 0
@@ -136,7 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--task", choices=("skate-straight", "skate-to-goal"), default="skate-straight")
     t.add_argument("--system", choices=SYSTEMS, default="ss")
     t.add_argument("--backend", choices=BACKENDS, default="mujoco")
-    t.add_argument("--steps", type=_positive_int, default=100_000, help="env steps in total")
+    t.add_argument("--steps", type=_positive_int, default=None, help="env steps in total (default 100000, or "
+                   "the recipe's)")
+    t.add_argument("--recipe", default=None, help="a named variant of the paper's recipe (train/recipes.py): "
+                   "paper, no-obs-norm, wide, long, wide-long, amplitude-range")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--num-envs", type=_positive_int, default=64)
     t.add_argument("--ik", choices=("function", "table", "cache"), default="table", help="IK mode (fs-cs)")

@@ -1,0 +1,31 @@
+"""Named recipes change only the fields they name (issue 18: variants as configs, not forks)."""
+
+import pytest
+
+from skatesim.train.config import TrainConfig
+from skatesim.train.recipes import RECIPES, recipe_config
+
+
+def _flat(cfg: TrainConfig) -> dict:
+    d = cfg.to_dict()
+    return {**{f"env.{k}": v for k, v in d.pop("env").items()}, **{f"ppo.{k}": v for k, v in d.pop("ppo").items()}, **d}
+
+
+@pytest.mark.parametrize("name", sorted(RECIPES))
+def test_a_recipe_differs_from_the_paper_only_where_it_says(name):
+    paper, variant = _flat(recipe_config("paper")), _flat(recipe_config(name))
+    r = RECIPES[name]
+    named = {f"ppo.{k}" for k in r.ppo} | {f"env.{k}" for k in r.env} | ({"total_steps"} if r.total_steps else set())
+    assert {k for k in paper if paper[k] != variant[k]} == named
+
+
+def test_train_recipe_flag_applies_it_and_bad_names_are_one_line(tmp_path, capsys):
+    from skatesim.cli import main
+    from skatesim.train.runner import read_config
+
+    out = tmp_path / "wide"
+    assert main(["train", "--recipe", "wide", "--steps", "64", "--num-envs", "4", "--quiet", "--out", str(out)]) == 0
+    assert read_config(out / "config.yaml").ppo.hidden_dims == (256, 256)
+    with pytest.raises(SystemExit) as e:
+        main(["train", "--recipe", "nope", "--out", str(tmp_path / "x")])
+    assert e.value.code == 2 and "unknown recipe 'nope'" in capsys.readouterr().err
