@@ -132,8 +132,10 @@ def test_export_ships_a_finished_run_whose_figures_check(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 def test_the_wheel_contains_the_shipped_policies(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w",
-                    str(tmp_path), str(ROOT)], check=True, capture_output=True, cwd=tmp_path)
+    # an ordinary `pip wheel . --no-deps` (isolated build: this venv's setuptools 65 has no bdist_wheel)
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(ROOT)],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
     [wheel] = tmp_path.glob("skatesim-*.whl")
     inside = set(zipfile.ZipFile(wheel).namelist())
     assert pretrained.names()
