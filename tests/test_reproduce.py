@@ -113,7 +113,9 @@ def test_goal_claims_are_judged_against_the_thresholds_in_the_claims_table():
     from skatesim.train.claims import CLAIMS, judge_claims
     from skatesim.train.evidence import Evidence
 
-    parts = {p: 60.0 for p in ("straight", "transfer", "goal", "skates", "engines")}
+    from skatesim.train.evidence import PARTS
+
+    parts = {p: 60.0 for p in PARTS}  # every part, the amplitude sweep (part 6) included
 
     def goals(successes, timings, claims=CLAIMS):
         ev = Evidence(goal_counts=(successes, 23, 100), engine_loss={"mujoco -> pybullet": 15.0}, timings=timings)
