@@ -140,7 +140,7 @@ def _train(args) -> int:
     flags = args.given & set(TRAIN_FIELDS)
     if args.resume:
         refused = sorted((flags - RESUMABLE) | ({"config"} if args.config else set()) | (
-            {"set"} if args.set else set()))
+            {"set"} if args.set else set()) | ({"recipe"} if args.recipe else set()))
         if refused:
             raise CliError(f"--resume continues the run in --out as its config.yaml says; "
                            f"{', '.join(_flag(d) for d in refused)} cannot change it (only --steps and "
@@ -165,6 +165,15 @@ def _train(args) -> int:
             flags |= set(TRAIN_FIELDS) - {"task", "terrain_amplitude"}
             if args.terrain_amplitude is not None:
                 flags.add("terrain_amplitude")
+            if args.recipe and "steps" not in args.given:
+                flags.discard("steps")  # the recipe's own budget
+        if args.recipe:  # before the flags and --set, which apply on top of it
+            from skatesim.train.recipes import apply_recipe
+
+            try:
+                base = apply_recipe(base, args.recipe, steps_given=False)
+            except ValueError as e:
+                raise CliError(str(e)) from None
         cfg = _with_flags(base, args, flags)
         if cfg.env.device is not None and cfg.env.backend != "warp":
             raise CliError(f"--device {cfg.env.device} is for --backend warp (got --backend {cfg.env.backend})")
@@ -379,7 +388,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--system", choices=SYSTEMS, default="ss")
     t.add_argument("--backend", choices=BACKENDS, default="mujoco")
     t.add_argument("--steps", type=_positive_int, default=100_000,
-                   help="env steps in total (rounded up to whole iterations; with --resume: extend the run to this)")
+                   help="env steps in total (rounded up to whole iterations; with --resume: extend the run to this; with --recipe: the recipe's budget unless given)")
+    t.add_argument("--recipe", default=None, help="a named variant of the paper's recipe (train/recipes.py): "
+                   "paper, no-obs-norm, wide, long, wide-long, amplitude-range")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--num-envs", type=_positive_int, default=64)
     t.add_argument("--ik", choices=IK_MODES, default="table", help="IK mode (fs-cs)")
@@ -479,6 +490,10 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--address", help="a running Ray cluster (default: RAY_ADDRESS, else Ray started here)")
     w.add_argument("--out", required=True, metavar="DIR")
     w.set_defaults(func=_sweep)
+
+    from skatesim.pretrained.cli import add_pretrained_commands
+
+    add_pretrained_commands(sub)
 
     try:
         from skatesim.terrain.cli import add_terrain_commands

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
+from skatesim.train.amplitude import CLAIM as AMPLITUDE_CLAIM
 from skatesim.train.evidence import PARTS, Evidence
 
 MAIN_GROUPS = ("ss", "fs-cs (table)", "fs-js")
@@ -64,6 +65,12 @@ def _policy_beats_gait(ev: Evidence, t):
         return "pending", ""
     ps, gs, n = ev.goal_counts
     return f"{ps} vs {gs} of {n}", yes(ps > gs)
+
+
+def _ss_stalls_fscs_climbs(ev: Evidence, t):
+    from skatesim.train.amplitude import amplitude_claim
+
+    return amplitude_claim(ev.amplitude) if ev.amplitude else None
 
 
 def _goal_success_rate(ev: Evidence, t):
@@ -122,6 +129,7 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("paper", "IK table overhead small, live IK large", None, _table_ik_cheap),
     Claim("paper", "transfer ss -> fs-cs starts well above zero, below ss on ss", None, _transfer_starts_above_zero),
     Claim("paper", "skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)", None, _policy_beats_gait),
+    Claim("paper", AMPLITUDE_CLAIM, None, _ss_stalls_fscs_climbs),
     Claim("goals", "policy reaches the goal in >= {t:g} of 100 (stochastic, as the paper), gait far below", 85,
           _goal_success_rate),
     Claim("goals", "ss and fs-cs returns >= {t:g}x fs-js at the end", 3, _cartesian_return_ratio),

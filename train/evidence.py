@@ -9,7 +9,7 @@ import numpy as np
 from skatesim.envs.config import EnvConfig
 from skatesim.train.results import GOAL_CONTROLLERS, Results, typed
 
-PARTS = ("straight", "transfer", "goal", "skates", "engines")
+PARTS = ("straight", "transfer", "goal", "skates", "engines", "amplitude")
 
 
 def training_groups(results: Results) -> dict[str, list[dict]]:
@@ -106,6 +106,7 @@ class Evidence:
     engine_loss: dict[str, float] | None = None  # None: part 5 pending
     timings: dict = field(default_factory=dict)  # seconds per finished part
     episode_length: int = 1000
+    amplitude: list = field(default_factory=list)  # part 6's rows (amplitude.amplitude_sweep); empty: pending
 
     @classmethod
     def from_results(cls, results: Results) -> "Evidence":
@@ -121,7 +122,8 @@ class Evidence:
                    goal_counts=counts, goal_deterministic_successes=det["successes"] if det else None,
                    engine_loss=engine_success_loss(results, results.config["backends"])
                    if results.has("matrix") else None,
-                   timings=results.timings, episode_length=results.config["episode_length"])
+                   timings=results.timings, episode_length=results.config["episode_length"],
+                   amplitude=[r.metrics for r in results.rows("amplitude")])
 
     def final(self, group: str, field_name: str) -> float:
         """A group's final figure, NaN when the group did not run."""

@@ -39,7 +39,8 @@ def write_report(out) -> Path:
                 ("## 2. Transfer ss -> fs-cs (Fig. 2's pink line)", "transfer", _section_transfer),
                 ("## 3. Skate to goal under uncertainty (Fig. 5)", "goal", _section_goal),
                 ("## 4. Learned policy beside the open-loop gait (Fig. 6)", "skates", _section_skates),
-                ("## 5. Cross-engine matrix and mismatch sweep", "matrix", _section_engines))
+                ("## 5. Cross-engine matrix and mismatch sweep", "matrix", _section_engines),
+                ("## 6. The ss policy on ss and on fs-cs over terrain amplitude", "amplitude", _section_amplitude))
     for title, kind, section in sections:
         L += ["", title, ""]
         if res.has(kind):
@@ -131,3 +132,12 @@ def _section_engines(L, res: Results, out: Path) -> None:
     L += [f"| {r.policy}_{r.trained_on} | {r.evaluated_on} | {r.knob} | {r.value} | "
           f"{r.metrics['mean_forward_speed_mps']:.2f} | {fmt(r.metrics.get('success_rate'))} |" for r in res.rows("sweep")]
 
+
+
+def _section_amplitude(L, res: Results, out: Path) -> None:
+    from skatesim.train.amplitude import amplitude_table, plot_amplitude_sweep
+
+    rows = [r.metrics for r in res.rows("amplitude")]
+    fig = plot_amplitude_sweep(rows, Path(out) / "amplitude_sweep.png").name
+    L += [f"![{fig}]({fig})", "", "The ss skate-straight policy of part 1 (first seed), deterministic, on ss and "
+          "on fs-cs through the IK table without further training:", ""] + amplitude_table(rows)

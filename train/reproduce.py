@@ -311,6 +311,17 @@ def _curve(run_dir) -> dict[str, list[float]]:
     return {k: [num(r[k]) for r in rows] for k in ("env_steps", "wall_clock_s", "mean_return", "mean_length")}
 
 
+def part_amplitude(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
+    """The ss skate-straight policy (part 1, first seed) on ss and on fs-cs (zero-shot, IK)
+    over the amplitude sweep, forward speed per amplitude in every engine (issue 17.4)."""
+    from skatesim.train.amplitude import amplitude_sweep
+
+    run = straight["runs"][f"ss_s{rc.seeds[0]}"]["run_dir"]
+    _say(f"amplitude: ss policy on ss and fs-cs over amplitudes {rc.sweep_amplitudes}, {rc.backends}")
+    return {"policy": f"ss_s{rc.seeds[0]}", "rows": amplitude_sweep(run, rc.sweep_amplitudes, rc.backends,
+                                                                    rc.sweep_episodes, workers=rc.workers)}
+
+
 def part_records(rc: ReproduceConfig, results: dict) -> list[Record]:
     """The typed records of every finished part (what the results file holds)."""
     recs = []
@@ -330,6 +341,10 @@ def part_records(rc: ReproduceConfig, results: dict) -> list[Record]:
         recs.append(Record("skates", f"fs-cs-table_s{rc.seeds[0]}", STRAIGHT_BACKEND, STRAIGHT_BACKEND,
                            metrics=results["skates"]))
     recs += [Record.from_dict(r) for r in results.get("engines", {}).get("records", [])]
+    amp = results.get("amplitude")
+    if amp:  # one row per engine x system x amplitude; the system the ss policy ran on is in metrics
+        recs += [Record("amplitude", amp["policy"], STRAIGHT_BACKEND, r["backend"], "amplitude", r["amplitude"],
+                        metrics=r) for r in amp["rows"]]
     return recs
 
 
@@ -348,6 +363,8 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
         rc = replace(rc, jobs=jobs)
     out = Path(out)
     with hold_run_dir(out, "reproduction directory"):
+        if preset == "quick":  # its own pipeline: live ss training and the shipped policies evaluated now
+            return _reproduce_quick(out, report_only)
         return _reproduce_held(out, rc, report_only, address)
 
 
@@ -365,7 +382,8 @@ def _reproduce_held(out: Path, rc: ReproduceConfig, report_only: bool, address: 
              ("transfer", lambda: part_transfer(out, rc, results["straight"], runner)),
              ("goal", lambda: part_goal(out, rc, runner)),
              ("skates", lambda: part_skates(out, rc, results["straight"])),
-             ("engines", lambda: part_engines(out, rc, results["straight"], results["goal"], runner))]
+             ("engines", lambda: part_engines(out, rc, results["straight"], results["goal"], runner)),
+             ("amplitude", lambda: part_amplitude(out, rc, results["straight"]))]
     with runner:  # Ray starts with the first unit: --report-only starts nothing
         for part, fn in steps:
             done = _done(out, part)
@@ -388,5 +406,22 @@ def _reproduce_held(out: Path, rc: ReproduceConfig, report_only: bool, address: 
     from skatesim.train.report import write_report
 
     path = write_report(out)
+    _say(f"report written: {path}")
+    return path
+
+
+def _reproduce_quick(out: Path, report_only: bool) -> Path:
+    """`reproduce --quick` (train/quick.py): trains ss live, evaluates the shipped policies now."""
+    from skatesim.train.quick import QuickConfig, run_quick
+    from skatesim.train.quick_report import write_quick_report
+
+    qc = QuickConfig()
+    prev = out / "reproduce_config.json"
+    if prev.is_file() and json.loads(prev.read_text())["name"] != "quick":
+        raise ValueError(f"'{out}' holds a '{json.loads(prev.read_text())['name']}' reproduction; "
+                         f"use another --out for 'quick'")
+    atomic_write_bytes(prev, json.dumps({"name": "quick", **asdict(qc)}, indent=1).encode())
+    results, walls = run_quick(out, qc, report_only=report_only)
+    path = write_quick_report(out, qc, results, walls)
     _say(f"report written: {path}")
     return path

@@ -76,7 +76,14 @@ def seed_everything(seed: int) -> None:
 def load_checkpoint(path) -> dict:
     """A skatesim checkpoint, loaded as plain data only (``weights_only=True``:
     a pickled object is refused, never run) and checked: its structure, and
-    that every network tensor is finite."""
+    that every network tensor is finite. ``pretrained:NAME`` is a policy shipped
+    in the package."""
+    from skatesim import pretrained
+
+    if pretrained.is_spec(path):
+        ckpt = pretrained.checkpoint_dict(str(path))
+        _check_structure(Path(str(path)), ckpt)
+        return ckpt
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint '{path}' does not exist")
@@ -133,7 +140,12 @@ def check_compatible(meta: dict, num_obs: int, num_actions: int, what: str = "th
 
 
 def checkpoint_path(path) -> Path:
-    """A checkpoint file, a run directory or its ``checkpoints/`` folder (the latest checkpoint)."""
+    """A checkpoint file, a run directory or its ``checkpoints/`` folder (the latest
+    checkpoint), or ``pretrained:NAME`` (a policy shipped in the package)."""
+    from skatesim import pretrained
+
+    if pretrained.is_spec(path):
+        return Path(pretrained.PREFIX + pretrained.folder(str(path)).name)
     p = Path(path)
     if p.is_dir():
         # RUN/checkpoints holds latest.json itself: its run is the parent
