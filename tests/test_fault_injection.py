@@ -119,7 +119,9 @@ def test_reproduce_smoke_killed_ten_times_ends_with_the_uninterrupted_results(tm
         while proc.poll() is None and time.time() < deadline and not (
                 holds.is_file() and holds.read_text().strip() == str(proc.pid)):
             time.sleep(0.05)
-        time.sleep(float(rng.uniform(0.0, 0.12)) * total)
+        # up to 6 % of the uninterrupted time per attempt: ten attempts must not finish the
+        # job even when the machine is faster than while the reference ran (12 % did once)
+        time.sleep(float(rng.uniform(0.0, 0.06)) * total)
         assert proc.poll() is None, "reproduce finished before the kill"
         proc.send_signal(signal.SIGKILL)
         proc.wait()
