@@ -475,7 +475,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--address", help="a running Ray cluster (default: RAY_ADDRESS, else Ray started here)")
     r.add_argument("--out", required=True, metavar="DIR")
 
-    w = sub.add_parser("sweep", help="evaluate checkpoints x engines x knob values on Ray: CSV, JSON, heat map")
+    w = sub.add_parser("sweep", help="evaluate checkpoints x engines x knob values on Ray: CSV, JSON, heat map",
+                       description="Evaluate checkpoints x engines x knob values on Ray: CSV, JSON, heat map.")
     w.add_argument("--checkpoints", nargs="+", required=True, help="model_*.pt files or run directories")
     w.add_argument("--engines", nargs="+", choices=BACKENDS, default=list(BACKENDS))
     w.add_argument("--friction", nargs="+", type=float, metavar="MU", help="ground friction values")

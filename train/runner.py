@@ -90,9 +90,16 @@ def load_checkpoint(path) -> dict:
     try:
         ckpt = torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        # torch words every failure "Weights only load failed"; its detail line says which:
+        # a GLOBAL (a class or function to call) is an object refused unloaded, anything
+        # else is bytes that are no checkpoint at all
+        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+        detail = next((ln for ln in lines if "GLOBAL" in ln), None)
+        if detail is None:
+            why = next((ln for ln in lines if "operand" in ln.lower()), lines[0] if lines else type(e).__name__)
+            raise CheckpointError(f"checkpoint '{path}' cannot be read (not a checkpoint: {why})") from None
         raise CheckpointError(f"checkpoint '{path}' holds more than plain data (tensors, numbers, strings) "
-                              f"and is refused unloaded: {first}") from None
+                              f"and is refused unloaded: {detail}") from None
     except Exception as e:  # noqa: BLE001 - a truncated or foreign file, whatever torch raises
         raise CheckpointError(f"checkpoint '{path}' cannot be read ({type(e).__name__}: {e})") from None
     _check_structure(path, ckpt)

@@ -49,15 +49,19 @@ def _export(args) -> int:
 
 def add_pretrained_commands(sub) -> None:
     """Add `pretrained {list,check,export}` to the skatesim parser's subcommands."""
-    p = sub.add_parser("pretrained", help="policies shipped in the package (pretrained:NAME)")
+    p = sub.add_parser("pretrained", help="policies shipped in the package (pretrained:NAME)",
+                       description='Policies shipped in the package (pretrained:NAME).')
     ps = p.add_subparsers(dest="pretrained_command", required=True)
-    ls = ps.add_parser("list", help="the shipped policies, their training and their figures")
+    ls = ps.add_parser("list", help="the shipped policies, their training and their figures",
+                       description='The shipped policies, their training and their figures.')
     ls.add_argument("--json", action="store_true")
     ls.set_defaults(func=_list)
-    ck = ps.add_parser("check", help="measure each manifest figure again now (what tests/test_pretrained.py does)")
+    ck = ps.add_parser("check", help="measure each manifest figure again now (what tests/test_pretrained.py does)",
+                       description='Measure each manifest figure again now (what tests/test_pretrained.py does).')
     ck.add_argument("names", nargs="*", metavar="NAME", help="default: all")
     ck.set_defaults(func=_check)
-    ex = ps.add_parser("export", help="ship a finished run's final policy as skatesim/pretrained/NAME")
+    ex = ps.add_parser("export", help="ship a finished run's final policy as skatesim/pretrained/NAME",
+                       description="Ship a finished run's final policy as skatesim/pretrained/NAME.")
     ex.add_argument("--run", required=True, metavar="RUN_DIR")
     ex.add_argument("--name", required=True, help="<task>_<system>_<engine>_<recipe>, e.g. goal_fs-cs_mujoco_paper")
     ex.add_argument("--commit", help="the commit the run was trained at (default: this checkout's HEAD)")
