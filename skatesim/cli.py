@@ -371,6 +371,7 @@ def _command(sub, name: str, summary: str, func) -> argparse.ArgumentParser:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``skatesim`` argument parser: every subcommand with its options and defaults."""
     p = argparse.ArgumentParser(prog="skatesim", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter, allow_abbrev=False)
     p.add_argument("--version", action="version", version=f"skatesim {__version__}")

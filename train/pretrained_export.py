@@ -47,13 +47,16 @@ class MetricSpec:
     absolute_tolerance: float | None = None  # for counts
 
     def to_dict(self) -> dict:
+        """The spec as plain JSON data (for the manifest)."""
         return {k: (list(map(list, v)) if k == "overrides" else v) for k, v in self.__dict__.items()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "MetricSpec":
+        """The spec a manifest holds (see :meth:`to_dict`)."""
         return cls(**{**d, "overrides": tuple(tuple(p) for p in d.get("overrides", ()))})
 
     def tolerance_text(self) -> str:
+        """How far the figure may move, in words (for messages and the manifest)."""
         return (f"within {100 * self.relative_tolerance:.0f} %" if self.relative_tolerance is not None
                 else f"within {self.absolute_tolerance:g}")
 
@@ -180,6 +183,7 @@ class CheckResult:
     command: str
 
     def message(self) -> str:
+        """One line saying what moved, by how much, how it was measured and how to regenerate."""
         return (f"shipped policy '{self.name}': {self.key} = {self.now:.4g} now, {self.shipped:.4g} in its manifest "
                 f"(must be {self.tolerance}; measured by: {self.command}). If the physics or env changed on "
                 f"purpose, regenerate the shipped policies: {REGENERATE}")

@@ -200,6 +200,7 @@ def _read_curve(path: Path) -> dict:
 # the task list: (name, function, extra args, rough cost in seconds on one core for ordering,
 # the shipped policies it needs)
 def tasks() -> list[tuple[str, object, tuple, float, tuple[str, ...]]]:
+    """The quick reproduction's tasks: (name, function, args, expected seconds, shipped policies needed)."""
     return [("ss_live", task_ss_live, (), 240, (SS,)), ("goal_policy_mujoco", task_goal_policy, ("mujoco",), 160, (GOAL,)),
             ("goal_policy_pybullet", task_goal_policy, ("pybullet",), 130, (GOAL,)),
             ("goal_gait_mujoco", task_goal_gait, (), 120, (GOAL,)),

@@ -69,10 +69,12 @@ class ReproduceConfig:
 
     @property
     def workers(self) -> int:
+        """Worker processes for PyBullet batches (default: one per core)."""
         return int(self.pybullet_workers or os.cpu_count() or 1)
 
     @classmethod
     def preset(cls, name: str) -> "ReproduceConfig":
+        """The named sizes: "full" (the paper's), "quick" or "smoke"."""
         if name == "full":
             return cls()
         if name == "quick":

@@ -66,6 +66,7 @@ def curve_path(name: str) -> Path:
 
 
 def sha256_text(text: str) -> str:
+    """Hex sha256 of ``text`` (UTF-8)."""
     return hashlib.sha256(text.encode()).hexdigest()
 
 
