@@ -196,7 +196,13 @@ def unpack_dir(data: bytes, directory) -> None:
     tmp = directory.with_name(f".{directory.name}.tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
-        tar.extractall(tmp, filter="data")
+        if hasattr(tarfile, "data_filter"):  # Python >= 3.11.4 (Debian 12's 3.11.2 has no filters)
+            tar.extractall(tmp, filter="data")
+        else:  # the same refusal by hand: no absolute paths, no "..", no links
+            for m in tar.getmembers():
+                if m.name.startswith("/") or ".." in Path(m.name).parts or m.issym() or m.islnk():
+                    raise ValueError(f"packed run directory holds an unsafe member '{m.name}'")
+            tar.extractall(tmp)
     old = directory.with_name(f".{directory.name}.old{os.getpid()}")
     if directory.exists():
         os.replace(directory, old)
