@@ -14,10 +14,11 @@ from skatesim import pretrained
 
 ROOT = Path(__file__).resolve().parents[1]
 # shipped now: the ss policy (the live training's reference, zero-shot on fs-cs, the amplitude
-# sweep) and the transfer; the full reproduction's other final policies are to follow
-SHIPPED_NOW = ("straight_ss_mujoco_paper", "transfer_ss-to-fs-cs_mujoco_paper")
-PAPER_POLICIES = SHIPPED_NOW + ("goal_fs-cs_mujoco_paper", "straight_fs-cs_mujoco_paper",
-                                "straight_fs-js_mujoco_paper", "goal_fs-cs_pybullet_paper")
+# sweep), the transfer and the MuJoCo skate-to-goal policy; the full reproduction's other
+# final policies are to follow
+SHIPPED_NOW = ("straight_ss_mujoco_paper", "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper")
+PAPER_POLICIES = SHIPPED_NOW + ("straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper",
+                                "goal_fs-cs_pybullet_paper")
 SIZE_LIMIT_BYTES = 5_000_000
 
 
@@ -30,7 +31,7 @@ def test_the_package_ships_its_policies_under_5_mb():
     assert pretrained.total_size_bytes() < SIZE_LIMIT_BYTES
 
 
-@pytest.mark.xfail(strict=True, reason="the goal policies (MuJoCo, PyBullet), fs-cs and fs-js skate-straight not retrained "
+@pytest.mark.xfail(strict=True, reason="the PyBullet goal policy, fs-cs and fs-js skate-straight not retrained "
                    "yet (machine time ran out): train them as reproduce's full preset does and "
                    "`skatesim pretrained export` them")
 def test_the_package_ships_every_paper_policy():
