@@ -10,12 +10,12 @@ import math
 
 import numpy as np
 
-from skatesim.backends.base import make_backend
+from skatesim.backends.base import BACKENDS, make_backend
 from skatesim.description import Scene
 from skatesim.robots import load_robot
 from skatesim.robots.probes import free_ball, free_wheel, rolling_acceleration
 
-ENGINES = ("mujoco", "pybullet", "warp")
+ENGINES = BACKENDS  # every engine, MuJoCo C (the reference) first
 G = 9.81  # m/s^2, the scenes' default gravity
 # what each check must meet (the same bounds tests/test_reproduce.py asserts)
 FREE_FALL_MAX = 0.01

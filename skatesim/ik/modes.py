@@ -21,8 +21,8 @@ from skatesim.description import Robot
 from skatesim.ik.chain import SkateKinematics, _matvec, chain_kinematics
 from skatesim.ik.lattice import SkateBox, build_table, check_refs, flat_index, lattice_index
 from skatesim.ik.solver import IKResult, SkateIK
+from skatesim.systems import IK_MODES as MODES  # defined once, in systems
 
-MODES = ("function", "table", "cache")
 TABLE_FORMAT = 2  # bump when the solution definition changes (invalidates disk tables)
 STALE_CHECK_POINTS = 32  # lattice points per skate re-solved when a table is loaded from disk
 
