@@ -21,6 +21,7 @@ from skatesim.train.runner import load_checkpoint, write_config
 
 pytestmark = pytest.mark.slow
 KILLS = 10
+ITERATIONS = 40  # of the killed training run
 TIMING_KEYS = ("wall", "steps_per_s", "seconds", "timings")  # keys whose values are clock readings
 
 
@@ -59,13 +60,18 @@ def no_clock(x):
 
 def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
     cfg = TrainConfig(env=EnvConfig(num_envs=4, episode_length=20), ppo=PPOConfig(steps_per_update=64),
-                      total_steps=64 * 24, save_interval=1)  # --save-interval 1
+                      total_steps=64 * ITERATIONS, save_interval=1)  # --save-interval 1
     cfg_file = tmp_path / "config.yaml"
     write_config(cfg, cfg_file)
     ref = tmp_path / "uninterrupted"
     assert skatesim("train", "--config", cfg_file, "--quiet", "--out", ref,
                     stdout=subprocess.DEVNULL).wait(timeout=900) == 0
 
+    # one iteration's time on this machine, so that the kills land inside iterations (and not
+    # several iterations later) however fast the machine is: a fixed delay let a fast CI machine
+    # finish the run after 6 of the 10 kills
+    ref_rows = complete_rows(ref / "progress.csv")
+    iteration_s = (float(ref_rows[-1]["wall_clock_s"]) - float(ref_rows[0]["wall_clock_s"])) / (len(ref_rows) - 1)
     rng = np.random.default_rng(14)
     run = tmp_path / "killed"
     kills = 0
@@ -75,23 +81,24 @@ def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
         args = ("--resume",) if has_checkpoint else ("--config", cfg_file)
         proc = skatesim("train", *args, "--quiet", "--out", run, stdout=subprocess.DEVNULL,
                         stderr=subprocess.DEVNULL)
-        target = done + int(rng.integers(0, 3))  # kill once this many rows exist, plus up to 0.8 s
+        # kill once 0-2 more rows exist (0: while it starts up or resumes), then at a random
+        # point of the next iteration: at most 3 iterations an attempt, 30 of the run's 40
+        target = done + int(rng.integers(0, 3))
         deadline = time.time() + 300
         while len(complete_rows(run / "progress.csv")) < target and proc.poll() is None and time.time() < deadline:
-            time.sleep(0.05)
-        time.sleep(float(rng.uniform(0.0, 0.8)))
-        if proc.poll() is not None:  # finished before the kill: too few iterations for this seed
-            pytest.fail(f"the run finished after {kills} kills; give it more iterations")
+            time.sleep(0.005)
+        time.sleep(float(rng.uniform(0.0, 0.9)) * iteration_s)
+        assert proc.poll() is None, f"the run finished after {kills} kills"
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         kills += 1
         check_run_dir(run)
     assert skatesim("train", "--resume", "--quiet", "--out", run, stdout=subprocess.DEVNULL).wait(timeout=900) == 0
-    assert check_run_dir(run) == list(range(24))
+    assert check_run_dir(run) == list(range(ITERATIONS))
     assert not stray_temporaries(run)
     a, b = (complete_rows(r / "progress.csv") for r in (ref, run))
     assert no_clock(a) == no_clock(b)
-    ka, kb = (load_checkpoint(r / "checkpoints" / "model_23.pt") for r in (ref, run))
+    ka, kb = (load_checkpoint(r / "checkpoints" / f"model_{ITERATIONS - 1}.pt") for r in (ref, run))
     for name, t in ka["actor_state_dict"].items():
         assert torch.equal(t, kb["actor_state_dict"][name]), name
 
@@ -142,8 +149,13 @@ def test_7_reproduce_timings_count_the_attempt_a_kill_ended(tmp_path):
                     stderr=subprocess.DEVNULL, text=True)
     first = proc.stdout.readline()  # "[reproduce] straight: ..." once the part has started
     assert first.startswith("[reproduce]"), first
-    time.sleep(12.0)
+    t0 = time.perf_counter()
+    time.sleep(8.0)
+    assert proc.poll() is None, "the smoke reproduction finished before the kill"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    killed_after = time.perf_counter() - t0
     timings = json.loads((out / "parts" / "timings.json").read_text())
-    assert timings.get("straight", 0.0) >= 12.0 - 2.5, timings  # the 2 s heartbeat may lag
+    # whichever part the kill ended (a fast machine is past part 1 by then), the parts' times
+    # add up to the time the attempt ran: the 2 s heartbeat may lag, the gaps between parts are short
+    assert sum(timings.values()) >= killed_after - 2.5, timings
