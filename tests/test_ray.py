@@ -199,3 +199,18 @@ def test_terrain_set_cells_are_the_same_however_the_set_is_sliced(checkpoints, t
     sliced = run_cells(cells, {checkpoints[0]: checkpoints[0]}, runner, terrains, shard_size=1)
     assert whole == sliced and all(r.metrics["episodes"] == 2 for r in whole)
     assert whole[0].metrics != whole[1].metrics
+
+
+def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_path):
+    from skatesim.train.jobs import ENGINE_STEP_COST, Unit, submission_order
+    from skatesim.train.sweep import _plan
+
+    units = [Unit(f"u{k}", abs, (k,), cost=c) for k, c in enumerate([1.0, 5.0, 2.0, 5.0])]
+    assert submission_order(units) == [1, 3, 2, 0]  # ties keep their order
+    # a sweep's shards cost their episodes times their engine's step cost: PyBullet's go first
+    cells = grid([("p", "mujoco", "ck")], ["mujoco", "pybullet"], episodes=4)
+    ck = tmp_path / "ck.pt"
+    ck.write_bytes(b"weights")
+    _, planned, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {}, 16, None)
+    assert [u.cost for u in planned] == [4 * ENGINE_STEP_COST["mujoco"], 4 * ENGINE_STEP_COST["pybullet"]]
+    assert [planned[i].label.split(" on ")[1].split()[0] for i in submission_order(planned)] == ["pybullet", "mujoco"]

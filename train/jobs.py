@@ -39,6 +39,9 @@ class Unit:
     args: tuple = ()
     num_cpus: float = 1.0
     num_gpus: float = 0.0
+    # expected work, relative to the other units: Ray gets the costliest first, so that no
+    # node sits idle at the end while another finishes a long unit submitted last
+    cost: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,11 @@ class Outcome:
     error: str | None = None
 
 
+# one env step's cost per engine, relative to MuJoCo (benchmarks/bench_ray.py measures 0.60 ms
+# for MuJoCo and 1.53 ms for PyBullet per env step on one CPU): only the units' order uses it
+ENGINE_STEP_COST = {"mujoco": 1.0, "pybullet": 2.5, "warp": 1.0}
+
+
 def unit_resources(backend: str, threads: int = 1) -> dict:
     """What a unit stepping ``backend`` holds: MuJoCo its rollout threads, PyBullet one CPU, Warp a GPU."""
     if backend == "warp":
@@ -57,6 +65,11 @@ def unit_resources(backend: str, threads: int = 1) -> dict:
     if backend == "pybullet":
         return {"num_cpus": 1, "num_gpus": 0}
     return {"num_cpus": max(int(threads), 1), "num_gpus": 0}
+
+
+def submission_order(units: list[Unit]) -> list[int]:
+    """Indices of ``units``, costliest first (ties in the order given): the order Ray gets them."""
+    return sorted(range(len(units)), key=lambda i: -units[i].cost)
 
 
 def _error_text(e: BaseException) -> str:
@@ -131,7 +144,8 @@ class JobRunner:
 
     def run(self, units: list[Unit], on_result: Callable[[int, Outcome], None] | None = None,
             raise_errors: bool = True, progress: Callable[[int, float], str] | None = None) -> list[Outcome]:
-        """Every unit's outcome, in the order given. ``on_result(i, outcome)`` sees each as it
+        """Every unit's outcome, in the order given (on Ray, submitted costliest first).
+        ``on_result(i, outcome)`` sees each as it
         finishes (the driver writes results there); ``raise_errors`` raises the first error
         instead; progress (done / total, ETA) goes to stderr."""
         outcomes: list[Outcome | None] = [None] * len(units)
@@ -161,7 +175,8 @@ class JobRunner:
 
         self.start()
         refs = {}
-        for i, u in enumerate(units):
+        for i in submission_order(units):
+            u = units[i]
             # SPREAD: units are alike and independent, so fill every node rather than the local one first
             ref = self._remote.options(num_cpus=u.num_cpus, num_gpus=u.num_gpus, max_retries=RETRIES,
                                        retry_exceptions=False, scheduling_strategy="SPREAD",

@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from skatesim.train.config import TrainConfig
-from skatesim.train.jobs import JobRunner, Unit, pack_dir, unit_resources, unpack_dir
+from skatesim.train.jobs import ENGINE_STEP_COST, JobRunner, Unit, pack_dir, unit_resources, unpack_dir
 
 SCRATCH_ENV = "SKATESIM_SCRATCH"  # where units train (default: the worker's temporary directory)
 
@@ -78,7 +78,7 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
         threads = 1 if not runner.in_process else (os.cpu_count() or 1)
         res = unit_resources(env.backend, threads=env.num_threads or 1)
         units.append(Unit(f"train {run_dir.name}", train_unit, (run_dir.name, cfg_k, init, previous, threads),
-                          **res))
+                          cost=cfg.total_steps * ENGINE_STEP_COST.get(env.backend, 1.0), **res))
         index.append(k)
 
     def arrived(i, outcome):

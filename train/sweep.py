@@ -24,7 +24,7 @@ import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from skatesim.train.jobs import JobRunner, Outcome, Unit, unit_resources
+from skatesim.train.jobs import ENGINE_STEP_COST, JobRunner, Outcome, Unit, unit_resources
 from skatesim.train.results import Record
 
 
@@ -164,7 +164,7 @@ def _plan(cells, checkpoints, runner, terrain_sets, shard_size, done_dir):
             chunk = None if terrains is None else refs[(cell.terrains, a, b)]
             units.append(Unit(f"{cell.policy} on {cell.engine} {cell.knob or ''}={cell.value} [{a}:{b}]",
                               evaluate_shard, (cell, refs[cell.checkpoint], chunk, a, threads),
-                              **unit_resources(cell.engine)))
+                              cost=(b - a) * ENGINE_STEP_COST.get(cell.engine, 1.0), **unit_resources(cell.engine)))
             owner.append((c, k))
     return records, units, owner
 
