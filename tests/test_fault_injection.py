@@ -21,7 +21,7 @@ from skatesim.train.runner import load_checkpoint, write_config
 
 pytestmark = pytest.mark.slow
 KILLS = 10
-ITERATIONS = 40  # of the killed training run
+ITERATIONS = 48  # of the killed training run
 TIMING_KEYS = ("wall", "steps_per_s", "seconds", "timings")  # keys whose values are clock readings
 
 
@@ -82,7 +82,7 @@ def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
         proc = skatesim("train", *args, "--quiet", "--out", run, stdout=subprocess.DEVNULL,
                         stderr=subprocess.DEVNULL)
         # kill once 0-2 more rows exist (0: while it starts up or resumes), then at a random
-        # point of the next iteration: at most 3 iterations an attempt, 30 of the run's 40
+        # point of the next iteration: about 3 iterations an attempt at most, 30 of the run's 48
         target = done + int(rng.integers(0, 3))
         deadline = time.time() + 300
         while len(complete_rows(run / "progress.csv")) < target and proc.poll() is None and time.time() < deadline:
