@@ -271,20 +271,24 @@ def mass_table(robot, model: mujoco.MjModel, body_mass, body_inertia, body_iquat
 
 
 def batch_state(c: CompiledScene, qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray):
-    """The BatchState of N MuJoCo states (rows of qpos, qvel) and their accumulated sensordata."""
+    """The BatchState of N MuJoCo states (rows of qpos, qvel) and their accumulated
+    sensordata: numpy arrays, or torch tensors on their device (MJWarp's state seen
+    through ``wp.to_torch``)."""
+    from skatesim.arrays import array_namespace
     from skatesim.backends.base import BatchState
     from skatesim.rotations import rotate
 
+    xp = array_namespace(qpos)
     quat = qpos[:, 3:7]
     return BatchState(
-        base_pos=qpos[:, :3].copy(),
-        base_quat=quat.copy(),
-        base_lin_vel=qvel[:, :3].copy(),
+        base_pos=xp.copy(qpos[:, :3]),
+        base_quat=xp.copy(quat),
+        base_lin_vel=xp.copy(qvel[:, :3]),
         base_ang_vel=rotate(quat, qvel[:, 3:6]),  # MuJoCo's free-joint angular velocity is body-frame
-        joint_pos=qpos[:, c.qpos_index],
-        joint_vel=qvel[:, c.qvel_index],
+        joint_pos=qpos[:, xp.const(c.qpos_index)],
+        joint_vel=qvel[:, xp.const(c.qvel_index)],
         torso_contact=sensors[:, c.sensor_torso] > 0,
-        nonskate_contact=(sensors[:, c.sensor_nonskate] > 0).any(axis=1),
+        nonskate_contact=(sensors[:, xp.const(c.sensor_nonskate)] > 0).any(axis=1),
         self_contact=sensors[:, c.sensor_self] > 0,
     )
 

@@ -202,6 +202,8 @@ class WarpBatch(Backend):
         self._slot_warned = False
         self.overflowed = np.zeros(n, dtype=bool)  # worlds whose last control step overflowed njmax
         self.overflow_count = 0
+        # True: step() returns device_state() (the env core on torch sets it), else the host copy
+        self.state_on_device = False
         self._graph = None
         self._apply_terrain_params(np.arange(n))
         self.reset()
@@ -319,7 +321,8 @@ class WarpBatch(Backend):
             else:
                 wp.capture_launch(self._graph)
         self._check_overflow()
-        out = self.state()  # reading the state waits for the device
+        # reading the state waits for the device
+        out = self.device_state() if self.state_on_device else self.state()
         self.physics_seconds += time.perf_counter() - t0
         return out
 
@@ -360,6 +363,16 @@ class WarpBatch(Backend):
             log.warning("warp: njmax=%d exceeded in env(s) %s; their state is reported as diverged",
                         self.njmax, np.flatnonzero(per_world).tolist())
         self.overflowed = per_world
+
+    def device_state(self) -> BatchState:
+        """The current state of all worlds as float64 torch tensors on the Warp device (read
+        through ``wp.to_torch``, no host copy); overflowed worlds get NaN base velocity."""
+        wp = self._wp
+        qpos, qvel, acc = (wp.to_torch(a) for a in (self.d.qpos, self.d.qvel, self._acc))
+        s = batch_state(self.compiled, qpos.double(), qvel.double(), acc)
+        if self.overflowed.any():  # host flags, read by _check_overflow every step
+            s.base_lin_vel[qpos.new_tensor(self.overflowed, dtype=bool)] = float("nan")
+        return s
 
     def state(self) -> BatchState:
         """The current state of all worlds, copied to the host; overflowed worlds get NaN base velocity."""

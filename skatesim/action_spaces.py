@@ -9,11 +9,15 @@ Skate references are offsets (dx, dy, dz, dphi) from the nominal skate state,
 kept on the lattice of exact multiples of eps inside a box (so an IK table can
 be keyed by integers). A box dimension whose low equals its high is fixed and
 carries no action: the straight task's box moves only y and phi, 8 actions.
+
+Each space keeps its references in one array namespace (``xp``, numpy by default;
+torch on a device for the env core there, see ``skatesim/arrays.py``).
 """
 from __future__ import annotations
 
 import numpy as np
 
+from skatesim.arrays import NUMPY
 from skatesim.description import Robot
 from skatesim.ik import SkateBox, SkateIKMode
 
@@ -22,8 +26,11 @@ class ActionError(ValueError):
     """Actions of the wrong shape or outside {-1, 0, 1}."""
 
 
-def check_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:
-    """Actions as int8 (num_envs, num_actions) in {-1, 0, 1}, or ActionError naming what is wrong."""
+def check_actions(actions, num_envs: int, num_actions: int, xp=NUMPY):
+    """Actions as int8 (num_envs, num_actions) in {-1, 0, 1}, or ActionError naming what
+    is wrong; on the torch namespace a tensor on its device (checked there)."""
+    if not xp.is_numpy:
+        return _check_tensor_actions(actions, num_envs, num_actions, xp)
     a = np.asarray(actions)
     if a.shape != (num_envs, num_actions):
         raise ActionError(f"actions must have shape ({num_envs}, {num_actions}), got {a.shape}")
@@ -33,23 +40,41 @@ def check_actions(actions, num_envs: int, num_actions: int) -> np.ndarray:
     return a.astype(np.int8)
 
 
+def _check_tensor_actions(actions, num_envs: int, num_actions: int, xp):
+    """check_actions on a torch namespace: one device-side test, the message built on the
+    host only when it fails."""
+    a = xp.asarray(actions)
+    if a.is_complex():
+        raise ActionError(f"actions must be real numbers in {{-1, 0, 1}}, got dtype {a.dtype}")
+    if tuple(a.shape) != (num_envs, num_actions):
+        raise ActionError(f"actions must have shape ({num_envs}, {num_actions}), got {tuple(a.shape)}")
+    if not bool(((a == -1) | (a == 0) | (a == 1)).all()):
+        check_actions(xp.host(a), num_envs, num_actions)  # raises, naming the values
+    return a.to(xp.int8)
+
+
 class SkateActions:
     """Skate-space references (ss and fs-cs). ``ik`` maps absolute skate
     references (N, 4, 4) to joint targets; None means the simple system."""
 
     def __init__(self, robot: Robot, num_envs: int, box: SkateBox | None = None, ik: SkateIKMode | None = None,
-                 nominal: np.ndarray | None = None):
+                 nominal: np.ndarray | None = None, xp=NUMPY):
         self.robot, self.num_envs = robot, num_envs
         self.box = box or SkateBox()
         self.ik = ik
         self.nominal = nominal
+        self.xp = xp
         if ik is not None and nominal is None:
             raise ValueError("the fs-cs action space needs the nominal skate states")
+        if ik is not None and not xp.is_numpy and not hasattr(ik, "solve_index"):
+            raise ValueError(f"IK mode '{ik.mode}' runs on numpy only (its batched Newton solver and warm "
+                             f"starts are host code); the env core on torch supports ik_mode='table'")
         self.active = np.array(self.box.hi) > np.array(self.box.lo)
         self.num_actions = 4 * int(self.active.sum())
-        self.index = np.zeros((num_envs, 4, 4), dtype=int)  # lattice indices of the offsets
-        self._lo, self._hi = self.box.k_lo, self.box.k_hi
-        self._eps = np.array(self.box.eps)
+        self.index = xp.zeros((num_envs, 4, 4), dtype=xp.int64)  # lattice indices of the offsets
+        self._active = xp.const(self.active)
+        self._lo, self._hi = xp.const(self.box.k_lo.astype(np.int64)), xp.const(self.box.k_hi.astype(np.int64))
+        self._eps = xp.const(np.array(self.box.eps))
 
     @property
     def offsets(self) -> np.ndarray:
@@ -64,25 +89,28 @@ class SkateActions:
 
     def apply(self, actions) -> np.ndarray:
         """Move each lattice index by the action, clipped to the box; the new targets."""
-        a = check_actions(actions, self.num_envs, self.num_actions)
-        self.index[:, :, self.active] += a.reshape(self.num_envs, 4, -1)
-        np.clip(self.index, self._lo, self._hi, out=self.index)
+        xp = self.xp
+        a = check_actions(actions, self.num_envs, self.num_actions, xp)
+        self.index[:, :, self._active] += a.reshape(self.num_envs, 4, -1)
+        xp.clip(self.index, self._lo, self._hi, out=self.index)
         return self.targets()
 
     def targets(self) -> np.ndarray:
         """Servo targets (N, n_actuators): the offsets (ss) or their IK solution (fs-cs)."""
-        off = self.offsets
         if self.ik is None:
             # the simple system's actuators: slide x, y, z and yaw per skate, in skate order
-            return off.reshape(self.num_envs, -1)
-        return self.ik.solve(self.nominal[None] + off)
+            return self.offsets.reshape(self.num_envs, -1)
+        if hasattr(self.ik, "solve_index"):  # the table: looked up by the integers themselves
+            return self.ik.solve_index(self.index)
+        return self.ik.solve(self.nominal[None] + self.offsets)
 
 
 class JointActions:
     """Joint-space references (fs-js): 28 targets moved by eps, inside the joint limits."""
 
-    def __init__(self, robot: Robot, num_envs: int, eps: float = 0.01):
+    def __init__(self, robot: Robot, num_envs: int, eps: float = 0.01, xp=NUMPY):
         self.robot, self.num_envs, self.eps = robot, num_envs, float(eps)
+        self.xp = xp
         if not eps > 0:
             raise ValueError(f"joint eps must be positive, got {eps}")
         joints = {j.name: j for j in robot.joints}
@@ -92,19 +120,23 @@ class JointActions:
         inf = np.inf
         self.low = np.array([joints[n].range[0] if joints[n].range else -inf for n in names])
         self.high = np.array([joints[n].range[1] if joints[n].range else inf for n in names])
-        self.references = np.tile(self.start, (num_envs, 1))
+        self._start, self._low, self._high = (xp.const(a) for a in (self.start, self.low, self.high))
+        self.references = xp.asarray(np.tile(self.start, (num_envs, 1)))
 
     def reset(self, env_ids) -> None:
         """Envs ``env_ids`` back to the default joint references."""
-        self.references[env_ids] = self.start
+        self.references[env_ids] = self._start
 
     def apply(self, actions) -> np.ndarray:
         """Move each joint reference by eps x action, within the joint limits; the new targets."""
-        a = check_actions(actions, self.num_envs, self.num_actions)
+        xp = self.xp
+        a = check_actions(actions, self.num_envs, self.num_actions, xp)
+        if not xp.is_numpy:  # torch makes float32 of float x int8; numpy float64, as the references
+            a = a.to(self.references.dtype)
         self.references += self.eps * a
-        np.clip(self.references, self.low, self.high, out=self.references)
-        return self.references.copy()
+        xp.clip(self.references, self._low, self._high, out=self.references)
+        return xp.copy(self.references)
 
     def targets(self) -> np.ndarray:
         """The current joint references (N, 28), a copy."""
-        return self.references.copy()
+        return self.xp.copy(self.references)

@@ -3,8 +3,17 @@
 One control step: actions -> action space (references, IK) -> backend (holds the
 targets for ``decimation`` physics steps) -> task (reward, success) ->
 termination, divergence guard, auto-reset of finished environments ->
-observations. Plain numpy in and out; the rsl_rl and Gymnasium interfaces wrap
-this. No simulator is imported here: the backend is chosen by name.
+observations. The rsl_rl and Gymnasium interfaces wrap this. No simulator is
+imported here: the backend is chosen by name.
+
+The per-step array work runs in one array namespace ``xp`` (``skatesim/arrays.py``),
+chosen once at construction: numpy (the default; arrays in and out are numpy) or
+torch on the simulation's device (``arrays="torch"``: the physics state, action
+references, IK table, observations, rewards and episode counters are tensors
+there). What stays on the host either way: the randomisation draws and the
+backend calls of a reset (ids of finished envs come to the host once per step
+in which any env finished), the backend's own reference slew, and
+``get_state``/``set_state`` (numpy, so checkpoints are the same on both).
 """
 from __future__ import annotations
 
@@ -13,6 +22,7 @@ import logging
 import numpy as np
 
 from skatesim.action_spaces import ActionError, JointActions, SkateActions
+from skatesim.arrays import ARRAYS, NUMPY, torch_namespace
 from skatesim.ik import SkateBox
 from skatesim.backends.base import BatchState, make_backend
 from skatesim.description import Scene, Terrain
@@ -41,9 +51,21 @@ def build_terrain(cfg: EnvConfig) -> Terrain:
 
 
 class SkateBatchEnv:
-    """``num_envs`` environments of one task, system and backend."""
+    """``num_envs`` environments of one task, system and backend.
 
-    def __init__(self, cfg: EnvConfig, terrain: Terrain | None = None, auto_reset: bool = True):
+    ``arrays`` picks the namespace of the per-step arrays: ``"numpy"`` (default) or
+    ``"torch"`` (tensors on the Warp backend's device, or CPU tensors over the CPU
+    engines); ``xp`` is that namespace. The torch namespace supports the table IK
+    only (``ik_mode='function'`` and ``'cache'`` are host code; ValueError)."""
+
+    def __init__(self, cfg: EnvConfig, terrain: Terrain | None = None, auto_reset: bool = True,
+                 arrays: str = "numpy"):
+        if arrays not in ARRAYS:
+            raise ValueError(f"SkateBatchEnv: arrays = {arrays!r} must be one of {ARRAYS}")
+        if arrays == "torch" and cfg.system == "fs-cs" and cfg.ik_mode != "table":
+            raise ValueError(f"SkateBatchEnv: ik_mode = {cfg.ik_mode!r} runs on numpy only (the live IK's "
+                             "batched Newton solver and warm starts are host code); on arrays='torch' "
+                             "use ik_mode='table'")
         self.cfg = cfg
         # rsl_rl resets finished envs inside step; Gymnasium leaves that to the caller
         self.auto_reset = auto_reset
@@ -58,8 +80,6 @@ class SkateBatchEnv:
         self.task = make_task(cfg.task, control_dt=self.control_dt, **(
             {"goal": cfg.goal, "success_radius": cfg.success_radius,
              "goal_z": self.robot.standing_height} if cfg.task == "skate-to-goal" else {}))
-        self.actions = self._make_action_space()
-        self.num_actions = self.actions.num_actions
         self.layout = ObservationLayout.for_system(cfg.system, self.robot, self.task.obs_names)
         self.num_obs = self.layout.size
         self.max_episode_length = cfg.episode_length
@@ -73,10 +93,15 @@ class SkateBatchEnv:
         self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
         if (cfg.mass_scale, cfg.gain_scale) != (1.0, 1.0):  # the defaults leave the compiled batch as it is
             self.sim.set_dynamics_params(mass_scale=cfg.mass_scale, gain_scale=cfg.gain_scale)
-        self.episode_length = np.zeros(n, dtype=np.int64)
-        self.episode_return = np.zeros(n)
+        self.xp = xp = NUMPY if arrays == "numpy" else torch_namespace(str(getattr(self.sim, "device", "cpu")))
+        if not xp.is_numpy and hasattr(self.sim, "device_state"):
+            self.sim.state_on_device = True  # Warp: step() hands out its state as tensors where it is
+        self.actions = self._make_action_space()
+        self.num_actions = self.actions.num_actions
+        self.episode_length = xp.zeros(n, dtype=xp.int64)
+        self.episode_return = xp.zeros(n, dtype=xp.float64)
         self.divergence_count = 0
-        self.state: BatchState = self.sim.state()
+        self.state: BatchState = self._sim_state()
         self.reset_envs(np.arange(n))
 
     # -- construction ------------------------------------------------------
@@ -89,17 +114,28 @@ class SkateBatchEnv:
             return None
 
     def _make_action_space(self):
-        cfg, n = self.cfg, self.num_envs
+        cfg, n, xp = self.cfg, self.num_envs, self.xp
         if cfg.system == "fs-js":
-            return JointActions(self.robot, n, eps=cfg.eps_joint)
+            return JointActions(self.robot, n, eps=cfg.eps_joint, xp=xp)
         box = SkateBox((0.0, -cfg.box_y, 0.0, -cfg.box_phi), (0.0, cfg.box_y, 0.0, cfg.box_phi),
                        (0.01, cfg.eps_y, 0.01, cfg.eps_phi))
         if cfg.system == "ss":
-            return SkateActions(self.robot, n, box)
+            return SkateActions(self.robot, n, box, xp=xp)
         from skatesim.ik import make_ik
 
         ik = make_ik(self.robot, cfg.ik_mode, box=box)
-        return SkateActions(self.robot, n, box, ik=ik, nominal=self.nominal_skates)
+        return SkateActions(self.robot, n, box, ik=ik, nominal=self.nominal_skates, xp=xp)
+
+    def _sim_state(self, s: BatchState | None = None) -> BatchState:
+        """The backend's state (``s``, or its current one) in the core's namespace: as it
+        is on numpy and from a backend that hands out device tensors (Warp), else copied
+        onto the device (the backend may reuse the arrays it returned)."""
+        xp = self.xp
+        if s is None:
+            s = self.sim.device_state() if getattr(self.sim, "state_on_device", False) else self.sim.state()
+        if xp.is_numpy or getattr(self.sim, "state_on_device", False):
+            return s
+        return BatchState(**{f: xp.asarray(np.array(getattr(s, f))) for f in BatchState.__dataclass_fields__})
 
     # -- reset ---------------------------------------------------------------
     def _spawn_height(self, shift: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -153,15 +189,17 @@ class SkateBatchEnv:
         q[:, act] += q_noise
         qd[:, act] += qd_noise
         self.sim.reset(ids, base_pos=pos, joint_pos=q, joint_vel=qd)
-        self.actions.reset(ids)
+        xp = self.xp
+        tids = xp.asarray(ids)  # the same ids on the core's device
+        self.actions.reset(tids)
         # the servo targets restart at the action space's start references
-        self.sim.references[ids] = self.actions.targets()[ids]
-        self.episode_length[ids] = 0
-        self.episode_return[ids] = 0.0
-        fresh = self.sim.state()
+        self.sim.references[ids] = xp.host(self.actions.targets())[ids]
+        self.episode_length[tids] = 0
+        self.episode_return[tids] = 0.0
+        fresh = self._sim_state()
         for f in BatchState.__dataclass_fields__:
-            getattr(self.state, f)[ids] = getattr(fresh, f)[ids]
-        self.task.reset(ids, self.state.base_pos[ids])
+            getattr(self.state, f)[tids] = getattr(fresh, f)[tids]
+        self.task.reset(ids, self.state.base_pos[tids])
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Reset every environment (reseeding the randomisation if ``seed`` is given); returns obs."""
@@ -176,33 +214,34 @@ class SkateBatchEnv:
         kinematics of the description. Hinge chains (the full robot) use the IK
         module's chain kinematics and its Jacobian; other chains (the simple
         system's slides) a central difference along the joint velocity."""
+        xp = self.xp
         q, qd = state.joint_pos, state.joint_vel
         if self._chain is not None:
             kin = self._chain
-            act = self.sim.actuated_index
+            act = xp.const(self.sim.actuated_index)
             R, p, J = kin.jacobian(kin.limb_q(q[:, act]))
             twist = (J @ kin.limb_q(qd[:, act])[..., None])[..., 0]  # (N, 4, 6): v, omega
             c, s_ = R[..., 0, 0], R[..., 1, 0]
             w = twist[..., 3:]
             dphi = w[..., 2] - R[..., 2, 0] * (w[..., 0] * c + w[..., 1] * s_) / (c * c + s_ * s_)
-            states = np.concatenate([p, np.arctan2(s_, c)[..., None]], axis=-1)
-            return states, np.concatenate([twist[..., :3], dphi[..., None]], axis=-1)
+            states = xp.concatenate([p, xp.arctan2(s_, c)[..., None]], axis=-1)
+            return states, xp.concatenate([twist[..., :3], dphi[..., None]], axis=-1)
         h = 1e-5
-        both = self.fk.skate_states(np.stack([q - h * qd, q + h * qd]))
+        both = self.fk.skate_states(xp.stack([q - h * qd, q + h * qd]))
         return 0.5 * (both[0] + both[1]), (both[1] - both[0]) / (2 * h)
 
     def observe(self) -> np.ndarray:
         """(N, num_obs) float32: base state, skate (or joint) states and rates, task terms."""
-        s = self.state
+        s, xp = self.state, self.xp
         parts = [s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel]
         if self.cfg.system == "fs-js":
-            act = self.sim.actuated_index
+            act = xp.const(self.sim.actuated_index)
             parts += [s.joint_pos[:, act], s.joint_vel[:, act]]
         else:
             skates, rates = self.skate_states(s)
             parts += [skates.reshape(self.num_envs, -1), rates.reshape(self.num_envs, -1)]
         parts.append(self.task.observe(s.base_pos, s.base_quat))
-        return np.concatenate(parts, axis=1).astype(np.float32)
+        return xp.astype(xp.concatenate(parts, axis=1), xp.float32)
 
     # -- step ----------------------------------------------------------------
     def _diverged(self, s: BatchState) -> np.ndarray:
@@ -210,30 +249,34 @@ class SkateBatchEnv:
         not finite or too fast, or one the engine itself found unstable and reset
         (MuJoCo resets a NaN/Inf/huge state to its initial pose and warns; the
         reset state looks healthy, so the engine's own report is what counts)."""
-        finite = ~self.sim.engine_resets()
+        xp = self.xp
+        finite = ~xp.asarray(self.sim.engine_resets())
         for a in (s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel, s.joint_pos, s.joint_vel):
-            finite &= np.isfinite(a).all(axis=1)
+            finite &= xp.isfinite(a).all(axis=1)
+        act = xp.const(self.sim.actuated_index)
         with np.errstate(invalid="ignore"):
-            fast = (np.linalg.norm(np.nan_to_num(s.base_lin_vel, nan=np.inf), axis=1) > self.cfg.max_base_speed) | (
-                np.abs(np.nan_to_num(s.joint_vel[:, self.sim.actuated_index], nan=np.inf)).max(axis=1)
+            fast = (xp.norm(xp.nan_to_num(s.base_lin_vel, nan=np.inf), axis=1) > self.cfg.max_base_speed) | (
+                xp.amax(xp.abs(xp.nan_to_num(s.joint_vel[:, act], nan=np.inf)), axis=1)
                 > self.cfg.max_joint_speed)
         return ~finite | fast
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Returns (obs, reward, terminated, truncated, info); finished envs are reset
         and ``obs`` is already the first observation of their next episode."""
-        if np.iscomplexobj(actions):
+        if self.xp.is_numpy and np.iscomplexobj(actions):  # the torch namespace checks its own
             raise ActionError(f"actions must be real numbers in {{-1, 0, 1}}, got dtype {np.asarray(actions).dtype}")
         return self.step_targets(self.actions.apply(actions))
 
     def step_targets(self, targets: np.ndarray):
         """One control step with servo targets given directly (the open-loop gait
         bypasses the action lattice this way); otherwise as :meth:`step`."""
-        prev_pos = self.state.base_pos.copy()
-        s = self.sim.step(targets)
+        xp = self.xp
+        prev_pos = xp.copy(self.state.base_pos)
+        # the backends take host targets; Warp's device state comes back without a copy
+        s = self._sim_state(self.sim.step(xp.host(targets)))
         self.state = s
         diverged = self._diverged(s)
-        reward = np.where(diverged, 0.0, self.task.reward(prev_pos, s.base_pos))
+        reward = xp.where(diverged, 0.0, self.task.reward(prev_pos, s.base_pos))
         success = self.task.success(s.base_pos) & ~diverged
         fell = fallen(s.torso_contact, s.base_quat)
         if self.cfg.system == "fs-js":
@@ -246,17 +289,17 @@ class SkateBatchEnv:
         info = {"success": success, "fell": fell & ~diverged, "diverged": diverged,
                 "time_out": truncated}
         if done.any():
-            ids = np.flatnonzero(done)
+            ids = xp.flatnonzero(done)
             info["episodes"] = {
-                "ids": ids, "return": self.episode_return[ids].copy(), "length": self.episode_length[ids].copy(),
-                "success": success[ids].copy(), "end_pos": s.base_pos[ids].copy(),
-                "fell": fell[ids].copy(), "diverged": diverged[ids].copy()}
+                "ids": ids, "return": xp.copy(self.episode_return[ids]), "length": xp.copy(self.episode_length[ids]),
+                "success": xp.copy(success[ids]), "end_pos": xp.copy(s.base_pos[ids]),
+                "fell": xp.copy(fell[ids]), "diverged": xp.copy(diverged[ids])}
             if diverged.any():
                 self.divergence_count += int(diverged.sum())
                 log.warning("diverged simulation reset in env(s) %s (total %d)",
-                            np.flatnonzero(diverged).tolist(), self.divergence_count)
+                            xp.host(xp.flatnonzero(diverged)).tolist(), self.divergence_count)
             if self.auto_reset or diverged.any():
-                self.reset_envs(ids if self.auto_reset else np.flatnonzero(diverged))
+                self.reset_envs(xp.host(ids if self.auto_reset else xp.flatnonzero(diverged)))
         return self.observe(), reward, terminated, truncated, info
 
     def close(self) -> None:
@@ -268,20 +311,21 @@ class SkateBatchEnv:
         """Everything a later step depends on (numpy arrays and plain values):
         the randomisation stream, episode counters, action references, the
         last observed state and the backend's physics state."""
-        acts = self.actions
-        return {"rng": self.rng.bit_generator.state, "episode_length": self.episode_length.copy(),
-                "episode_return": self.episode_return.copy(), "divergence_count": self.divergence_count,
-                "actions": (acts.references if isinstance(acts, JointActions) else acts.index).copy(),
-                "state": {f: getattr(self.state, f).copy() for f in BatchState.__dataclass_fields__},
+        acts, host = self.actions, (lambda a: np.array(self.xp.host(a)))  # numpy copies on both namespaces
+        return {"rng": self.rng.bit_generator.state, "episode_length": host(self.episode_length),
+                "episode_return": host(self.episode_return), "divergence_count": self.divergence_count,
+                "actions": host(acts.references if isinstance(acts, JointActions) else acts.index),
+                "state": {f: host(getattr(self.state, f)) for f in BatchState.__dataclass_fields__},
                 "sim": self.sim.get_physics_state()}
 
     def set_state(self, saved: dict) -> None:
         """Put back what :meth:`get_state` returned (same config and backend)."""
+        xp = self.xp
         self.rng.bit_generator.state = saved["rng"]
-        self.episode_length[:] = saved["episode_length"]
-        self.episode_return[:] = saved["episode_return"]
+        self.episode_length[:] = xp.asarray(np.asarray(saved["episode_length"]))
+        self.episode_return[:] = xp.asarray(np.asarray(saved["episode_return"]))
         self.divergence_count = int(saved["divergence_count"])
         target = self.actions.references if isinstance(self.actions, JointActions) else self.actions.index
-        target[:] = saved["actions"]
-        self.state = BatchState(**{f: np.array(v) for f, v in saved["state"].items()})
+        target[:] = xp.asarray(np.asarray(saved["actions"]))
+        self.state = BatchState(**{f: xp.asarray(np.array(v)) for f, v in saved["state"].items()})
         self.sim.set_physics_state(saved["sim"])

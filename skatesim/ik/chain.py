@@ -4,6 +4,10 @@ A specialisation of :class:`skatesim.kinematics.ForwardKinematics` to the chains
 the IK solves, built from the same bodies: poses, geometric Jacobians, skate
 states (x, y, z, phi) from joints (which the env's observations use too), and
 the task error between a site pose and a skate target.
+
+``frames``, ``forward``, ``jacobian``, ``skate_states``, ``limb_q`` and ``actuated``
+take numpy arrays or torch tensors (the env core on a device, see
+``skatesim/arrays.py``); the IK solver and ``task_error`` are numpy only.
 """
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skatesim.arrays import array_namespace, is_tensor
 from skatesim.description import Robot, quat_to_matrix
 
 
@@ -138,13 +143,16 @@ class SkateKinematics:
     # -- joint layouts -------------------------------------------------------
     def limb_q(self, q_actuated: np.ndarray) -> np.ndarray:
         """(..., n_actuated) -> (..., n_skates, J)."""
+        if is_tensor(q_actuated):
+            return q_actuated[..., array_namespace(q_actuated).const(self.actuated_index)]
         return np.asarray(q_actuated, dtype=float)[..., self.actuated_index]
 
     def actuated(self, q_limbs: np.ndarray) -> np.ndarray:
         """(..., n_skates, J) -> (..., n_actuated) in ``robot.actuated_joint_names``
         order; actuated joints off the skate chains hold their default position."""
-        out = np.broadcast_to(self._default_actuated, q_limbs.shape[:-2] + (self.n_actuated,)).copy()
-        out[..., self.actuated_index] = q_limbs
+        xp = array_namespace(q_limbs)
+        out = xp.copy(xp.broadcast_to(xp.const(self._default_actuated), q_limbs.shape[:-2] + (self.n_actuated,)))
+        out[..., xp.const(self.actuated_index)] = q_limbs
         return out
 
     # -- kinematics ----------------------------------------------------------
@@ -152,15 +160,28 @@ class SkateKinematics:
         """Root-frame 4x4 transforms (..., J + 1, 4, 4): joint k's frame for
         k < J, then the skate site. ``consts`` must broadcast against the
         leading shape of q (default: all skates, so q is (..., n_skates, J))."""
-        c = self.consts if consts is None else consts
-        q = np.asarray(q_limbs, dtype=float)
+        q, c = self._on_namespace(q_limbs, consts)
+        xp = array_namespace(q)
         lead, J = q.shape[:-1], self.n_joints
-        H = c.B0 + np.cos(q)[..., None, None] * c.B1 + np.sin(q)[..., None, None] * c.B2
-        T = np.empty(lead + (J + 1, 4, 4))
+        H = c.B0 + xp.cos(q)[..., None, None] * c.B1 + xp.sin(q)[..., None, None] * c.B2
+        T = xp.empty(lead + (J + 1, 4, 4), dtype=H.dtype)
         T[..., 0, :, :] = c.base
         for k in range(J):
-            np.matmul(T[..., k, :, :], H[..., k, :, :], out=T[..., k + 1, :, :])
+            if xp.is_numpy:  # in place: this runs in the IK loop
+                np.matmul(T[..., k, :, :], H[..., k, :, :], out=T[..., k + 1, :, :])
+            else:
+                T[..., k + 1, :, :] = T[..., k, :, :] @ H[..., k, :, :]
         return T
+
+    def _on_namespace(self, q_limbs, consts: ChainConsts | None):
+        """Joint vectors and chain constants in one namespace: numpy (float) as given,
+        or torch tensors on q's device (the default constants cached there)."""
+        c = self.consts if consts is None else consts
+        if not is_tensor(q_limbs):
+            return np.asarray(q_limbs, dtype=float), c
+        xp = array_namespace(q_limbs)
+        put = xp.const if consts is None else xp.asarray  # a fresh ``take`` is not cached
+        return q_limbs, ChainConsts(*(put(a) for a in (c.base, c.B0, c.B1, c.B2, c.axis)))
 
     def forward(self, q_limbs: np.ndarray, consts: ChainConsts | None = None):
         """Site rotation (..., 3, 3) and position (..., 3) in the root frame."""
@@ -173,19 +194,20 @@ class SkateKinematics:
         in the root frame, column k = (a_k x (p - o_k), a_k). With ``parts``
         also the joint axes a and the offsets d = p - o from the joint origins
         to the site (..., J, 3), in the root frame."""
-        c = self.consts if consts is None else consts
-        T = self.frames(q_limbs, consts)
+        q, c = self._on_namespace(q_limbs, consts)
+        xp = array_namespace(q)
+        T = self.frames(q, consts)
         J = self.n_joints
         R, p = T[..., J, :3, :3], T[..., J, :3, 3]
         a = (T[..., :J, :3, :3] @ c.axis)[..., 0]  # (..., J, 3)
         d = p[..., None, :] - T[..., :J, :3, 3]
-        Jm = np.empty(a.shape[:-2] + (6, J))
+        Jm = xp.empty(a.shape[:-2] + (6, J), dtype=a.dtype)
         ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
         dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
         Jm[..., 0, :] = ay * dz - az * dy
         Jm[..., 1, :] = az * dx - ax * dz
         Jm[..., 2, :] = ax * dy - ay * dx
-        Jm[..., 3:, :] = np.swapaxes(a, -1, -2)
+        Jm[..., 3:, :] = xp.swapaxes(a, -1, -2)
         if parts:
             return R, p, Jm, a, d
         return R, p, Jm
@@ -193,7 +215,8 @@ class SkateKinematics:
     def skate_states(self, q_limbs: np.ndarray) -> np.ndarray:
         """(..., n_skates, J) -> skate (x, y, z, phi), (..., n_skates, 4)."""
         R, p = self.forward(q_limbs)
-        return np.concatenate([p, np.arctan2(R[..., 1, 0], R[..., 0, 0])[..., None]], axis=-1)
+        xp = array_namespace(p)
+        return xp.concatenate([p, xp.arctan2(R[..., 1, 0], R[..., 0, 0])[..., None]], axis=-1)
 
 
 _KIN_CACHE: dict[int, tuple[Robot, SkateKinematics]] = {}

@@ -17,6 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
+from skatesim.arrays import array_namespace
 from skatesim.description import Robot
 from skatesim.ik.chain import SkateKinematics, _matvec, chain_kinematics
 from skatesim.ik.lattice import SkateBox, build_table, check_refs, flat_index, lattice_index
@@ -184,6 +185,11 @@ class TableIK(SkateIKMode):
         S, J = self.kin.n_skates, self.kin.n_joints
         self._flat = self.table.reshape(S, -1, J)
         self._skate = np.arange(S)[None, :]
+        # row-major strides of the per-skate grid, so a lattice index maps to its row by
+        # integer arithmetic alone (the same on numpy and on torch)
+        shape = self.box.shape
+        self._strides = np.array([int(np.prod(shape[d + 1:])) for d in range(4)], dtype=np.int64)
+        self._k_lo = np.asarray(self.box.k_lo, dtype=np.int64)
 
     def _load(self) -> np.ndarray | None:
         """The table on disk, or None if there is none, it is another table's, or unreadable."""
@@ -232,6 +238,17 @@ class TableIK(SkateIKMode):
         """Per-skate joint vectors (N, S, J), looked up."""
         flat = self._flat_index(self.lattice_index(refs))
         return self._flat[self._skate, flat]
+
+
+    def solve_index(self, index):
+        """Joint targets (N, n_actuated) of lattice indices (N, S, 4) counted from the
+        nominal state (the action space's integers), looked up without a round trip
+        through float references: the same entries :meth:`solve` returns for
+        ``nominal + index * eps``. ``index`` may be a numpy array or a torch tensor
+        (the table is then a tensor on its device, moved there once)."""
+        xp = array_namespace(index)
+        flat = ((index - xp.const(self._k_lo)) * xp.const(self._strides)).sum(-1)
+        return self.kin.actuated(xp.const(self._flat)[xp.const(self._skate), flat])
 
 
 class CacheIK(SkateIKMode):

@@ -7,9 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from skatesim.arrays import array_namespace
+
 
 class SkateStraight:
-    """Skate forward: reward is the base's forward (x) speed; no success condition."""
+    """Skate forward: reward is the base's forward (x) speed; no success condition.
+    Arrays in are numpy arrays or torch tensors; the results are of the same kind."""
     name = "skate-straight"
     obs_names: tuple[str, ...] = ()
     has_success = False
@@ -27,8 +30,9 @@ class SkateStraight:
 
     def observe(self, base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
         """No task observations: an (N, 0) array."""
-        return np.zeros((len(base_pos), 0))
+        return array_namespace(base_pos).zeros((len(base_pos), 0))
 
     def success(self, base_pos: np.ndarray) -> np.ndarray:
         """Never succeeds: all False."""
-        return np.zeros(len(base_pos), dtype=bool)
+        xp = array_namespace(base_pos)
+        return xp.zeros(len(base_pos), dtype=xp.bool)

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from skatesim.arrays import array_namespace
 from skatesim.rotations import wrap_angle, yaw_of
 from skatesim.systems import DEFAULT_GOAL
 
 
 class SkateToGoal:
-    """Skate to a goal point: reward is progress toward it; success within ``success_radius``."""
+    """Skate to a goal point: reward is progress toward it; success within ``success_radius``.
+    Arrays in are numpy arrays or torch tensors; the results are of the same kind."""
     name = "skate-to-goal"
     obs_names = ("goal_x", "goal_y", "goal_z", "neg_goal_distance", "goal_heading_angle")
     has_success = True
@@ -27,10 +29,14 @@ class SkateToGoal:
         self.goal = np.array(goal, dtype=float)
         self.success_radius = float(success_radius)
         self.goal_z = float(goal_z)
+        self._gx, self._gy = float(self.goal[0]), float(self.goal[1])  # plain floats: a numpy scalar
+        # minus a tensor would turn the tensor into a numpy array
+        self._goal3 = np.array([*self.goal, self.goal_z])  # kept: the torch namespace caches it on the device
 
     def distance(self, pos: np.ndarray) -> np.ndarray:
         """Horizontal distance (m) from each position to the goal."""
-        return np.linalg.norm(pos[:, :2] - self.goal, axis=1)
+        xp = array_namespace(pos)
+        return xp.norm(pos[:, :2] - xp.const(self.goal), axis=1)
 
     def reset(self, env_ids, base_pos: np.ndarray) -> None:
         """Nothing to reset: the goal is fixed."""
@@ -42,12 +48,13 @@ class SkateToGoal:
 
     def observe(self, base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
         """Goal (x, y, z), negative distance (m) and heading error to the goal (rad), (N, 5)."""
+        xp = array_namespace(base_pos)
         n = len(base_pos)
         d = self.distance(base_pos)
-        to_goal = np.arctan2(self.goal[1] - base_pos[:, 1], self.goal[0] - base_pos[:, 0])
+        to_goal = xp.arctan2(self._gy - base_pos[:, 1], self._gx - base_pos[:, 0])
         ang = wrap_angle(to_goal - yaw_of(base_quat))
-        goal = np.broadcast_to(np.array([*self.goal, self.goal_z]), (n, 3))
-        return np.column_stack([goal, -d, ang])
+        goal = xp.broadcast_to(xp.const(self._goal3), (n, 3))
+        return xp.column_stack([goal, -d, ang])
 
     def success(self, base_pos: np.ndarray) -> np.ndarray:
         """Whether each base is within ``success_radius`` of the goal."""
