@@ -194,8 +194,12 @@ def array_namespace(x):
 ARRAYS = ("numpy", "torch")
 
 
-def default_arrays(backend: str) -> str:
-    """Where the env core of a training run keeps its arrays, chosen from the backend:
-    torch on the simulation's device for ``warp`` (its state is already there), numpy
-    for the CPU engines (``mujoco``, ``pybullet``)."""
-    return "torch" if backend == "warp" else "numpy"
+def default_arrays(cfg) -> str:
+    """Where the env core of a training run (an ``EnvConfig``) keeps its arrays, chosen
+    from the backend: torch on the simulation's device for ``warp`` (its state is
+    already there), numpy for the CPU engines (``mujoco``, ``pybullet``). fs-cs with
+    live IK (``ik_mode`` 'function' or 'cache') stays on numpy on every backend: its
+    Newton solver and warm starts are host code."""
+    if cfg.backend != "warp" or (cfg.system == "fs-cs" and cfg.ik_mode != "table"):
+        return "numpy"
+    return "torch"

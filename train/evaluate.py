@@ -177,7 +177,7 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
                                    terrain_overrides):
         from skatesim.envs.vec_env import SkateVecEnv
 
-        vec = SkateVecEnv(cfg_k, terrain=ter)
+        vec = SkateVecEnv(cfg_k, terrain=ter, arrays="numpy")  # run_episodes reads host arrays
         policy, _ = load_policy(path, env=vec) if policy is None else (policy, None)
         eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic, seed=cfg_k.seed), on_episode=on_episode)
         all_eps += eps

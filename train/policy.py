@@ -37,7 +37,8 @@ def load_policy(checkpoint, env: SkateVecEnv | None = None, **env_overrides) -> 
     meta = checkpoint_meta(ckpt)
     cfg = TrainConfig.from_dict(meta["config"])
     if env is None:
-        env = SkateVecEnv(cfg.env.replace(**env_overrides))
+        # numpy core: evaluation, video and the viewer drive it with host controllers
+        env = SkateVecEnv(cfg.env.replace(**env_overrides), arrays="numpy")
     check_compatible(meta, env.num_obs, env.num_actions)
     # the random initial weights are overwritten below: drawing them must not move
     # the caller's torch random stream

@@ -1,0 +1,159 @@
+"""The env core on torch tensors against its numpy path, over real CPU backends.
+
+``SkateBatchEnv(cfg, arrays="torch")`` runs the core's per-step array work
+(observations and skate kinematics, the action lattice and the IK table, task
+rewards and success, termination, the divergence guard) on CPU tensors. Both
+cores drive the same engine with the same seeded actions over ~100 steps with
+resets (short episodes), and must give the same observations and rewards within
+float32 tolerance and the same episode ends. MuJoCo C, and MuJoCo Warp on Warp's
+CPU device with 2 worlds (its state handed out as tensors through ``wp.to_torch``).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from skatesim.envs.batch import SkateBatchEnv
+from skatesim.envs.config import EnvConfig
+
+STEPS = 100
+EPISODE = 30  # control steps: every env is reset (time-out) three times in STEPS
+CASES = [(s, t) for s in ("ss", "fs-cs", "fs-js") for t in ("skate-straight", "skate-to-goal")]
+
+
+def _config(backend: str, system: str, task: str) -> EnvConfig:
+    kw = {"num_threads": 1} if backend == "mujoco" else {"device": "cpu"}
+    return EnvConfig.for_task(task, system=system, backend=backend, num_envs=2, seed=3,
+                              episode_length=EPISODE, ik_mode="table", **kw)
+
+
+def _compare_cores(cfg: EnvConfig) -> int:
+    """Step a numpy and a torch core side by side; assert agreement; return episode ends seen."""
+    ref, dev = SkateBatchEnv(cfg), SkateBatchEnv(cfg, arrays="torch")
+    try:
+        assert dev.xp.name == "torch" and ref.xp.name == "numpy"
+        obs_dev = dev.observe()
+        assert isinstance(obs_dev, torch.Tensor) and obs_dev.dtype == torch.float32
+        np.testing.assert_allclose(obs_dev.numpy(), ref.observe(), rtol=1e-6, atol=1e-6)
+        rng = np.random.default_rng(7)
+        ends = 0
+        for t in range(STEPS):
+            a = rng.integers(-1, 2, size=(cfg.num_envs, ref.num_actions))
+            o1, r1, te1, tr1, i1 = ref.step(a)
+            o2, r2, te2, tr2, i2 = dev.step(torch.as_tensor(a))
+            assert all(isinstance(x, torch.Tensor) for x in (o2, r2, te2, tr2))
+            np.testing.assert_allclose(o2.numpy(), o1, rtol=1e-6, atol=1e-6, err_msg=f"obs, step {t}")
+            np.testing.assert_allclose(r2.numpy(), r1, rtol=1e-6, atol=1e-6, err_msg=f"reward, step {t}")
+            np.testing.assert_array_equal(te2.numpy(), te1, err_msg=f"terminated, step {t}")
+            np.testing.assert_array_equal(tr2.numpy(), tr1, err_msg=f"truncated, step {t}")
+            assert ("episodes" in i1) == ("episodes" in i2)
+            if "episodes" in i1:
+                ends += len(i1["episodes"]["ids"])
+                np.testing.assert_array_equal(i2["episodes"]["ids"].numpy(), i1["episodes"]["ids"])
+                np.testing.assert_allclose(i2["episodes"]["return"].numpy(), i1["episodes"]["return"],
+                                           rtol=1e-6, atol=1e-6)
+        return ends
+    finally:
+        ref.close()
+        dev.close()
+
+
+@pytest.mark.parametrize("system,task", CASES)
+def test_torch_core_matches_numpy_core_on_mujoco(system, task):
+    assert _compare_cores(_config("mujoco", system, task)) >= 2 * (STEPS // EPISODE)
+
+
+@pytest.mark.parametrize("system,task", CASES)
+def test_torch_core_matches_numpy_core_on_warp_cpu(system, task):
+    pytest.importorskip("mujoco_warp")
+    cfg = _config("warp", system, task)
+    assert _compare_cores(cfg) >= 2 * (STEPS // EPISODE)
+
+
+def test_warp_core_state_is_device_tensors_without_a_host_copy():
+    """On torch, WarpBatch hands the core tensors on its device; on numpy, host arrays."""
+    pytest.importorskip("mujoco_warp")
+    env = SkateBatchEnv(_config("warp", "fs-cs", "skate-straight"), arrays="torch")
+    try:
+        assert env.sim.state_on_device
+        assert isinstance(env.state.base_pos, torch.Tensor) and env.state.base_pos.device.type == "cpu"
+        env.step(torch.zeros(2, env.num_actions))
+        assert isinstance(env.state.joint_pos, torch.Tensor) and env.state.joint_pos.dtype == torch.float64
+        # the IK table and the action lattice live on the device too
+        assert isinstance(env.actions.index, torch.Tensor)
+    finally:
+        env.close()
+
+
+def test_torch_core_resumes_exactly_from_its_saved_state():
+    """get_state gives numpy (checkpoints are the same for both cores); set_state puts the
+    torch core back so that the next steps repeat bit for bit."""
+    cfg = _config("mujoco", "fs-cs", "skate-to-goal")
+    env = SkateBatchEnv(cfg, arrays="torch")
+    try:
+        rng = np.random.default_rng(1)
+        acts = [torch.as_tensor(rng.integers(-1, 2, size=(2, env.num_actions))) for _ in range(40)]
+        for a in acts[:10]:
+            env.step(a)
+        saved = env.get_state()
+        assert all(isinstance(v, np.ndarray) for v in saved["state"].values())
+        first = [env.step(a)[0].clone() for a in acts[10:]]
+        env.set_state(saved)
+        again = [env.step(a)[0] for a in acts[10:]]
+        for x, y in zip(first, again):
+            assert torch.equal(x, y)
+    finally:
+        env.close()
+
+
+def test_vec_env_hands_tensors_from_a_torch_core():
+    """The rsl_rl VecEnv over a torch core returns its tensors (no numpy in between)."""
+    from skatesim.envs.vec_env import SkateVecEnv
+
+    vec = SkateVecEnv(_config("mujoco", "ss", "skate-straight"), arrays="torch")
+    try:
+        assert vec.core.xp.name == "torch"
+        obs, rew, dones, extras = vec.step(torch.ones(2, vec.num_actions))
+        assert obs["policy"].shape == (2, vec.num_obs) and rew.dtype == torch.float32
+        assert dones.dtype == torch.float32 and extras["time_outs"].shape == (2,)
+        vec.episode_length_buf = torch.tensor([EPISODE - 1, 0])
+        vec.step(torch.zeros(2, vec.num_actions))
+        assert vec.completed and isinstance(vec.completed[-1]["return"], np.ndarray)
+        assert vec.episode_length_buf.tolist() == [0, 1]  # env 0 timed out and restarted
+    finally:
+        vec.close()
+
+
+def test_vec_env_picks_torch_for_warp_and_numpy_for_the_cpu_engines_and_live_ik():
+    from skatesim.arrays import default_arrays
+
+    assert default_arrays(EnvConfig(backend="warp", system="fs-cs")) == "torch"
+    assert default_arrays(EnvConfig(backend="warp", system="fs-js")) == "torch"
+    assert default_arrays(EnvConfig(backend="warp", system="fs-cs", ik_mode="function")) == "numpy"
+    assert default_arrays(EnvConfig(backend="mujoco")) == default_arrays(EnvConfig(backend="pybullet")) == "numpy"
+
+
+@pytest.mark.parametrize("mode", ["function", "cache"])
+def test_live_ik_on_torch_is_refused_naming_the_limitation(mode):
+    cfg = _config("mujoco", "fs-cs", "skate-straight").replace(ik_mode=mode)
+    with pytest.raises(ValueError, match=r"runs on numpy only.*ik_mode='table'"):
+        SkateBatchEnv(cfg, arrays="torch")
+
+
+def test_bad_arrays_name_is_refused():
+    with pytest.raises(ValueError, match=r"arrays = 'jax' must be one of"):
+        SkateBatchEnv(_config("mujoco", "ss", "skate-straight"), arrays="jax")
+
+
+def test_torch_core_refuses_bad_actions_as_the_numpy_core():
+    from skatesim.action_spaces import ActionError
+
+    env = SkateBatchEnv(_config("mujoco", "fs-js", "skate-straight"), arrays="torch")
+    try:
+        with pytest.raises(ActionError, match=r"in \{-1, 0, 1\}, got value\(s\) \[2"):
+            env.step(torch.full((2, env.num_actions), 2.0))
+        with pytest.raises(ActionError, match=r"shape \(2, 28\)"):
+            env.step(torch.zeros(3, env.num_actions))
+    finally:
+        env.close()
