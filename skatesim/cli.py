@@ -329,9 +329,9 @@ def _warp_warmup(args) -> int:
 def _reproduce(args) -> int:
     from skatesim.train.reproduce import reproduce
 
-    preset = "smoke" if args.smoke else "quick" if args.quick else "full"
+    preset = "smoke" if args.smoke else "quick" if args.quick else args.preset
     print(reproduce(args.out, preset, backends=args.backends, report_only=args.report_only, jobs=args.jobs,
-                    address=args.address))
+                    address=args.address, device=args.device))
     return 0
 
 
@@ -467,6 +467,10 @@ def build_parser() -> argparse.ArgumentParser:
     size = r.add_mutually_exclusive_group()
     size.add_argument("--quick", action="store_true", help="small sizes (about 15 minutes on 2 cores)")
     size.add_argument("--smoke", action="store_true", help="tiny sizes, for tests (about a minute)")
+    size.add_argument("--preset", choices=("full", "quick", "smoke", "gpu"), default="full",
+                      help="named sizes (default full; gpu: full size on the Warp backend, 4096 envs per run)")
+    r.add_argument("--device", default=None,
+                   help="Warp device of the warp runs (the gpu preset's default: cuda:0)")
     r.add_argument("--backends", nargs="+", choices=BACKENDS, default=None,
                    help="engines for the cross-engine part (default both)")
     r.add_argument("--jobs", type=_positive_int, default=None,

@@ -130,7 +130,7 @@ def test_goal_claims_are_judged_against_the_thresholds_in_the_claims_table():
 
     goal = "policy reaches the goal in >= 85 of 100 (stochastic, as the paper), gait far below"
     assert goals(85, parts)[goal] == "yes" and goals(84, parts)[goal] == "no"
-    assert goals(85, parts)["skate-to-goal policy loses <= 15 success points in the other engine"] == "yes"
+    assert goals(85, parts)["skate-to-goal policy loses <= 15 success points in every other engine"] == "yes"
     assert goals(85, parts)["full reproduction within 90 minutes"] == "yes"
     assert goals(85, {**parts, "engines": 5401 - 240.0})["full reproduction within 90 minutes"] == "no"
     assert goals(85, {"straight": 60.0})["full reproduction within 90 minutes"] == "pending"
@@ -154,3 +154,88 @@ def test_results_file_round_trips_records_and_config(tmp_path):
     assert back.config == asdict(rc) and back.config["backends"] == ("mujoco", "pybullet")
     assert back.rows("sweep", knob="friction", evaluated_on="pybullet") == [recs[0]]
     assert back.one("training").metrics["curve"]["env_steps"][0] == 512.0
+
+
+def test_gpu_preset_builds_valid_full_size_warp_configs(tmp_path):
+    """--preset gpu: the paper's sizes and settings, parts 1-4 on Warp (cuda:0) with 4096 envs
+    and the PPO batch grown with them (8 steps per env, mini-batches of the paper's 512);
+    part 5's CPU engines at the paper's 64 envs and PPO. Built, not run."""
+    from skatesim.train.config import PPOConfig
+    from skatesim.train.reproduce import ReproduceConfig, engine_jobs, goal_env_config, straight_jobs
+
+    rc, full = ReproduceConfig.preset("gpu"), ReproduceConfig.preset("full")
+    assert (rc.straight_steps, rc.goal_steps, rc.seeds, rc.episode_length) == (
+        full.straight_steps, full.goal_steps, full.seeds, full.episode_length)
+    assert rc.backends == ("warp", "mujoco", "pybullet") and rc.train_backend == "warp"
+    specs, names, jobs = straight_jobs(tmp_path, rc)
+    assert len(jobs) == 3 * len(rc.seeds) + 2
+    paper = PPOConfig()
+    for (_, cfg), (system, ik, _, _) in zip(jobs, specs):
+        env = cfg.env
+        assert (env.backend, env.device, env.num_envs, env.episode_length) == ("warp", "cuda:0", 4096, 1000)
+        assert (env.eps_y, env.eps_phi, env.eps_joint) == (0.01, 0.01, 0.01) and env.ik_mode == ik
+        assert cfg.steps_per_env == 8 and cfg.ppo.steps_per_update // cfg.ppo.num_mini_batches == 512
+        assert (cfg.ppo.hidden_dims, cfg.ppo.activation, cfg.ppo.num_learning_epochs, cfg.ppo.learning_rate) == (
+            paper.hidden_dims, paper.activation, paper.num_learning_epochs, paper.learning_rate)
+        # the same gradient steps per env step as the paper's 4 epochs x 4 mini-batches per 2048
+        assert cfg.ppo.num_mini_batches / cfg.ppo.steps_per_update == paper.num_mini_batches / paper.steps_per_update
+    goal = goal_env_config(rc, "warp")
+    assert (goal.task, goal.terrain_amplitude, goal.num_envs, goal.device) == ("skate-to-goal", 0.1, 4096, "cuda:0")
+    straight = {"runs": {n: {"run_dir": str(d)} for n, (d, _) in zip(names, jobs)}}
+    policies, ejobs = engine_jobs(tmp_path, rc, straight, {"run_dir": str(tmp_path / "goal")})
+    assert sorted((p[0], p[1]) for p in policies) == sorted(
+        (g, b) for g in ("straight_ss", "goal_fs-cs") for b in rc.backends)
+    assert len(ejobs) == 4  # warp's two policies are parts 1 and 3's runs
+    for _, cfg in ejobs:
+        assert cfg.env.backend in ("mujoco", "pybullet") and cfg.env.num_envs == 64 and cfg.ppo == paper
+
+
+def test_gpu_preset_is_a_cli_choice_and_device_overrides_it():
+    from skatesim.cli import build_parser
+
+    args = build_parser().parse_args(["reproduce", "--preset", "gpu", "--device", "cuda:1", "--out", "x"])
+    assert (args.preset, args.device) == ("gpu", "cuda:1")
+
+
+def _three_engine_results():
+    """Synthetic part-5 records for mujoco, pybullet and warp: 2 policies x 3 x 3 matrix cells."""
+    from skatesim.train.results import Record
+
+    engines = ("mujoco", "pybullet", "warp")
+    speed = {"mujoco": 1.0, "pybullet": 0.8, "warp": 0.9}
+    recs = []
+    for i, trn in enumerate(engines):
+        for j, ev in enumerate(engines):
+            recs.append(Record("matrix", "straight_ss", trn, ev, metrics={
+                "mean_return": 10.0, "mean_forward_speed_mps": speed[ev] - 0.1 * (i != j), "success_rate": None,
+                "fell_rate": 0.0}))
+            recs.append(Record("matrix", "goal_fs-cs", trn, ev, metrics={
+                "mean_return": 5.0, "mean_forward_speed_mps": 0.5, "success_rate": 0.9 - 0.1 * (i != j) * (j + 1),
+                "fell_rate": 0.1}))
+    return engines, recs
+
+
+def test_three_engine_matrix_report_has_every_ordered_pair(tmp_path):
+    from dataclasses import asdict
+
+    from skatesim.train.evidence import engine_success_loss, engine_transfer_losses
+    from skatesim.train.report import write_report
+    from skatesim.train.reproduce import ReproduceConfig
+
+    engines, recs = _three_engine_results()
+    cfg = {**asdict(ReproduceConfig.preset("gpu")), "backends": engines}
+    Results(cfg, {"engines": 1.0}, tuple(recs)).save(tmp_path)
+    res = Results.load(tmp_path)
+    losses = engine_transfer_losses(res, engines)
+    pairs = {(r["policy"], r["trained_on"], r["evaluated_on"]) for r in losses}
+    assert pairs == {(g, a, b) for g in ("goal_fs-cs", "straight_ss") for a in engines for b in engines if a != b}
+    by = {(r["policy"], r["trained_on"], r["evaluated_on"]): r["loss"] for r in losses}
+    assert by[("goal_fs-cs", "mujoco", "warp")] == pytest.approx(30.0)  # 90 % at home, 60 % in warp
+    assert by[("straight_ss", "warp", "pybullet")] == pytest.approx(0.9 - 0.7)
+    assert set(engine_success_loss(res, engines)) == {f"{a} -> {b}" for a in engines for b in engines if a != b}
+    report = write_report(tmp_path).read_text()
+    section = report.split("## 5.")[1].split("\n## ")[0]
+    assert section.count("| straight_ss | ") == 9 + 6  # the 3 x 3 matrix rows, then 6 ordered-pair losses
+    assert "| goal_fs-cs | mujoco | warp | success points | 90.00 | 60.00 | +30.00 |" in section
+    assert (tmp_path / "crossengine_matrix.png").stat().st_size > 5_000
+    assert "4096 environments" in report and "32768" in report  # the gpu preset's PPO batch note

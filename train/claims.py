@@ -133,7 +133,7 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("goals", "policy reaches the goal in >= {t:g} of 100 (stochastic, as the paper), gait far below", 85,
           _goal_success_rate),
     Claim("goals", "ss and fs-cs returns >= {t:g}x fs-js at the end", 3, _cartesian_return_ratio),
-    Claim("goals", "skate-to-goal policy loses <= {t:g} success points in the other engine", 15,
+    Claim("goals", "skate-to-goal policy loses <= {t:g} success points in every other engine", 15,
           _engine_transfer_loss),
     Claim("goals", "full reproduction within {t:g} minutes", 90, _full_run_time),
 )

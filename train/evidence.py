@@ -95,6 +95,31 @@ def engine_success_loss(results: Results, backends) -> dict[str, float]:
     return out
 
 
+def engine_transfer_losses(results: Results, backends) -> list[dict]:
+    """Part 5's transfer loss for every policy and every ordered pair of engines (any number
+    of engines: E x (E - 1) rows per policy): the policy's figure in its training engine
+    minus the same figure in the other (success points for skate-to-goal, forward speed in
+    m/s for skate-straight), on the training distribution (the matrix records)."""
+    matrix = {(r.policy, r.trained_on, r.evaluated_on): r.metrics for r in results.rows("matrix")}
+    rows = []
+    for g in sorted({r.policy for r in results.rows("matrix")}):
+        goal = g.startswith("goal")
+        metric = "success points" if goal else "forward speed (m/s)"
+
+        def value(m):
+            v = m.get("success_rate") if goal else m.get("mean_forward_speed_mps")
+            return None if v is None else (100 * v if goal else v)
+        for trn in backends:
+            home = matrix.get((g, trn, trn))
+            for ev in backends:
+                away = matrix.get((g, trn, ev))
+                if ev == trn or home is None or away is None or value(home) is None or value(away) is None:
+                    continue
+                rows.append({"policy": g, "trained_on": trn, "evaluated_on": ev, "metric": metric,
+                             "home": value(home), "away": value(away), "loss": value(home) - value(away)})
+    return rows
+
+
 @dataclass(frozen=True)
 class Evidence:
     """Everything the claims are judged from (build it from results, or by hand in a test)."""

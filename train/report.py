@@ -7,8 +7,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from skatesim.train.claims import fmt, judge_claims
-from skatesim.train.evidence import (Evidence, failure_breakdown, goal_env, goal_rows, training_groups,
-                                     training_stats)
+from skatesim.train.evidence import (Evidence, engine_transfer_losses, failure_breakdown, goal_env, goal_rows,
+                                     training_groups, training_stats)
 from skatesim.train.figures import fig_curves, fig_engines, fig_goal, fig_skates
 from skatesim.train.results import Results
 
@@ -30,6 +30,7 @@ def write_report(out) -> Path:
          "table says so.", "", "## Settings", ""]
     _table(L, ("setting", "value"))
     L += [f"| {k} | {v} |" for k, v in cfg.items()]
+    L += _ppo_batch_note(cfg)
     L += ["", "## Wall-clock of every part", ""]
     _table(L, ("part", "seconds"))
     L += [f"| {k} | {v:.0f} |" for k, v in timings.items()]
@@ -107,6 +108,25 @@ def _section_goal(L, res: Results, out: Path) -> None:
                      f"{f['short']} | {f['beside']} |")
 
 
+def _ppo_batch_note(cfg: dict) -> list[str]:
+    """Which PPO batch settings the Warp runs changed with their number of environments, and why."""
+    steps, mini, n = cfg.get("warp_steps_per_update"), cfg.get("warp_num_mini_batches"), cfg.get("warp_num_envs")
+    if not (steps or mini or n):
+        return []
+    from skatesim.train.config import PPOConfig
+
+    base = PPOConfig()
+    steps, mini, n = steps or base.steps_per_update, mini or base.num_mini_batches, n or cfg["num_envs"]
+    return ["", f"Runs on the Warp backend use {n} environments. Two PPO batch settings change with that "
+            f"number, every other setting (network, discrete actions, eps, episode length, epochs, learning rate, "
+            f"clip) is the paper's: transitions per update {base.steps_per_update} -> {steps} "
+            f"({max(1, round(steps / n))} steps per env; the paper's {base.steps_per_update} would be under one "
+            f"step per env, every return bootstrapped from the critic after one step), and mini-batches "
+            f"{base.num_mini_batches} -> {mini} (a mini-batch of {steps // mini} transitions against the paper's "
+            f"{base.steps_per_update // base.num_mini_batches}, and the same number of gradient steps per env "
+            f"step, so the learning rate and clip range keep their meaning)."]
+
+
 def _section_skates(L, res: Results, out: Path) -> None:
     sk = res.one("skates").metrics
     sk_fig = fig_skates(sk, out)
@@ -122,6 +142,13 @@ def _section_engines(L, res: Results, out: Path) -> None:
         v = r.metrics
         L.append(f"| {r.policy} | {r.trained_on} | {r.evaluated_on} | {v['mean_return']:.2f} | "
                  f"{v['mean_forward_speed_mps']:.2f} | {fmt(v.get('success_rate'))} | {v['fell_rate']:.2f} |")
+    losses = engine_transfer_losses(res, res.config["backends"])
+    if losses:
+        L += ["", "Transfer loss for every ordered pair of engines (the figure in the training engine minus the "
+              "same figure in the other; positive: worse there):", ""]
+        _table(L, ("policy", "trained on", "evaluated on", "figure", "in its engine", "there", "loss"))
+        L += [f"| {r['policy']} | {r['trained_on']} | {r['evaluated_on']} | {r['metric']} | {r['home']:.2f} | "
+              f"{r['away']:.2f} | {r['loss']:+.2f} |" for r in losses]
     if res.has("heldout"):
         L += ["", "Skate-to-goal policies on part 3's held-out terrains (stochastic, as part 3):", ""]
         _table(L, ("policy / trained on", "evaluated on", "successes", "fell rate"))

@@ -10,8 +10,9 @@ not recomputed; a killed training run resumes from its last checkpoint):
 3. goal       fs-cs skate-to-goal on sinusoid terrain; evaluated with the open-loop
               gait on a held-out terrain set (Fig. 5)
 4. skates     skate y and phi of the learned fs-cs policy beside the gait (Fig. 6)
-5. engines    policies trained in MuJoCo and in PyBullet, each evaluated in both
-              (2 x 2), and a friction / terrain-amplitude mismatch sweep
+5. engines    a policy trained in each engine of ``backends``, each evaluated in every
+              one (E x E: 2 x 2 for MuJoCo and PyBullet, 3 x 3 with Warp), and a
+              friction / terrain-amplitude mismatch sweep
 6. report     DIR/report.md with every figure and the tables holding the same numbers
 """
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from skatesim.envs.config import EnvConfig
-from skatesim.train.config import TrainConfig
+from skatesim.train.config import PPOConfig, TrainConfig
 from skatesim.train.rundir import every, hold_run_dir
 from skatesim.train.jobs import JobRunner, Unit, unit_resources
 from skatesim.train.results import GOAL_CONTROLLERS, Record, Results
@@ -36,7 +37,13 @@ from skatesim.train.sweep import METRICS, Cell, grid, run_cells
 
 @dataclass(frozen=True)
 class ReproduceConfig:
-    """Sizes of every part; the presets are ``smoke``, ``quick`` and ``full``."""
+    """Sizes of every part; the presets are ``smoke``, ``quick``, ``full`` and ``gpu``.
+
+    ``train_backend`` is the engine of parts 1-4 (MuJoCo; Warp on ``device`` for ``gpu``).
+    Runs on the Warp backend use ``warp_num_envs`` environments and the PPO batch
+    settings ``warp_steps_per_update`` / ``warp_num_mini_batches`` (None: the CPU runs'
+    ``num_envs`` and the paper's ``PPOConfig``); every other PPO and env setting is the
+    same on every engine."""
 
     name: str = "full"
     seeds: tuple[int, ...] = (0, 1, 2)
@@ -57,6 +64,11 @@ class ReproduceConfig:
     backends: tuple[str, ...] = ("mujoco", "pybullet")
     # processes per PyBullet batch in process (None: one per core); results do not depend on it
     pybullet_workers: int | None = None
+    train_backend: str = "mujoco"
+    device: str | None = None  # Warp device of the warp runs ("cuda:0"; None: Warp's preferred one)
+    warp_num_envs: int | None = None
+    warp_steps_per_update: int | None = None
+    warp_num_mini_batches: int | None = None
     # CPUs of the local Ray instance that runs every unit (a training run, an evaluation
     # shard), one CPU each (None: every core); 1: no Ray, one unit after another in
     # this process, each using every core for physics
@@ -72,9 +84,40 @@ class ReproduceConfig:
         """Worker processes for PyBullet batches (default: one per core)."""
         return int(self.pybullet_workers or os.cpu_count() or 1)
 
+    def env_kw(self, backend: str) -> dict:
+        """EnvConfig fields that depend on the engine a run trains on: backend, the number
+        of environments, the Warp device."""
+        if backend != "warp":
+            return {"backend": backend, "num_envs": self.num_envs}
+        return {"backend": backend, "num_envs": self.warp_num_envs or self.num_envs, "device": self.device}
+
+    def ppo(self, backend: str) -> PPOConfig:
+        """The PPO settings of a run on ``backend``: the paper's, but for the batch sizes of
+        a Warp run where the preset sets them (see :meth:`preset`, "gpu")."""
+        if backend != "warp":
+            return PPOConfig()
+        base = PPOConfig()
+        return replace(base, steps_per_update=self.warp_steps_per_update or base.steps_per_update,
+                       num_mini_batches=self.warp_num_mini_batches or base.num_mini_batches)
+
     @classmethod
     def preset(cls, name: str) -> "ReproduceConfig":
-        """The named sizes: "full" (the paper's), "quick" or "smoke"."""
+        """The named sizes: "full" (the paper's), "quick", "smoke" or "gpu".
+
+        "gpu" is "full" (the paper's steps, seeds, network, discrete actions, eps and
+        1000-step episodes) with parts 1-4 trained on the Warp backend on ``cuda:0`` with
+        4096 environments per run, and part 5 over (warp, mujoco, pybullet): a 3 x 3
+        matrix, the CPU engines' runs at the paper's 64 environments. Two PPO batch
+        settings change with the number of environments, because rsl_rl's rollout is
+        (steps per env) x (envs): the paper's 2048 transitions per update would be
+        half a step per env at 4096 envs (rounded up to 1: every return bootstrapped
+        from the critic after one step). So each env takes 8 steps per update
+        (``warp_steps_per_update`` = 32,768 transitions), and the mini-batches grow by
+        the same factor, 4 -> 64 (``warp_num_mini_batches``), which keeps the paper's
+        mini-batch of 512 transitions and its number of gradient steps per env step
+        (4 epochs x 64 mini-batches per 32,768 steps = 4 x 4 per 2,048), so the
+        learning rate and clip range keep their meaning. 1 M steps are then 30 updates
+        instead of 488, each 16x larger."""
         if name == "full":
             return cls()
         if name == "quick":
@@ -88,7 +131,10 @@ class ReproduceConfig:
                        goal_steps=1024, goal_terrains=2, engine_straight_steps=512, engine_goal_steps=512,
                        engine_eval_episodes=1, sweep_frictions=(0.5, 1.0), sweep_amplitudes=(0.0, 0.2),
                        sweep_episodes=1, num_envs=8, episode_length=50)
-        raise ValueError(f"unknown preset '{name}'; choose smoke, quick or full")
+        if name == "gpu":
+            return cls(name="gpu", train_backend="warp", device="cuda:0", backends=("warp", "mujoco", "pybullet"),
+                       warp_num_envs=4096, warp_steps_per_update=32_768, warp_num_mini_batches=64)
+        raise ValueError(f"unknown preset '{name}'; choose smoke, quick, full or gpu")
 
 
 # named seeds: each evaluation draws its own stream, whatever ran before it
@@ -98,7 +144,6 @@ MATRIX_EVAL_SEED = 11  # part 5: the train-engine x eval-engine matrix
 SWEEP_EVAL_SEED = 21  # part 5: the friction / amplitude mismatch sweep
 HELDOUT_EVAL_SEED = 0  # parts 3 and 5: the held-out terrains (per-terrain seeds follow from it)
 GOAL_TRAIN_SEED = 0  # part 3: the MuJoCo skate-to-goal run
-STRAIGHT_BACKEND = "mujoco"  # parts 1, 2 and 4 train and run in MuJoCo
 
 
 def _done(out: Path, part: str) -> dict | None:
@@ -119,17 +164,23 @@ def _say(msg: str) -> None:
     print(f"[reproduce] {msg}", flush=True)
 
 
-def part_straight(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
-    """Part 1: every skate-straight run, as independent units."""
+def straight_jobs(out: Path, rc: ReproduceConfig) -> tuple[list, list[str], list]:
+    """Part 1's runs: their (system, ik, seed, steps), names and (run dir, TrainConfig)."""
     specs = [(s, "table", seed, rc.straight_steps) for s in ("ss", "fs-cs", "fs-js") for seed in rc.seeds]
     specs += [("fs-cs", mode, rc.seeds[0], rc.ik_mode_steps) for mode in ("function", "cache")]
     names, jobs = [], []
     for system, ik, seed, steps in specs:
         name = f"{system}-{ik}_s{seed}" if system == "fs-cs" else f"{system}_s{seed}"
-        env = EnvConfig(system=system, ik_mode=ik, backend=STRAIGHT_BACKEND, num_envs=rc.num_envs,
-                        episode_length=rc.episode_length)
+        env = EnvConfig(system=system, ik_mode=ik, episode_length=rc.episode_length, **rc.env_kw(rc.train_backend))
         names.append(name)
-        jobs.append((out / "straight" / name, TrainConfig(env=env, total_steps=steps, seed=seed, save_interval=25)))
+        jobs.append((out / "straight" / name, TrainConfig(env=env, ppo=rc.ppo(rc.train_backend), total_steps=steps,
+                                                          seed=seed, save_interval=25)))
+    return specs, names, jobs
+
+
+def part_straight(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
+    """Part 1: every skate-straight run, as independent units."""
+    specs, names, jobs = straight_jobs(out, rc)
     _say(f"straight: {len(jobs)} runs ({', '.join(names)})")
     runs = {}
     for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, train_runs(jobs, runner)):
@@ -144,11 +195,12 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict, runner: JobRun
     src = latest_checkpoint(Path(straight["runs"][f"ss_s{rc.seeds[0]}"]["run_dir"]))
     _say(f"transfer: {src} -> fs-cs, {rc.transfer_steps:,} steps")
     episodes = 8 if rc.name != "smoke" else 1
-    evals = [Cell("transfer", "ss", STRAIGHT_BACKEND, str(src), STRAIGHT_BACKEND, episodes=episodes,
+    evals = [Cell("transfer", "ss", rc.train_backend, str(src), rc.train_backend, episodes=episodes,
                   seed=TRANSFER_EVAL_SEED, overrides=o) for o in ((), (("system", "fs-cs"), ("ik_mode", "table")))]
     on_ss, on_fs = (r.metrics for r in _cells_or_raise(evals, runner))
-    env = EnvConfig(system="fs-cs", ik_mode="table", num_envs=rc.num_envs, episode_length=rc.episode_length)
-    cfg = TrainConfig(env=env, total_steps=rc.transfer_steps, seed=rc.seeds[0], init_from=str(src), save_interval=25)
+    env = EnvConfig(system="fs-cs", ik_mode="table", episode_length=rc.episode_length, **rc.env_kw(rc.train_backend))
+    cfg = TrainConfig(env=env, ppo=rc.ppo(rc.train_backend), total_steps=rc.transfer_steps, seed=rc.seeds[0],
+                      init_from=str(src), save_interval=25)
     [s] = train_runs([(out / "transfer" / "ss_to_fs-cs", cfg)], runner)
     return {"source": str(src), "ss_policy_on_ss_return": on_ss["mean_return"],
             "ss_policy_on_fscs_return_before_training": on_fs["mean_return"],
@@ -157,8 +209,8 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict, runner: JobRun
 
 def goal_env_config(rc: ReproduceConfig, backend: str) -> EnvConfig:
     """Part 3's (and part 5's) skate-to-goal training environment: the paper's terrain."""
-    return EnvConfig.for_task("skate-to-goal", system="fs-cs", ik_mode="table", backend=backend,
-                              num_envs=rc.num_envs, episode_length=rc.episode_length)
+    return EnvConfig.for_task("skate-to-goal", system="fs-cs", ik_mode="table", episode_length=rc.episode_length,
+                              **rc.env_kw(backend))
 
 
 def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
@@ -195,17 +247,18 @@ def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
     from skatesim.terrain import load_terrain_set
 
     _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps")
-    run = out / "goal" / "fs-cs_mujoco"
-    [s] = train_runs([(run, TrainConfig(env=goal_env_config(rc, "mujoco"), total_steps=rc.goal_steps,
+    eng = rc.train_backend
+    run = out / "goal" / f"fs-cs_{eng}"
+    [s] = train_runs([(run, TrainConfig(env=goal_env_config(rc, eng), ppo=rc.ppo(eng), total_steps=rc.goal_steps,
                                         seed=GOAL_TRAIN_SEED, save_interval=25))], runner)
     index = heldout_terrain_set(out / "goal" / "terrains", rc)
     _say(f"goal: evaluating policy and open-loop gait on {rc.goal_terrains} held-out terrains")
     terrains = load_terrain_set(index)
-    gait_cfg = goal_env_config(rc, "mujoco").replace(seed=HELDOUT_EVAL_SEED,
-                                                     **({} if runner.in_process else {"num_threads": 1}))
+    gait_cfg = goal_env_config(rc, eng).replace(seed=HELDOUT_EVAL_SEED,
+                                                **({} if runner.in_process else {"num_threads": 1}))
     [gait] = runner.run([Unit("gait on the held-out terrains", gait_unit,
-                              (gait_cfg, rc.goal_terrains, runner.put(terrains)), **unit_resources("mujoco"))])
-    cells = [Cell("goal", GOAL_CONTROLLERS[key], "mujoco", str(run), "mujoco", episodes=rc.goal_terrains,
+                              (gait_cfg, rc.goal_terrains, runner.put(terrains)), **unit_resources(eng))])
+    cells = [Cell("goal", GOAL_CONTROLLERS[key], eng, str(run), eng, episodes=rc.goal_terrains,
                   seed=HELDOUT_EVAL_SEED, stochastic=stochastic, terrains="heldout", keep_episodes=True)
              for key, stochastic in (("policy", True), ("policy_deterministic", False))]  # as the paper; its mode
     pol, det = (r.metrics for r in _cells_or_raise(cells, runner, {"heldout": terrains}))
@@ -234,33 +287,39 @@ def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
 
 def engine_policies(out: Path, rc: ReproduceConfig, straight: dict, goal: dict,
                     runner: JobRunner) -> list[tuple[str, str, Path]]:
+    """Part 5's policies as (name, trained on, run dir), the new ones trained as units, all at once."""
+    policies, jobs = engine_jobs(out, rc, straight, goal)
+    _say(f"engines: training {', '.join(d.name for d, _ in jobs) or 'nothing new'}")
+    train_runs(jobs, runner)
+    return policies
+
+
+def engine_jobs(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> tuple[list, list]:
     """Part 5's policies as (name, trained on, run dir): ss skate-straight and fs-cs skate-to-goal
-    per engine, reusing part 1's and part 3's MuJoCo runs where they are the same run; the
-    others are trained as units, all at once."""
+    per engine, reusing part 1's and part 3's runs (in ``train_backend``) where they are the same
+    run; and the (run dir, TrainConfig) of the others."""
     workers = {"num_workers": rc.workers}  # PyBullet in process: spread its batches over processes
     policies, jobs = [], []
     for backend in rc.backends:
         same = f"ss_s{rc.seeds[0]}"
-        if backend == "mujoco" and rc.engine_straight_steps == rc.straight_steps and same in straight["runs"]:
+        if backend == rc.train_backend and rc.engine_straight_steps == rc.straight_steps and same in straight["runs"]:
             # the very same run (config, seed, steps) as part 1's first ss seed: reuse it
             policies.append(("straight_ss", backend, Path(straight["runs"][same]["run_dir"])))
         else:
             d = out / "engines" / f"straight_ss_{backend}"
-            env = EnvConfig(system="ss", backend=backend, num_envs=rc.num_envs, episode_length=rc.episode_length,
+            env = EnvConfig(system="ss", episode_length=rc.episode_length, **rc.env_kw(backend),
                             **(workers if backend == "pybullet" else {}))
-            jobs.append((d, TrainConfig(env=env, total_steps=rc.engine_straight_steps, seed=rc.seeds[0],
-                                        save_interval=25)))
+            jobs.append((d, TrainConfig(env=env, ppo=rc.ppo(backend), total_steps=rc.engine_straight_steps,
+                                        seed=rc.seeds[0], save_interval=25)))
             policies.append(("straight_ss", backend, d))
-        if backend == "mujoco":
+        if backend == rc.train_backend:
             policies.append(("goal_fs-cs", backend, Path(goal["run_dir"])))
             continue
         d = out / "engines" / f"goal_fs-cs_{backend}"
-        jobs.append((d, TrainConfig(env=goal_env_config(rc, backend).replace(**workers),
-                                    total_steps=rc.engine_goal_steps, save_interval=25)))
+        jobs.append((d, TrainConfig(env=goal_env_config(rc, backend).replace(**(workers if backend == "pybullet" else {})),
+                                    ppo=rc.ppo(backend), total_steps=rc.engine_goal_steps, save_interval=25)))
         policies.append(("goal_fs-cs", backend, d))
-    _say(f"engines: training {', '.join(d.name for d, _ in jobs) or 'nothing new'}")
-    train_runs(jobs, runner)
-    return policies
+    return policies, jobs
 
 
 def engine_cells(rc: ReproduceConfig, policies, goal: dict) -> list[Cell]:
@@ -274,7 +333,7 @@ def engine_cells(rc: ReproduceConfig, policies, goal: dict) -> list[Cell]:
     goals = [p for p in named if p[0].startswith("goal")]
     return cells + [c for c in grid(goals, rc.backends, kind="heldout", episodes=rc.goal_terrains, stochastic=True,
                                     seed=HELDOUT_EVAL_SEED, terrains="heldout")
-                    if not (c.engine == "mujoco" and Path(c.checkpoint) == Path(goal["run_dir"]))]
+                    if not (c.engine == rc.train_backend and Path(c.checkpoint) == Path(goal["run_dir"]))]
 
 
 def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict, runner: JobRunner) -> dict:
@@ -287,9 +346,9 @@ def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict, run
     _say(f"engines: {len(cells)} evaluation cells")
     records = _cells_or_raise(cells, runner, {"heldout": load_terrain_set(goal["terrains"])},
                               done_dir=out / "engines" / ".cells")
-    reused = [Record("heldout", name, trained, "mujoco", metrics={k: v for k, v in goal["policy"].items()
-                                                                   if k in METRICS}) for name, trained, run in policies
-        if trained == "mujoco" and Path(run) == Path(goal["run_dir"])]  # part 3 made this very evaluation
+    reused = [Record("heldout", name, trained, trained, metrics={k: v for k, v in goal["policy"].items()
+                                                                  if k in METRICS}) for name, trained, run in policies
+        if trained == rc.train_backend and Path(run) == Path(goal["run_dir"])]  # part 3 made this very evaluation
     held = [r for r in records if r.kind == "heldout"]
     rows = [r for r in records if r.kind != "heldout"] + _in_policy_order(reused + held, policies, rc.backends)
     return {"policies": {f"{n}_{b}": str(d) for n, b, d in policies}, "records": [r.to_dict() for r in rows],
@@ -328,35 +387,39 @@ def part_records(rc: ReproduceConfig, results: dict) -> list[Record]:
     """The typed records of every finished part (what the results file holds)."""
     recs = []
     for name, r in results.get("straight", {}).get("runs", {}).items():
-        recs.append(Record("training", name, STRAIGHT_BACKEND, metrics={**r, "curve": _curve(r["run_dir"])}))
+        recs.append(Record("training", name, rc.train_backend, metrics={**r, "curve": _curve(r["run_dir"])}))
     if "transfer" in results:
         tr = results["transfer"]
-        recs.append(Record("transfer", "ss_to_fs-cs", STRAIGHT_BACKEND,
+        recs.append(Record("transfer", "ss_to_fs-cs", rc.train_backend,
                            metrics={**tr, "curve": _curve(tr["run_dir"])}))
     if "goal" in results:
-        env = goal_env_config(rc, "mujoco").to_dict()
+        env = goal_env_config(rc, rc.train_backend).to_dict()
         for key, name in GOAL_CONTROLLERS.items():
             if key in results["goal"]:
-                trained = None if key == "gait" else "mujoco"
-                recs.append(Record("goal", name, trained, "mujoco", metrics={**results["goal"][key], "env": env}))
+                trained = None if key == "gait" else rc.train_backend
+                recs.append(Record("goal", name, trained, rc.train_backend, metrics={**results["goal"][key], "env": env}))
     if "skates" in results:
-        recs.append(Record("skates", f"fs-cs-table_s{rc.seeds[0]}", STRAIGHT_BACKEND, STRAIGHT_BACKEND,
+        recs.append(Record("skates", f"fs-cs-table_s{rc.seeds[0]}", rc.train_backend, rc.train_backend,
                            metrics=results["skates"]))
     recs += [Record.from_dict(r) for r in results.get("engines", {}).get("records", [])]
     amp = results.get("amplitude")
     if amp:  # one row per engine x system x amplitude; the system the ss policy ran on is in metrics
-        recs += [Record("amplitude", amp["policy"], STRAIGHT_BACKEND, r["backend"], "amplitude", r["amplitude"],
+        recs += [Record("amplitude", amp["policy"], rc.train_backend, r["backend"], "amplitude", r["amplitude"],
                         metrics=r) for r in amp["rows"]]
     return recs
 
 
 def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = None,
-              report_only: bool = False, jobs: int | None = None, address: str | None = None) -> Path:
+              report_only: bool = False, jobs: int | None = None, address: str | None = None,
+              device: str | None = None) -> Path:
     """Run (or finish) a reproduction and write its report; ``report_only``
     writes the report from the parts finished so far and runs nothing. Every unit
     runs on Ray: a local instance of ``jobs`` CPUs (default every core; 1: in this
-    process, no Ray), or the cluster at ``address`` (or ``RAY_ADDRESS``)."""
+    process, no Ray), or the cluster at ``address`` (or ``RAY_ADDRESS``). ``device``
+    overrides the preset's Warp device."""
     rc = ReproduceConfig.preset(preset)
+    if device is not None:
+        rc = replace(rc, device=device)
     if backends:
         rc = replace(rc, backends=tuple(backends))
     if jobs is not None:
