@@ -39,7 +39,8 @@ CASES = (("ss", "table"), ("fs-cs", "table"), ("fs-js", "table"))
 def warp_env_rate(env: SkateBatchEnv, steps: int, seed: int = 0) -> tuple[float, list]:
     """Env steps/s under random actions, and the (start reference, target) pairs the env sent."""
     rng = np.random.default_rng(seed)
-    acts = [rng.integers(-1, 2, size=(env.num_envs, env.num_actions)) for _ in range(steps + 2)]
+    # made in the core's namespace up front (device tensors on the torch core), as a policy's would be
+    acts = [env.xp.asarray(rng.integers(-1, 2, size=(env.num_envs, env.num_actions))) for _ in range(steps + 2)]
     env.step(acts[0])  # records the graph
     env.step(acts[1])
     sim, real = env.sim, env.sim.step
@@ -73,10 +74,15 @@ def warp_raw_rate(sim, sent: list) -> float:
     return len(sent) * sim.num_envs / (time.perf_counter() - t0)
 
 
-def bench_case(backend: str, system: str, ik: str, n: int, steps: int, device: str | None) -> dict:
+def bench_case(backend: str, system: str, ik: str, n: int, steps: int, device: str | None,
+               arrays: str | None = None) -> dict:
+    from skatesim.arrays import default_arrays
+
     extra = {"device": device} if backend == "warp" else {}
     t0 = time.perf_counter()
-    env = SkateBatchEnv(EnvConfig(system=system, backend=backend, num_envs=n, ik_mode=ik, **extra))
+    cfg = EnvConfig(system=system, backend=backend, num_envs=n, ik_mode=ik, **extra)
+    # the training path's core: torch on the Warp device, numpy on MuJoCo (--arrays overrides for warp)
+    env = SkateBatchEnv(cfg, arrays=(arrays if backend == "warp" and arrays else default_arrays(cfg)))
     build = time.perf_counter() - t0
     try:
         if backend == "warp":
@@ -89,7 +95,8 @@ def bench_case(backend: str, system: str, ik: str, n: int, steps: int, device: s
         env.close()
     return {"backend": backend, "system": system, "ik": ik if system == "fs-cs" else None, "num_envs": n,
             "env_steps_per_s": round(rate), "raw_steps_per_s": round(raw), "env_over_raw": round(rate / raw, 3),
-            "physics_steps_per_s": round(raw * EnvConfig().decimation), "build_s": round(build, 1)}
+            "physics_steps_per_s": round(raw * EnvConfig().decimation), "build_s": round(build, 1),
+            "arrays": env.xp.name}
 
 
 def ppo_rate(num_envs: int, steps_per_env: int, iterations: int, device: str | None) -> dict:
@@ -134,6 +141,8 @@ def main() -> None:
     ap.add_argument("--ppo-envs", type=int, default=4096, help="0 skips the PPO measurement")
     ap.add_argument("--ppo-steps-per-env", type=int, default=24)
     ap.add_argument("--ppo-iterations", type=int, default=3)
+    ap.add_argument("--arrays", choices=("numpy", "torch"), default=None,
+                    help="the warp env core's arrays (default torch, as training: see skatesim/arrays.py)")
     ap.add_argument("--out", help="also write the results here (JSON)")
     args = ap.parse_args()
     systems = args.systems.split(",")
@@ -143,7 +152,7 @@ def main() -> None:
             if system not in systems:
                 continue
             for n in sizes:
-                r = bench_case(backend, system, ik, n, args.steps, args.device)
+                r = bench_case(backend, system, ik, n, args.steps, args.device, args.arrays)
                 rows.append(r)
                 print(f"{backend:<7}{system:<7}{n:>6} envs  env {r['env_steps_per_s']:>10,}/s  "
                       f"raw {r['raw_steps_per_s']:>10,}/s  env/raw {r['env_over_raw']:5.2f}  "
