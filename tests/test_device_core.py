@@ -157,3 +157,24 @@ def test_torch_core_refuses_bad_actions_as_the_numpy_core():
             env.step(torch.zeros(3, env.num_actions))
     finally:
         env.close()
+
+
+def test_table_lookup_by_lattice_index_is_the_lookup_by_reference_on_numpy_and_torch():
+    """TableIK.solve_index (what the action space uses) returns exactly the rows solve(nominal +
+    index * eps) does, for every lattice point of every skate, on numpy and on torch."""
+    from skatesim.ik import SkateBox, make_ik
+    from skatesim.robots import load_robot
+
+    robot = load_robot("robosimian")
+    box = SkateBox((0.0, -0.1, 0.0, -0.3), (0.0, 0.1, 0.0, 0.3), (0.01, 0.01, 0.01, 0.01))
+    ik = make_ik(robot, "table", box=box)
+    ky, kphi = np.meshgrid(np.arange(box.k_lo[1], box.k_hi[1] + 1), np.arange(box.k_lo[3], box.k_hi[3] + 1))
+    index = np.zeros((ky.size, 4, 4), dtype=np.int64)
+    index[:, :, 1] = ky.reshape(-1, 1)
+    index[:, :, 3] = np.roll(kphi.reshape(-1, 1), 7)  # skates' yaw apart from their y
+    index[:, 2, 3] = index[::-1, 2, 3]
+    by_ref = ik.solve(ik.nominal[None] + index * np.array(box.eps))
+    np.testing.assert_array_equal(ik.solve_index(index), by_ref)
+    on_torch = ik.solve_index(torch.as_tensor(index))
+    assert isinstance(on_torch, torch.Tensor)
+    np.testing.assert_array_equal(on_torch.numpy(), by_ref)
