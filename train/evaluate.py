@@ -16,6 +16,11 @@ from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
 
 
+# what a policy's training config randomised that its evaluation does not: evaluations run the
+# nominal dynamics, and the terrain amplitude is the evaluation's own (no curriculum)
+TRAINING_ONLY = {"mass_scale_range": None, "gain_scale_range": None, "amplitude_curriculum_steps": 0}
+
+
 @dataclass
 class Episode:
     """One finished episode: return, length, end position, outcome and forward speed (m/s)."""
@@ -193,7 +198,7 @@ def _configs_for(path, backend, episodes, terrains, seed, overrides, terrain_off
     from skatesim.train.config import TrainConfig
 
     cfg = TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path))["config"]).env
-    cfg = cfg.replace(backend=backend, seed=seed, **overrides)
+    cfg = cfg.replace(backend=backend, seed=seed, **{**TRAINING_ONLY, **overrides})
     return evaluation_configs(cfg, episodes, terrains, terrain_offset=terrain_offset,
                               terrain_overrides=terrain_overrides)
 

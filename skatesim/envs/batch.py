@@ -60,7 +60,8 @@ class SkateBatchEnv:
              "goal_z": self.robot.standing_height} if cfg.task == "skate-to-goal" else {}))
         self.actions = self._make_action_space()
         self.num_actions = self.actions.num_actions
-        self.layout = ObservationLayout.for_system(cfg.system, self.robot, self.task.obs_names)
+        self.layout = ObservationLayout.for_system(cfg.system, self.robot, self.task.obs_names,
+                                                   height_scan=cfg.height_scan_radius > 0)
         self.num_obs = self.layout.size
         self.max_episode_length = cfg.episode_length
         self.rng = np.random.default_rng(cfg.seed)
@@ -76,6 +77,7 @@ class SkateBatchEnv:
         self.episode_length = np.zeros(n, dtype=np.int64)
         self.episode_return = np.zeros(n)
         self.divergence_count = 0
+        self.env_steps = 0  # control steps taken, summed over envs (the amplitude curriculum's clock)
         self.state: BatchState = self.sim.state()
         self.reset_envs(np.arange(n))
 
@@ -124,13 +126,31 @@ class SkateBatchEnv:
             shift = rng.uniform(*cfg.shift_range, size=(k, 2))
             if cfg.terrain_amplitude_range is not None:
                 base = cfg.terrain_amplitude if cfg.terrain_amplitude > 0 else 1.0
-                scale = rng.uniform(*cfg.terrain_amplitude_range, size=k) / base
+                scale = rng.uniform(*self.amplitude_range(), size=k) / base
             else:
                 scale = np.ones(k)
         n_act = len(self.sim.actuated_index)
         q_noise = rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, size=(k, n_act))
         qd_noise = rng.uniform(-cfg.init_velocity_noise, cfg.init_velocity_noise, size=(k, n_act))
         return friction, shift, scale, q_noise, qd_noise
+
+    def amplitude_range(self) -> tuple[float, float]:
+        """The range new episodes draw their terrain amplitude from (m): ``terrain_amplitude_range``,
+        opened linearly over ``amplitude_curriculum_steps`` env steps when that is set."""
+        lo, hi = self.cfg.terrain_amplitude_range
+        steps = self.cfg.amplitude_curriculum_steps
+        return (lo, hi) if not steps else (lo, lo + (hi - lo) * min(1.0, self.env_steps / steps))
+
+    def _draw_dynamics(self, rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """Mass and gain scales of k new episodes (``mass_scale_range``, ``gain_scale_range``), drawn
+        after the other randomisation so that a config without them draws exactly as before; None
+        when neither is set."""
+        cfg = self.cfg
+        if cfg.mass_scale_range is None and cfg.gain_scale_range is None:
+            return None
+        mass = rng.uniform(*cfg.mass_scale_range, size=k) if cfg.mass_scale_range else np.ones(k)
+        gain = rng.uniform(*cfg.gain_scale_range, size=k) if cfg.gain_scale_range else np.ones(k)
+        return mass * cfg.mass_scale, gain * cfg.gain_scale
 
     def reset_envs(self, ids: np.ndarray) -> None:
         """Start new episodes in ``ids`` with freshly drawn randomisation."""
@@ -140,10 +160,15 @@ class SkateBatchEnv:
         k = len(ids)
         if self.env_rngs is None:
             friction, shift, scale, q_noise, qd_noise = self._draw_episodes(self.rng, k)
+            dynamics = self._draw_dynamics(self.rng, k)
         else:  # each env from its own stream, exactly as a lone env with that stream draws
-            draws = [self._draw_episodes(self.env_rngs[i], 1) for i in ids]
-            friction, shift, scale, q_noise, qd_noise = (np.concatenate(d) for d in zip(*draws))
+            draws = [self._draw_episodes(self.env_rngs[i], 1) + (self._draw_dynamics(self.env_rngs[i], 1),)
+                     for i in ids]
+            friction, shift, scale, q_noise, qd_noise = (np.concatenate(d) for d in list(zip(*draws))[:5])
+            dynamics = None if draws[0][5] is None else tuple(np.concatenate(d) for d in zip(*(x[5] for x in draws)))
         self.sim.set_terrain_params(ids, friction=friction, shift=shift, amplitude_scale=scale)
+        if dynamics is not None:
+            self.sim.set_dynamics_params(ids, mass_scale=dynamics[0], gain_scale=dynamics[1])
         pos = np.zeros((k, 3))
         pos[:, 2] = self._spawn_height(shift, scale)
         nj = len(self.robot.joint_names)
@@ -202,7 +227,33 @@ class SkateBatchEnv:
             skates, rates = self.skate_states(s)
             parts += [skates.reshape(self.num_envs, -1), rates.reshape(self.num_envs, -1)]
         parts.append(self.task.observe(s.base_pos, s.base_quat))
+        if self.cfg.height_scan_radius > 0:
+            parts.append(self.height_scan(self.skate_states(s)[0] if self.cfg.system == "fs-js" else skates))
         return np.concatenate(parts, axis=1).astype(np.float32)
+
+    def scan_points(self, skates: np.ndarray) -> np.ndarray:
+        """(N, 4, 5, 2) world (x, y) of the perceptive observation's points: under each skate
+        (``skates``, body-frame states) and +-``height_scan_radius`` from it in world x and y."""
+        from skatesim.rotations import rotate
+
+        s, n = self.state, self.num_envs
+        quat = np.repeat(s.base_quat, 4, axis=0)
+        world = s.base_pos[:, None, :] + rotate(quat, skates[..., :3].reshape(-1, 3)).reshape(n, 4, 3)
+        r = self.cfg.height_scan_radius
+        ring = np.array([[0.0, 0.0], [r, 0.0], [-r, 0.0], [0.0, r], [0.0, -r]])
+        return world[:, :, None, :2] + ring[None, None]
+
+    def height_scan(self, skates: np.ndarray) -> np.ndarray:
+        """(N, 20) terrain heights (world z, m) at :meth:`scan_points`, from each env's shifted and
+        scaled height field (0 off the field and on flat ground): the 'perceptive' observation."""
+        pts = self.scan_points(skates).reshape(self.num_envs, -1, 2)
+        if self.terrain.is_flat:
+            return np.zeros(pts.shape[:2])
+        from skatesim.terrain import interpolate_height
+
+        shift, scale = self.sim.shift, self.sim.amplitude_scale
+        h = interpolate_height(self.terrain, pts[..., 0] - shift[:, None, 0], pts[..., 1] - shift[:, None, 1])
+        return np.nan_to_num(h) * scale[:, None]
 
     # -- step ----------------------------------------------------------------
     def _diverged(self, s: BatchState) -> np.ndarray:
@@ -240,6 +291,7 @@ class SkateBatchEnv:
             fell |= s.self_contact | s.nonskate_contact
         terminated = fell | success | diverged
         self.episode_length += 1
+        self.env_steps += self.num_envs
         self.episode_return += reward
         truncated = (self.episode_length >= self.max_episode_length) & ~terminated
         done = terminated | truncated
@@ -273,7 +325,9 @@ class SkateBatchEnv:
                 "episode_return": self.episode_return.copy(), "divergence_count": self.divergence_count,
                 "actions": (acts.references if isinstance(acts, JointActions) else acts.index).copy(),
                 "state": {f: getattr(self.state, f).copy() for f in BatchState.__dataclass_fields__},
-                "sim": self.sim.get_physics_state()}
+                "sim": self.sim.get_physics_state(), "env_steps": self.env_steps,
+                **({"dynamics": (self.sim.mass_scale.copy(), self.sim.gain_scale.copy())}
+                   if self.cfg.mass_scale_range or self.cfg.gain_scale_range else {})}
 
     def set_state(self, saved: dict) -> None:
         """Put back what :meth:`get_state` returned (same config and backend)."""
@@ -285,3 +339,6 @@ class SkateBatchEnv:
         target[:] = saved["actions"]
         self.state = BatchState(**{f: np.array(v) for f, v in saved["state"].items()})
         self.sim.set_physics_state(saved["sim"])
+        self.env_steps = int(saved.get("env_steps", 0))  # absent in checkpoints of earlier skatesims
+        if "dynamics" in saved:
+            self.sim.set_dynamics_params(mass_scale=saved["dynamics"][0], gain_scale=saved["dynamics"][1])

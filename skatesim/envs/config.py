@@ -47,6 +47,19 @@ class EnvConfig:
     # and inertia (armature included) times mass_scale, the servos' kp times gain_scale
     mass_scale: float = 1.0
     gain_scale: float = 1.0
+    # training randomisation (recipes 'randomised', 'robust'): per episode, each env's mass and
+    # gain scale drawn uniformly from these (times mass_scale / gain_scale); None: not drawn.
+    # Evaluation (train/evaluate.py) runs the nominal dynamics.
+    mass_scale_range: tuple[float, float] | None = None
+    gain_scale_range: tuple[float, float] | None = None
+    # terrain curriculum (recipe 'curriculum'): with terrain_amplitude_range (lo, hi), episodes
+    # draw their amplitude from [lo, lo + (hi - lo) * min(1, t / amplitude_curriculum_steps)],
+    # t the env steps this batch has taken; 0: no curriculum, the whole range from the start
+    amplitude_curriculum_steps: int = 0
+    # perceptive observation (recipe 'perceptive'; the paper's policy is blind): > 0 appends,
+    # per skate, the terrain height (m, world z) under the skate and +-radius from it in world x
+    # and y (5 points) from the height field; 0: blind
+    height_scan_radius: float = 0.0
     goal: tuple[float, float] = DEFAULT_GOAL
     success_radius: float = 0.2
     # divergence guard: a state beyond these is treated as a diverged simulation
@@ -96,6 +109,16 @@ class EnvConfig:
         if self.terrain_amplitude_range is not None:
             keep("terrain_amplitude_range",
                  v.interval(where, "terrain_amplitude_range", self.terrain_amplitude_range, minimum=0))
+        for f in ("mass_scale_range", "gain_scale_range"):
+            if getattr(self, f) is not None:
+                keep(f, v.interval(where, f, getattr(self, f), minimum=0, open_min=True))
+        keep("amplitude_curriculum_steps", v.integer(where, "amplitude_curriculum_steps",
+                                                     self.amplitude_curriculum_steps, minimum=0, maximum=10**12))
+        if self.amplitude_curriculum_steps and self.terrain_amplitude_range is None:
+            v.fail(where, "amplitude_curriculum_steps", self.amplitude_curriculum_steps,
+                   "needs terrain_amplitude_range (the range the curriculum opens)")
+        keep("height_scan_radius", v.number(where, "height_scan_radius", self.height_scan_radius, minimum=0,
+                                            maximum=1.0))
         keep("goal", v.vector(where, "goal", self.goal, 2))
         for f, eps in (("box_y", "eps_y"), ("box_phi", "eps_phi")):
             r = getattr(self, f) / getattr(self, eps)

@@ -18,6 +18,8 @@ BODY = (("base_x", "m"), ("base_y", "m"), ("base_z", "m"),
         ("base_qw", "1"), ("base_qx", "1"), ("base_qy", "1"), ("base_qz", "1"),
         ("base_vx", "m/s"), ("base_vy", "m/s"), ("base_vz", "m/s"),
         ("base_wx", "rad/s"), ("base_wy", "rad/s"), ("base_wz", "rad/s"))
+# the perceptive observation's points per skate: under it, then +-radius in world x and y
+HEIGHT_SCAN_POINTS = ("c", "xp", "xn", "yp", "yn")
 TASK_UNITS = {"goal_x": "m", "goal_y": "m", "goal_z": "m", "neg_goal_distance": "m",
               "goal_heading_angle": "rad"}
 
@@ -38,8 +40,9 @@ class ObservationLayout:
         return self.names.index(name)
 
     @classmethod
-    def for_system(cls, system: str, robot: Robot, task_names=()) -> "ObservationLayout":
-        """The layout for a system on a robot, with the task's extra entries last."""
+    def for_system(cls, system: str, robot: Robot, task_names=(), height_scan: bool = False) -> "ObservationLayout":
+        """The layout for a system on a robot, with the task's extra entries after it and, if
+        ``height_scan`` (the perceptive variant), the terrain heights around each skate last."""
         entries = list(BODY)
         if system == "fs-js":
             unit = {"hinge": ("rad", "rad/s"), "slide": ("m", "m/s")}
@@ -55,4 +58,6 @@ class ObservationLayout:
                 entries += [(f"skate_{s}_vx", "m/s"), (f"skate_{s}_vy", "m/s"), (f"skate_{s}_vz", "m/s"),
                             (f"skate_{s}_dphi", "rad/s")]
         entries += [(n, TASK_UNITS[n]) for n in task_names]
+        if height_scan:
+            entries += [(f"height_{s}_{p}", "m") for s in SKATES for p in HEIGHT_SCAN_POINTS]
         return cls(tuple(e[0] for e in entries), tuple(e[1] for e in entries))
