@@ -5,8 +5,11 @@ A recipe changes only the fields it names; everything else is the paper's recipe
 applies one; ``recipe_config`` builds its ``TrainConfig`` in Python. The paper's
 recipe already normalises observations (rsl_rl's empirical normaliser, as Baselines'
 VecNormalize did), so the normaliser's variant is its ablation (``no-obs-norm``).
-Variants that need new code (a terrain curriculum over amplitude, randomised mass and
-gains per episode, a perceptive observation) are not here yet.
+The variants beyond the paper are env fields too (``EnvConfig``): ``curriculum`` opens the
+per-episode amplitude range with the env steps, ``randomised`` draws each episode's mass
+and servo gain scale (and a wider friction range), ``perceptive`` observes the terrain
+heights around each skate (the paper's policy is blind), and ``robust`` combines what is
+expected to help a blind policy. ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
 
@@ -26,6 +29,10 @@ class Recipe:
     total_steps: int | None = None  # None: the command's --steps
 
 
+# the env fields of the curriculum and the randomisation, shared by the variants that use them
+CURRICULUM = {"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2), "amplitude_curriculum_steps": 1_000_000}
+RANDOMISED = {"mass_scale_range": (0.8, 1.2), "gain_scale_range": (0.8, 1.2), "friction_range": (0.4, 1.2)}
+
 RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("paper", "the paper's recipe (Baselines PPO2 defaults, 2 x 64 tanh, observation normaliser)"),
     Recipe("no-obs-norm", "the paper's recipe without the observation normaliser (what the normaliser buys)",
@@ -36,6 +43,15 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            total_steps=10_000_000),
     Recipe("amplitude-range", "trained on the held-out amplitude range [0, 0.2] m per episode instead of 0.1 m",
            env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}),
+    Recipe("curriculum", "amplitude curriculum: per-episode amplitude from [0, a], a opening linearly from 0 to "
+           "0.2 m over the first 1 M env steps (half the paper's budget)", env=CURRICULUM),
+    Recipe("randomised", "per episode: total mass scale and servo kp scale in [0.8, 1.2], friction mu in "
+           "[0.4, 1.2] (the paper's [0.5, 1] widened), for robustness across engines", env=RANDOMISED),
+    Recipe("perceptive", "perceptive (the paper's policy is blind): also observes the terrain height under "
+           "each skate and 0.1 m around it (20 heights from the height field)", env={"height_scan_radius": 0.1}),
+    Recipe("robust", "the best-blind-variant candidate: curriculum (over 5 M steps) + randomised + 2 x 256 "
+           "networks + 10 M env steps", ppo={"hidden_dims": (256, 256)},
+           env={**CURRICULUM, "amplitude_curriculum_steps": 5_000_000, **RANDOMISED}, total_steps=10_000_000),
 )}
 
 
