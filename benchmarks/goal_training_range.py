@@ -23,9 +23,9 @@ import numpy as np
 
 
 def by_amplitude(result: dict, amplitudes: np.ndarray, edges: np.ndarray) -> list[str]:
-    ok = np.array([e["success"] for e in result["per_episode"]])
-    bins = np.clip(np.digitize(amplitudes, edges[1:-1]), 0, len(edges) - 2)
-    return [f"{int(ok[bins == b].sum())}/{int((bins == b).sum())}" for b in range(len(edges) - 1)]
+    from skatesim.train.evidence import successes_by_bin
+
+    return [f"{k}/{n}" for k, n in successes_by_bin(result["per_episode"], amplitudes, edges)]
 
 
 def main() -> None:

@@ -106,15 +106,21 @@ def test_perceptive_observation_is_the_height_field_around_each_skate(backend):
     blind.close()
 
 
-def test_a_checkpoint_of_another_observation_size_is_refused_by_name(tmp_path):
+def test_a_checkpoint_of_another_observation_size_is_refused_and_evaluation_drops_training_draws(tmp_path):
     from skatesim.envs.vec_env import SkateVecEnv
     from skatesim.train.config import TrainConfig
+    from skatesim.train.evaluate import _configs_for
     from skatesim.train.policy import load_policy
     from skatesim.train.runner import CheckpointError, latest_checkpoint, train
 
-    env = EnvConfig.for_task("skate-to-goal", system="fs-cs", num_envs=2, episode_length=10)
+    env = EnvConfig.for_task("skate-to-goal", system="fs-cs", num_envs=2, episode_length=10, mass_scale_range=MASS,
+                             gain_scale_range=GAIN, terrain_amplitude=0.2, terrain_amplitude_range=(0.0, 0.2),
+                             amplitude_curriculum_steps=100)
     train(TrainConfig(env=env, total_steps=48, seed=0), tmp_path / "blind", quiet=True)
+    ckpt = latest_checkpoint(tmp_path / "blind")
     vec = SkateVecEnv(env.replace(height_scan_radius=0.1))
     with pytest.raises(CheckpointError, match=r"observation shape \(50,\).*observation shape \(70,\)"):
-        load_policy(latest_checkpoint(tmp_path / "blind"), env=vec)
+        load_policy(ckpt, env=vec)
     vec.close()
+    for cfg, _ in _configs_for(ckpt, "mujoco", 2, None, 0, {}):  # nominal dynamics, no curriculum
+        assert (cfg.mass_scale_range, cfg.gain_scale_range, cfg.amplitude_curriculum_steps) == (None, None, 0)

@@ -75,6 +75,15 @@ def failure_breakdown(episodes: list[dict], cfg: EnvConfig) -> dict:
             "beside": int((np.abs(x - gx) <= r).sum())}
 
 
+def successes_by_bin(episodes: list[dict], values, edges) -> list[tuple[int, int]]:
+    """(successes, episodes) per bin of ``values`` (one per episode, e.g. each terrain's amplitude)
+    between consecutive ``edges``; the outer bins take everything below or above the inner edges."""
+    edges = np.asarray(edges, dtype=float)
+    ok = np.array([bool(e["success"]) for e in episodes])
+    bins = np.clip(np.digitize(np.asarray(values, dtype=float), edges[1:-1]), 0, len(edges) - 2)
+    return [(int(ok[bins == b].sum()), int((bins == b).sum())) for b in range(len(edges) - 1)]
+
+
 def engine_success_loss(results: Results, backends) -> dict[str, float]:
     """Skate-to-goal success points lost when a policy moves from its training engine to the
     other: on the training distribution (matrix) and on the held-out terrains."""

@@ -67,9 +67,12 @@ def apply_recipe(cfg: TrainConfig, name: str, steps_given: bool = False) -> Trai
 
 
 def recipe_config(name: str, task: str = "skate-to-goal", system: str = "fs-cs", backend: str = "mujoco",
-                  seed: int = 0, total_steps: int = 2_000_000, **env_overrides) -> TrainConfig:
-    """The TrainConfig of recipe ``name`` for a task (default: the paper's skate-to-goal on fs-cs)."""
+                  seed: int = 0, total_steps: int = 2_000_000, steps_given: bool = False,
+                  **env_overrides) -> TrainConfig:
+    """The TrainConfig of recipe ``name`` for a task (default: the paper's skate-to-goal on fs-cs);
+    ``total_steps`` replaces the recipe's own budget only if ``steps_given``."""
     from skatesim.envs.config import EnvConfig
 
     env = EnvConfig.for_task(task, system=system, backend=backend, seed=seed, **env_overrides)
-    return apply_recipe(TrainConfig(env=env, total_steps=total_steps, seed=seed, save_interval=25), name)
+    return apply_recipe(TrainConfig(env=env, total_steps=total_steps, seed=seed, save_interval=25), name,
+                        steps_given=steps_given)

@@ -1,0 +1,82 @@
+"""`skatesim ablation` end to end at smoke size: 2 recipes x 2 seeds trained for one iteration,
+each evaluated on 2 held-out terrains in MuJoCo and PyBullet, in this process (no Ray). The
+table has one row per recipe with every column, its numbers are the evaluations' own (a
+direct evaluation of one cell gives them again), and a second run resumes without training."""
+import json
+
+import pytest
+
+from skatesim.cli import main
+from skatesim.train.ablation import AMPLITUDE_EDGES, AblationConfig
+
+ARGS = ["ablation", "--variants", "paper,robust", "--seeds", "0,1", "--steps", "64", "--terrains", "2",
+        "--num-envs", "4", "--episode-length", "20", "--backends", "mujoco,pybullet", "--jobs", "1"]
+
+
+@pytest.fixture(scope="module")
+def ablated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ablation")
+    assert main(ARGS + ["--out", str(out)]) == 0
+    return out, json.loads((out / "ablation.json").read_text())
+
+
+def test_the_table_has_one_row_per_variant_with_every_column(ablated):
+    out, table = ablated
+    assert [r["variant"] for r in table["rows"]] == ["paper", "robust"]
+    assert table["heldout"] == {"terrain_seed": 10000, "amplitude": [0.0, 0.2], "friction": [0.5, 1.0], "eval_seed": 0}
+    for r in table["rows"]:
+        assert r["seeds"] == [0, 1]
+        for col in (r["stochastic"], r["deterministic"], r["other_engines"]["pybullet"], r["train_wall_clock_s"]):
+            assert set(col) == {"mean", "std", "per_seed"} and len(col["per_seed"]) == 2
+        assert list(r["other_engines"]) == ["pybullet"]  # the training engine is not an "other" one
+        quart = r["by_amplitude_quartile"]
+        assert [q["amplitude"] for q in quart] == [list(p) for p in zip(AMPLITUDE_EDGES, AMPLITUDE_EDGES[1:])]
+        assert sum(q["terrains"] for q in quart) == 2
+        assert [sum(q["per_seed"][k] for q in quart) for k in range(2)] == r["stochastic"]["per_seed"]
+        f = r["failures"]
+        assert f["failures"] == 4 - sum(r["stochastic"]["per_seed"]) == f["fell"] + f["timed_out"]
+        assert f["past"] + f["short"] + f["beside"] == f["failures"]
+        assert all(s >= 64 for s in r["train_steps"]["per_seed"])
+    assert table["paper_seeds_beating_gait"] == table["rows"][0]["seeds_beating_gait"]
+    md = (out / "ablation.md").read_text()
+    assert "| paper |" in md and "| robust |" in md and "Open-loop gait on the same terrains" in md
+    assert (out / "ablation.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_numbers_are_a_direct_evaluation_of_the_cell(ablated):
+    from skatesim.train.evaluate import evaluate, evaluate_gait
+    from skatesim.train.reproduce import goal_env_config
+
+    out, table = ablated
+    robust = table["rows"][1]
+    direct = evaluate(out / "runs" / "robust_s1", backend="mujoco", episodes=2, terrains=out / "terrains",
+                      stochastic=True, seed=0)
+    assert robust["stochastic"]["per_seed"][1] == direct["successes"]
+    assert robust["mean_return_stochastic"][1] == direct["mean_return"]
+    other = evaluate(out / "runs" / "robust_s1", backend="pybullet", episodes=2, terrains=out / "terrains",
+                     stochastic=True, seed=0)
+    assert robust["other_engines"]["pybullet"]["per_seed"][1] == other["successes"]
+    ac = AblationConfig(variants=("paper", "robust"), seeds=(0, 1), steps=64, terrains=2, num_envs=4,
+                        episode_length=20)
+    gait = evaluate_gait(goal_env_config(ac.reproduce_config(), "mujoco"), episodes=2, terrains=out / "terrains")
+    assert table["gait"]["successes"] == gait["successes"]
+
+
+def test_a_second_run_resumes_without_training_and_other_sizes_are_refused(ablated, capsys):
+    out, table = ablated
+    capsys.readouterr()
+    assert main(ARGS + ["--out", str(out)]) == 0
+    assert "[paper_s0]" not in capsys.readouterr().err  # no training line: every run was marked done
+    assert json.loads((out / "ablation.json").read_text()) == table
+    with pytest.raises(SystemExit) as e:
+        main([a if a != "20" else "30" for a in ARGS] + ["--out", str(out)])
+    assert e.value.code == 2 and "other episode_length" in capsys.readouterr().err
+
+
+def test_bad_variants_and_seeds_are_one_line_errors_naming_them(tmp_path, capsys):
+    for flag, value, says in (("--variants", "paper,nope", "'variants' = 'nope' must be one of"),
+                              ("--seeds", "0,x", "'seeds' = '0,x' must be comma-separated integers"),
+                              ("--backends", "mujoco,mujoco", "must name at least one, each once")):
+        with pytest.raises(SystemExit) as e:
+            main(["ablation", flag, value, "--out", str(tmp_path / "x")])
+        assert e.value.code == 2 and says in capsys.readouterr().err

@@ -1,0 +1,289 @@
+"""`skatesim ablation`: named recipes (``train/recipes.py``) x training seeds, each run evaluated
+on the same held-out terrains, one table row per recipe (issue 18).
+
+Every run trains skate-to-goal on fs-cs (IK table) in the first of ``backends``; every policy is
+then evaluated on the held-out set of reproduce's part 3 (terrain seed 10000, amplitude
+[0, 0.2] m, mu [0.5, 1], one episode per terrain, evaluation seed ``HELDOUT_EVAL_SEED``):
+sampled and deterministic in its training engine, sampled in the others. The open-loop gait
+runs on the same terrains. Resumable like ``reproduce``: finished runs (``runs/.done``) and
+finished evaluation cells (``.cells``) are kept; training and evaluations are units on
+``JobRunner`` (progress with ETA on stderr). Writes ``ablation.json``, ``ablation.md`` and
+``ablation.png`` in the output directory.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from skatesim import validation as v
+from skatesim.train.evidence import failure_breakdown, successes_by_bin
+from skatesim.train.jobs import JobRunner, Unit, unit_resources
+from skatesim.train.recipes import RECIPES, recipe_config
+from skatesim.train.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
+                                      goal_env_config, heldout_terrain_set)
+from skatesim.train.runner import atomic_write_bytes
+from skatesim.train.runs import train_runs
+from skatesim.train.sweep import Cell
+
+PAPER_GOAL_STEPS = ReproduceConfig().goal_steps  # the paper's skate-to-goal budget: a recipe's default
+AMPLITUDE_EDGES = (0.0, 0.05, 0.1, 0.15, 0.2)  # quartiles of the held-out amplitude range (m)
+SIZE_FIELDS = ("steps", "terrains", "num_envs", "episode_length")  # what a resumed ablation must keep
+
+
+def _csv(text: str, parse=str) -> tuple:
+    return tuple(parse(x.strip()) for x in text.split(",") if x.strip())
+
+
+@dataclass(frozen=True)
+class AblationConfig:
+    """What an ablation trains and evaluates."""
+
+    variants: tuple[str, ...] = ("paper", "curriculum", "randomised", "perceptive", "robust")
+    seeds: tuple[int, ...] = (0, 1, 2)
+    steps: int | None = None  # env steps per run; None: each recipe's own budget (the paper's 2 M)
+    backends: tuple[str, ...] = ("mujoco", "pybullet")  # runs train in the first; all evaluate
+    terrains: int = 100  # held-out terrains (one evaluation episode each)
+    num_envs: int = 64
+    episode_length: int = 1000
+    jobs: int | None = None  # CPUs of the local Ray instance (None: every core; 1: in process, no Ray)
+
+    def __post_init__(self):
+        from skatesim.backends.base import BACKENDS
+
+        where = "AblationConfig"
+        for name, values, options in (("variants", self.variants, tuple(RECIPES)),
+                                      ("backends", self.backends, BACKENDS)):
+            if not values or len(set(values)) != len(values):
+                v.fail(where, name, values, "must name at least one, each once")
+            for x in values:
+                v.choice(where, name, x, options)
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            v.fail(where, "seeds", self.seeds, "must name at least one seed, each once")
+        object.__setattr__(self, "seeds", tuple(v.integer(where, "seeds", s, minimum=0) for s in self.seeds))
+        for name in ("terrains", "num_envs", "episode_length") + (("steps",) if self.steps is not None else ()):
+            object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
+        if self.jobs is not None:
+            object.__setattr__(self, "jobs", v.integer(where, "jobs", self.jobs, minimum=1))
+
+    @property
+    def train_engine(self) -> str:
+        """The engine every run trains in."""
+        return self.backends[0]
+
+    def reproduce_config(self) -> ReproduceConfig:
+        """The reproduction sizes whose held-out set and goal environment this ablation shares."""
+        return ReproduceConfig(goal_terrains=self.terrains, num_envs=self.num_envs,
+                               episode_length=self.episode_length, backends=self.backends)
+
+    def train_config(self, variant: str, seed: int):
+        """The TrainConfig of one run: recipe ``variant`` on reproduce's goal environment."""
+        env = goal_env_config(self.reproduce_config(), self.train_engine)
+        return recipe_config(variant, backend=self.train_engine, seed=seed, total_steps=self.steps or PAPER_GOAL_STEPS,
+                             steps_given=self.steps is not None, num_envs=env.num_envs,
+                             episode_length=env.episode_length, ik_mode=env.ik_mode)
+
+    def command(self) -> str:
+        """The ``skatesim ablation`` command line of this config (the report names it)."""
+        opt = [f"--variants {','.join(self.variants)}", f"--seeds {','.join(map(str, self.seeds))}"]
+        opt += [f"--steps {self.steps}"] if self.steps else []
+        opt += [f"--backends {','.join(self.backends)}", f"--terrains {self.terrains}",
+                f"--num-envs {self.num_envs}", f"--episode-length {self.episode_length}"]
+        return "skatesim ablation " + " ".join(opt) + " --out DIR"
+
+
+def run_name(variant: str, seed: int) -> str:
+    """A run's directory name under ``runs/``."""
+    return f"{variant}_s{seed}"
+
+
+def _say(msg: str) -> None:
+    import sys
+
+    print(f"[ablation] {msg}", file=sys.stderr, flush=True)
+
+
+def _check_sizes(out: Path, ac: AblationConfig) -> None:
+    """Refuse to resume an ablation of other sizes in the same directory (its rows would mix)."""
+    path = out / "ablation_config.json"
+    if path.is_file():
+        prev = json.loads(path.read_text())
+        changed = [f for f in SIZE_FIELDS + ("backends",) if prev.get(f) != (list(getattr(ac, f))
+                   if f == "backends" else getattr(ac, f))]
+        if changed:
+            raise ValueError(f"'{out}' holds an ablation with other {', '.join(changed)} "
+                             f"({', '.join(f'{f}={prev.get(f)}' for f in changed)}); use another --out")
+    atomic_write_bytes(path, json.dumps(asdict(ac), indent=1).encode())
+
+
+def eval_cells(ac: AblationConfig, out: Path) -> list[Cell]:
+    """Every policy's held-out evaluations: sampled and deterministic in its training engine,
+    sampled in each other engine."""
+    cells = []
+    for variant in ac.variants:
+        for seed in ac.seeds:
+            name = run_name(variant, seed)
+            for engine in ac.backends:
+                for stochastic in (True, False) if engine == ac.train_engine else (True,):
+                    cells.append(Cell("ablation", name, ac.train_engine, str(out / "runs" / name), engine,
+                                      episodes=ac.terrains, seed=HELDOUT_EVAL_SEED, stochastic=stochastic,
+                                      terrains="heldout", keep_episodes=True))
+    return cells
+
+
+def _spread(values: list[float]) -> dict:
+    return {"mean": float(np.mean(values)), "std": float(np.std(values)), "per_seed": list(values)}
+
+
+def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[Cell], records, gait: dict,
+                   amplitudes) -> dict:
+    """The table (a JSON-ready dict): one row per variant from its runs' training summaries (by
+    run name) and the records of its evaluation ``cells``, the gait's row (its evaluation
+    summary), and how many of the paper recipe's seeds beat the gait; ``amplitudes`` are the
+    held-out terrains'."""
+    goal_cfg = goal_env_config(ac.reproduce_config(), ac.train_engine)
+    by = {(r.policy, r.evaluated_on, c.stochastic): r.metrics for c, r in zip(cells, records)}
+    rows = []
+    for variant in ac.variants:
+        names = [run_name(variant, s) for s in ac.seeds]
+        home = [by[(n, ac.train_engine, True)] for n in names]
+        det = [by[(n, ac.train_engine, False)] for n in names]
+        bins = [successes_by_bin(m["per_episode"], amplitudes, AMPLITUDE_EDGES) for m in home]
+        fails = [failure_breakdown(m["per_episode"], goal_cfg) for m in home]
+        rows.append({
+            "variant": variant, "description": RECIPES[variant].description, "seeds": list(ac.seeds),
+            "stochastic": _spread([m["successes"] for m in home]),
+            "deterministic": _spread([m["successes"] for m in det]),
+            "mean_return_stochastic": [m["mean_return"] for m in home],
+            "by_amplitude_quartile": [
+                {"amplitude": [AMPLITUDE_EDGES[b], AMPLITUDE_EDGES[b + 1]], "terrains": bins[0][b][1],
+                 **_spread([s[b][0] for s in bins])} for b in range(len(AMPLITUDE_EDGES) - 1)],
+            "failures": {k: int(sum(f[k] for f in fails)) for k in fails[0]},  # summed over seeds
+            "other_engines": {e: _spread([by[(n, e, True)]["successes"] for n in names])
+                              for e in ac.backends[1:]},
+            "train_steps": _spread([int(summaries[n]["env_steps"]) for n in names]),
+            "train_wall_clock_s": _spread([float(summaries[n]["wall_clock_s"]) for n in names]),
+            "seeds_beating_gait": sum(m["successes"] > gait["successes"] for m in home),
+        })
+    paper = next((r for r in rows if r["variant"] == "paper"), None)
+    return {"config": asdict(ac), "command": ac.command(), "terrains": ac.terrains,
+            "heldout": {"terrain_seed": ac.reproduce_config().goal_terrain_seed, "amplitude": [0.0, 0.2],
+                        "friction": [0.5, 1.0], "eval_seed": HELDOUT_EVAL_SEED},
+            "gait": {"successes": gait["successes"], "by_amplitude_quartile": [
+                k for k, _ in successes_by_bin(gait["per_episode"], amplitudes, AMPLITUDE_EDGES)]},
+            "paper_seeds_beating_gait": None if paper is None else paper["seeds_beating_gait"],
+            "rows": rows}
+
+
+def _pm(s: dict, digits: int = 1) -> str:
+    return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} ({', '.join(f'{x:g}' for x in s['per_seed'])})"
+
+
+def ablation_markdown(table: dict) -> str:
+    """``ablation.md``: the table with what each column means."""
+    n, rows = table["terrains"], table["rows"]
+    others = list(rows[0]["other_engines"]) if rows else []
+    head = (["variant", f"stochastic /{n}", f"deterministic /{n}", "by amplitude quartile (stochastic)",
+             "failures: fell / timed out (past, short, beside)"] + [f"{e} /{n}" for e in others]
+            + ["train steps", "wall-clock (s)"])
+    L = ["# Ablation: recipes on the held-out terrains", "",
+         f"Every variant trained skate-to-goal on fs-cs in {table['config']['backends'][0]} with seeds "
+         f"{', '.join(map(str, table['config']['seeds']))}, and evaluated on the same {n} held-out terrains "
+         f"(terrain seed {table['heldout']['terrain_seed']}, amplitude [0, 0.2] m, mu [0.5, 1]). Successes are "
+         "mean ± std over seeds, then each seed; quartiles and failures are from the sampled policy in the "
+         "training engine (failures summed over seeds). 'perceptive' observes terrain heights: the paper's "
+         "policy is blind.", "",
+         f"Made by `{table['command']}`.", "",
+         "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        f = r["failures"]
+        quart = " / ".join(f"{q['mean']:.1f}/{q['terrains']}" for q in r["by_amplitude_quartile"])
+        cells = [r["variant"], _pm(r["stochastic"]), _pm(r["deterministic"]), quart,
+                 f"{f['fell']} / {f['timed_out']} ({f['past']}, {f['short']}, {f['beside']})"]
+        cells += [_pm(r["other_engines"][e]) for e in others]
+        cells += [f"{r['train_steps']['mean']:,.0f}", f"{r['train_wall_clock_s']['mean']:,.0f}"]
+        L.append("| " + " | ".join(cells) + " |")
+    g = table["gait"]
+    L += ["", f"Open-loop gait on the same terrains: {g['successes']}/{n} "
+          f"(by quartile {' / '.join(map(str, g['by_amplitude_quartile']))})."]
+    if table["paper_seeds_beating_gait"] is not None:
+        L.append(f"Seeds of the paper's recipe that beat the gait (sampled): {table['paper_seeds_beating_gait']} "
+                 f"of {len(table['config']['seeds'])}.")
+    L += ["", "Variants:", ""] + [f"- `{r['variant']}`: {r['description']}" for r in rows]
+    return "\n".join(L) + "\n"
+
+
+def ablation_figure(table: dict, out: Path) -> str:
+    """``ablation.png``: successes per variant (mean, std, each seed) per evaluation, and the gait."""
+    from skatesim.train.figures import _plt, _save
+
+    plt = _plt()
+    rows = table["rows"]
+    series = [("stochastic", lambda r: r["stochastic"]), ("deterministic", lambda r: r["deterministic"])]
+    series += [(f"{e} (stochastic)", lambda r, e=e: r["other_engines"][e]) for e in rows[0]["other_engines"]]
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.6 * len(rows) + 2), 3.8))
+    w = 0.8 / len(series)
+    for k, (label, get) in enumerate(series):
+        x = np.arange(len(rows)) + (k - (len(series) - 1) / 2) * w
+        ax.bar(x, [get(r)["mean"] for r in rows], w, yerr=[get(r)["std"] for r in rows], label=label, capsize=3)
+        for xi, r in zip(x, rows):
+            ax.plot([xi] * len(get(r)["per_seed"]), get(r)["per_seed"], "k.", ms=4)
+    ax.axhline(table["gait"]["successes"], color="grey", ls="--", label="open-loop gait")
+    ax.set_xticks(np.arange(len(rows)), [r["variant"] for r in rows])
+    ax.set_ylabel(f"successes / {table['terrains']} held-out terrains")
+    ax.set_ylim(0, table["terrains"] * 1.05)
+    ax.legend(fontsize=7)
+    return _save(fig, plt, out, "ablation.png")
+
+
+def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
+    """Train, evaluate and tabulate (or finish doing so) in ``out``; returns ``ablation.md``'s path."""
+    import os
+
+    from skatesim.terrain import load_terrain_set
+    from skatesim.train.rundir import hold_run_dir
+
+    out = Path(out)
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    with hold_run_dir(out, "ablation directory"), JobRunner(
+            address=address, num_cpus=ac.jobs, in_process=ac.jobs == 1 and not address, what="runs") as runner:
+        _check_sizes(out, ac)
+        jobs = [(out / "runs" / run_name(var, s), ac.train_config(var, s)) for var in ac.variants for s in ac.seeds]
+        _say(f"training {len(jobs)} runs ({len(ac.variants)} variants x {len(ac.seeds)} seeds) "
+             f"in {ac.train_engine}")
+        summaries = {Path(d).name: s for (d, _), s in zip(jobs, train_runs(jobs, runner))}
+        index = heldout_terrain_set(out / "terrains", ac.reproduce_config())
+        terrains = load_terrain_set(index)[:ac.terrains]
+        gait_path = out / "gait.json"
+        if not gait_path.is_file():
+            _say(f"open-loop gait on {ac.terrains} held-out terrains")
+            cfg = goal_env_config(ac.reproduce_config(), ac.train_engine).replace(
+                seed=HELDOUT_EVAL_SEED, **({} if runner.in_process else {"num_threads": 1}))
+            [g] = runner.run([Unit("gait on the held-out terrains", gait_unit, (cfg, ac.terrains, runner.put(terrains)),
+                                   **unit_resources(ac.train_engine))])
+            atomic_write_bytes(gait_path, json.dumps(g.value).encode())
+        gait = json.loads(gait_path.read_text())
+        cells = eval_cells(ac, out)
+        _say(f"evaluating {len(cells)} cells on {ac.terrains} held-out terrains ({', '.join(ac.backends)})")
+        records = _cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells")
+    table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains])
+    atomic_write_bytes(out / "ablation.json", json.dumps(table, indent=1).encode())
+    ablation_figure(table, out)
+    path = out / "ablation.md"
+    atomic_write_bytes(path, ablation_markdown(table).encode())
+    _say(f"written: {path}")
+    return path
+
+
+def config_from_args(variants: str, seeds: str, steps: int | None, backends: str, terrains: int,
+                     num_envs: int, episode_length: int, jobs: int | None) -> AblationConfig:
+    """An AblationConfig from the command line's comma-separated lists."""
+    try:
+        seed_values = _csv(seeds, int)
+    except ValueError:
+        v.fail("ablation", "seeds", seeds, "must be comma-separated integers such as 0,1,2")
+    return AblationConfig(variants=_csv(variants), seeds=seed_values, steps=steps, backends=_csv(backends),
+                          terrains=terrains, num_envs=num_envs, episode_length=episode_length, jobs=jobs)
+
