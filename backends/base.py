@@ -76,6 +76,11 @@ class Backend(ABC):
     """
 
     name: str = ""
+    device = "cpu"  # where the engine's arrays live (Warp: its Warp device)
+    # whether step() can hand out the state as torch tensors on ``device`` (device_state):
+    # Warp only; the env core on torch sets ``state_on_device`` where it is True
+    has_device_state: bool = False
+    state_on_device: bool = False
 
     def __init__(self, scene: Scene, num_envs: int):
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):

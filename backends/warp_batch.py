@@ -141,6 +141,7 @@ class WarpBatch(Backend):
     """
 
     name = "warp"
+    has_device_state = True  # device_state(): wp.to_torch views copied on the device
 
     def __init__(self, scene: Scene, num_envs: int, device: str | None = None, nconmax: int = 64,
                  njmax: int = 256, amplitude_slots: int | None = None, use_graph: bool = True,

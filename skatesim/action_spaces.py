@@ -66,7 +66,7 @@ class SkateActions:
         self.xp = xp
         if ik is not None and nominal is None:
             raise ValueError("the fs-cs action space needs the nominal skate states")
-        if ik is not None and not xp.is_numpy and not hasattr(ik, "solve_index"):
+        if ik is not None and not xp.is_numpy and not ik.on_device:
             raise ValueError(f"IK mode '{ik.mode}' runs on numpy only (its batched Newton solver and warm "
                              f"starts are host code); the env core on torch supports ik_mode='table'")
         self.active = np.array(self.box.hi) > np.array(self.box.lo)
@@ -100,9 +100,7 @@ class SkateActions:
         if self.ik is None:
             # the simple system's actuators: slide x, y, z and yaw per skate, in skate order
             return self.offsets.reshape(self.num_envs, -1)
-        if hasattr(self.ik, "solve_index"):  # the table: looked up by the integers themselves
-            return self.ik.solve_index(self.index)
-        return self.ik.solve(self.nominal[None] + self.offsets)
+        return self.ik.solve_index(self.index, self.nominal)  # the table: by the integers themselves
 
 
 class JointActions:

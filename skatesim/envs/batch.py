@@ -94,8 +94,8 @@ class SkateBatchEnv:
         self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
         if (cfg.mass_scale, cfg.gain_scale) != (1.0, 1.0):  # the defaults leave the compiled batch as it is
             self.sim.set_dynamics_params(mass_scale=cfg.mass_scale, gain_scale=cfg.gain_scale)
-        self.xp = xp = NUMPY if arrays == "numpy" else torch_namespace(str(getattr(self.sim, "device", "cpu")))
-        if not xp.is_numpy and hasattr(self.sim, "device_state"):
+        self.xp = xp = NUMPY if arrays == "numpy" else torch_namespace(str(self.sim.device))
+        if not xp.is_numpy and self.sim.has_device_state:
             self.sim.state_on_device = True  # Warp: step() hands out its state as tensors where it is
         self.actions = self._make_action_space()
         self.num_actions = self.actions.num_actions
@@ -134,8 +134,8 @@ class SkateBatchEnv:
         onto the device (the backend may reuse the arrays it returned)."""
         xp = self.xp
         if s is None:
-            s = self.sim.device_state() if getattr(self.sim, "state_on_device", False) else self.sim.state()
-        if xp.is_numpy or getattr(self.sim, "state_on_device", False):
+            s = self.sim.device_state() if self.sim.state_on_device else self.sim.state()
+        if xp.is_numpy or self.sim.state_on_device:
             return s
         return BatchState(**{f: xp.asarray(np.array(getattr(s, f))) for f in BatchState.__dataclass_fields__})
 
@@ -144,12 +144,16 @@ class SkateBatchEnv:
         """Base height that puts the highest wheel just on the (shifted, scaled) terrain."""
         if self.terrain.is_flat:
             return np.full(len(shift), self.robot.standing_height)
+        xy = self.nominal_skates[None, :, :2]  # (1, 4, 2) at the origin, heading +x
+        return self._terrain_heights(xy, shift, scale).max(axis=1) + self.robot.standing_height + 0.01
+
+    def _terrain_heights(self, xy: np.ndarray, shift: np.ndarray, scale: np.ndarray) -> np.ndarray:
+        """World heights (N, P) at points ``xy`` (N or 1, P, 2) of each env's terrain, shifted by
+        ``shift`` (N, 2) and scaled by ``scale`` (N,): 0 off the height field."""
         from skatesim.terrain import interpolate_height
 
-        xy = self.nominal_skates[None, :, :2]  # (1, 4, 2) at the origin, heading +x
         h = interpolate_height(self.terrain, xy[..., 0] - shift[:, None, 0], xy[..., 1] - shift[:, None, 1])
-        h = np.nan_to_num(h) * scale[:, None]
-        return h.max(axis=1) + self.robot.standing_height + 0.01
+        return np.nan_to_num(h) * scale[:, None]
 
     def _draw_episodes(self, rng: np.random.Generator, k: int):
         """Friction, terrain shift, amplitude scale, joint and velocity noise of k
@@ -289,11 +293,7 @@ class SkateBatchEnv:
         pts = self.scan_points(skates).reshape(self.num_envs, -1, 2)
         if self.terrain.is_flat:
             return np.zeros(pts.shape[:2])
-        from skatesim.terrain import interpolate_height
-
-        shift, scale = self.sim.shift, self.sim.amplitude_scale
-        h = interpolate_height(self.terrain, pts[..., 0] - shift[:, None, 0], pts[..., 1] - shift[:, None, 1])
-        return np.nan_to_num(h) * scale[:, None]
+        return self._terrain_heights(pts, self.sim.shift, self.sim.amplitude_scale)
 
     # -- step ----------------------------------------------------------------
     def _diverged(self, s: BatchState) -> np.ndarray:

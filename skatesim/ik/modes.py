@@ -34,6 +34,9 @@ class SkateIKMode(ABC):
     """Common interface: ``solve(refs (N, n_skates, 4)) -> (N, n_actuated)``, ``reset``."""
 
     mode: str = ""
+    # whether solve_index runs on torch tensors where they are (the table); the live
+    # modes' Newton solver and warm starts are host (numpy) code
+    on_device: bool = False
 
     def __init__(self, robot: Robot, box: SkateBox):
         self.robot = robot
@@ -41,6 +44,7 @@ class SkateIKMode(ABC):
         self.kin = chain_kinematics(robot)
         self.nominal = self.kin.nominal_states
         self.skate_names = list(robot.skate_sites)
+        self._lattice_eps = np.array(box.eps)
 
     @abstractmethod
     def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
@@ -49,6 +53,11 @@ class SkateIKMode(ABC):
     def solve(self, refs: np.ndarray) -> np.ndarray:
         """Joint targets (N, n_actuated), in ``robot.actuated_joint_names`` order."""
         return self.kin.actuated(self.solve_limbs(refs))
+
+    def solve_index(self, index, nominal: np.ndarray):
+        """Joint targets (N, n_actuated) of lattice indices (N, S, 4) counted from ``nominal``
+        (the caller's nominal skate states): :meth:`solve` of ``nominal + index * eps``."""
+        return self.solve(nominal[None] + index * self._lattice_eps)
 
     def reset(self, env_ids=None, q_actuated: np.ndarray | None = None) -> None:
         """Restart the warm starts of some (default all) envs; modes without any ignore it."""
@@ -158,6 +167,7 @@ class TableIK(SkateIKMode):
     """Lookup in a table precomputed over the action lattice (built once, kept on disk)."""
 
     mode = "table"
+    on_device = True
 
     def __init__(self, robot: Robot, box: SkateBox | None = None,
                  cache_dir: str | os.PathLike | None = None, **solver_kw):
@@ -239,13 +249,12 @@ class TableIK(SkateIKMode):
         flat = self._flat_index(self.lattice_index(refs))
         return self._flat[self._skate, flat]
 
-
-    def solve_index(self, index):
-        """Joint targets (N, n_actuated) of lattice indices (N, S, 4) counted from the
-        nominal state (the action space's integers), looked up without a round trip
-        through float references: the same entries :meth:`solve` returns for
-        ``nominal + index * eps``. ``index`` may be a numpy array or a torch tensor
-        (the table is then a tensor on its device, moved there once)."""
+    def solve_index(self, index, nominal: np.ndarray | None = None):
+        """Joint targets (N, n_actuated) of lattice indices (N, S, 4), looked up by the
+        integers alone (``nominal`` is not needed): the same entries :meth:`solve`
+        returns for ``nominal + index * eps``, without a round trip through float
+        references. ``index`` may be a numpy array or a torch tensor (the table is then
+        a tensor on its device, moved there once)."""
         xp = array_namespace(index)
         flat = ((index - xp.const(self._k_lo)) * xp.const(self._strides)).sum(-1)
         return self.kin.actuated(xp.const(self._flat)[xp.const(self._skate), flat])
