@@ -214,3 +214,60 @@ def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_pa
     _, planned, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {}, 16, None)
     assert [u.cost for u in planned] == [4 * ENGINE_STEP_COST["mujoco"], 4 * ENGINE_STEP_COST["pybullet"]]
     assert [planned[i].label.split(" on ")[1].split()[0] for i in submission_order(planned)] == ["pybullet", "mujoco"]
+
+
+@pytest.mark.parametrize("elsewhere", [False, True])
+def test_training_unit_trains_in_place_on_the_drivers_host_and_comes_back_as_bytes_elsewhere(tmp_path, elsewhere,
+                                                                                             monkeypatch):
+    """On the driver's host a unit writes the run directory itself (a kill keeps its
+    checkpoints); on another host it trains in scratch and returns the directory packed."""
+    import socket
+
+    from skatesim.train.jobs import unpack_dir
+    from skatesim.train.runs import train_unit
+
+    monkeypatch.delenv(SCRATCH_ENV, raising=False)
+    cfg = TrainConfig(env=EnvConfig(num_envs=4, episode_length=20, num_threads=1), total_steps=4096, save_interval=1)
+    run = tmp_path / "run"
+    host = "another-node" if elsewhere else socket.gethostname()
+    summary, packed = train_unit("run", cfg, None, None, 1, (host, str(run)))
+    assert summary["env_steps"] == 4096
+    if elsewhere:
+        assert not run.exists() and packed is not None
+        unpack_dir(packed, run)
+    else:
+        assert packed is None
+    assert sorted(p.name for p in (run / "checkpoints").glob("model_*.pt")) == ["model_0.pt", "model_1.pt"]
+
+
+def test_killed_in_process_driver_resumes_its_runs_from_their_checkpoints(tmp_path):
+    """SIGKILL mid-run, then the same call again: the checkpoints written before the kill
+    are kept (not rewritten by a fresh start) and the run completes to its budget."""
+    script = tmp_path / "driver.py"
+    script.write_text(f"""
+from pathlib import Path
+from skatesim.envs.config import EnvConfig
+from skatesim.train.config import TrainConfig
+from skatesim.train.jobs import JobRunner
+from skatesim.train.runs import train_runs
+from skatesim.train.config import PPOConfig
+cfg = TrainConfig(env=EnvConfig(num_envs=16, episode_length=100, num_threads=1), ppo=PPOConfig(steps_per_update=256),
+                  total_steps=10_240, save_interval=1)  # 40 short iterations, a checkpoint each
+train_runs([(Path(r"{tmp_path}") / "a", cfg)], JobRunner(in_process=True))
+""")
+    env = {k: v for k, v in __import__("os").environ.items() if k not in (SCRATCH_ENV, "RAY_ADDRESS")}
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=env)
+    ck = tmp_path / "a" / "checkpoints"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (ck / "model_3.pt").is_file() and proc.poll() is None:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (ck / "model_2.pt").is_file(), "no checkpoints before the kill"
+    before = {p.name: p.stat().st_mtime_ns for p in ck.glob("model_*.pt") if p.name in ("model_0.pt", "model_1.pt")}
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert {n: (ck / n).stat().st_mtime_ns for n in before} == before, "the run started again from zero"
+    assert (ck / "model_39.pt").is_file() and (tmp_path / ".done" / "a.json").is_file()
+    assert json.loads((tmp_path / ".done" / "a.json").read_text())["env_steps"] == 10_240

@@ -1,5 +1,8 @@
-"""Training runs as units of work (see ``jobs.py``): each run trains in a scratch directory
-of the worker that got it, and comes back to the driver as bytes, which writes it.
+"""Training runs as units of work (see ``jobs.py``). A unit on the driver's host trains in
+the run directory itself, so a killed reproduction resumes its runs from their last
+checkpoints; a unit on another node (no shared filesystem is assumed) trains in a scratch
+directory of its worker and comes back to the driver as bytes, which writes it.
+``SKATESIM_SCRATCH`` sends every unit to a scratch directory there.
 
 A finished run leaves ``<run dir>/../.done/<name>.json`` (its summary, written by the
 driver after the run directory is in place): a killed driver that starts again skips
@@ -11,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import tempfile
 import time
 from dataclasses import replace
@@ -27,15 +31,25 @@ def _done_mark(run_dir: Path) -> Path:
 
 
 def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previous: bytes | None,
-               threads: int) -> tuple[dict, bytes]:
-    """Train one run (resuming ``previous``, a packed run directory, if given) in a scratch
-    directory on this worker; returns its summary and the packed run directory."""
+               threads: int, home: tuple[str, str] | None = None) -> tuple[dict, bytes | None]:
+    """Train one run and return its summary and the packed run directory. ``home`` is
+    (the driver's host name, the run directory there): on that host the run trains in place
+    (resuming its checkpoints) and no bytes come back; elsewhere, or with ``SKATESIM_SCRATCH``
+    set, it trains in a scratch directory, resuming ``previous`` (a packed run directory)."""
+    import socket
+
     import torch
 
     from skatesim.train.runner import train, write_config
 
     torch.set_num_threads(threads)
     scratch = os.environ.get(SCRATCH_ENV) or None
+    if home is not None and not scratch and socket.gethostname() == home[0]:
+        run = Path(home[1])
+        t0 = time.perf_counter()
+        summary = train(cfg, run, resume=any((run / "checkpoints").glob("model_*.pt")), quiet=False, label=name)
+        summary["session_wall_s"] = time.perf_counter() - t0
+        return summary, None
     if scratch:
         Path(scratch).mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="skatesim-run-", dir=scratch) as tmp:
@@ -77,7 +91,8 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
         previous = pack_dir(run_dir) if run_dir.is_dir() else None
         threads = 1 if not runner.in_process else (os.cpu_count() or 1)
         res = unit_resources(env.backend, threads=env.num_threads or 1)
-        units.append(Unit(f"train {run_dir.name}", train_unit, (run_dir.name, cfg_k, init, previous, threads),
+        home = (socket.gethostname(), str(run_dir.resolve()))
+        units.append(Unit(f"train {run_dir.name}", train_unit, (run_dir.name, cfg_k, init, previous, threads, home),
                           cost=cfg.total_steps * ENGINE_STEP_COST.get(env.backend, 1.0), **res))
         index.append(k)
 
@@ -86,7 +101,8 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
         run_dir = Path(jobs[k][0])
         summary, packed = outcome.value
         summary = {**summary, "run_dir": str(run_dir)}
-        unpack_dir(packed, run_dir)
+        if packed is not None:  # trained on another node: its directory comes back as bytes
+            unpack_dir(packed, run_dir)
         mark = _done_mark(run_dir)
         mark.parent.mkdir(parents=True, exist_ok=True)
         from skatesim.train.runner import atomic_write_bytes
