@@ -46,6 +46,15 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     assert len(results.rows("amplitude")) == 8
     assert "| ss policy stalls on steep terrain" in report
     assert "held-out terrains" in report
+    # part 3 trains the paper's recipe once per goal seed (smoke: 2), each evaluated on the held-out set
+    from skatesim.train.evidence import goal_seed_rows
+
+    seeds = goal_seed_rows(results)
+    assert [s for s, _, _ in seeds] == [0, 1] and all(p["episodes"] == 2 and d is not None for _, p, d in seeds)
+    assert (out / "goal" / "fs-cs_mujoco_s1" / "progress.csv").is_file()
+    assert "](goal_seeds.png)" in report and "| mean +- std |" in report
+    paper_goal = next(r for r in report.splitlines() if r.startswith("| skate to goal: 57 vs 23"))
+    assert "seed mean" in paper_goal and "of 2 seeds beat the gait" in paper_goal
     goal_row = next(r for r in report.splitlines() if r.startswith("| policy reaches the goal in >= 85"))
     det = json.loads((out / "parts" / "goal.json").read_text())["policy_deterministic"]["successes"]
     assert f"(deterministic {det})" in goal_row
@@ -96,6 +105,30 @@ def test_claims_table_judges_from_the_numbers():
     assert c["ss is fastest in wall-clock"] == "yes"
     odd = claims(good, {"ss_policy_on_fscs_return_before_training": 2.8, "ss_policy_on_ss_return": -2.0})
     assert odd["transfer ss -> fs-cs starts well above zero, below ss on ss"] == "above zero, not below ss on ss"
+
+
+@pytest.mark.parametrize("per_seed, holds, above", [
+    (((0, 70, 72), (1, 49, 74), (2, 50, 60)), "no", 1),  # one seed far above the gait, the mean below it
+    (((0, 70, 72), (1, 65, 74), (2, 62, 60)), "yes", 3),
+    (((0, 90, 72), (1, 40, 74), (2, 60, 60)), "yes", 1),  # mean 63.3 above 61 though 2 seeds are not
+])
+def test_paper_goal_claim_is_judged_on_the_seed_mean(per_seed, holds, above):
+    from skatesim.train.claims import judge_claims
+    from skatesim.train.evidence import Evidence
+
+    ev = Evidence(goal_counts=(per_seed[0][1], 61, 100), goal_seed_successes=per_seed)
+    [row] = [v for v in judge_claims(ev, "paper") if v.claim.startswith("skate to goal")]
+    assert row.holds == holds
+    assert f"{above} of 3 seeds beat the gait" in row.measured
+    assert f"seed mean {sum(s for _, s, _ in per_seed) / 3:.1f}" in row.measured
+
+
+def test_paper_goal_claim_of_one_seed_compares_its_count():
+    from skatesim.train.claims import judge_claims
+    from skatesim.train.evidence import Evidence
+
+    [row] = [v for v in judge_claims(Evidence(goal_counts=(57, 61, 100)), "paper") if v.claim.startswith("skate to")]
+    assert (row.measured, row.holds) == ("57 vs 61 of 100", "no")
 
 
 def test_goal_failures_are_counted_by_how_they_end():

@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
+
 from skatesim.train.amplitude import CLAIM as AMPLITUDE_CLAIM
 from skatesim.train.evidence import PARTS, Evidence
 
@@ -64,7 +66,15 @@ def _policy_beats_gait(ev: Evidence, t):
     if ev.goal_counts is None:
         return "pending", ""
     ps, gs, n = ev.goal_counts
-    return f"{ps} vs {gs} of {n}", yes(ps > gs)
+    if not ev.goal_seed_successes:
+        return f"{ps} vs {gs} of {n}", yes(ps > gs)
+    # over seeds: judged on the seed mean, and the count of seeds that beat the gait shown beside it
+    sampled = [s for _, s, _ in ev.goal_seed_successes]
+    mean, std = float(np.mean(sampled)), float(np.std(sampled))
+    above = sum(s > gs for s in sampled)
+    each = ", ".join(f"seed {seed}: {s}" for seed, s, _ in ev.goal_seed_successes)
+    return (f"seed mean {mean:.1f} +- {std:.1f} ({each}) vs {gs} of {n}; {above} of {len(sampled)} seeds "
+            f"beat the gait", yes(mean > gs))
 
 
 def _ss_stalls_fscs_climbs(ev: Evidence, t):

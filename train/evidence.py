@@ -54,13 +54,30 @@ def goal_env(results: Results) -> EnvConfig:
 
 
 def goal_rows(results: Results) -> dict[str, dict]:
-    """Part 3's evaluation summaries by controller key (``policy``, ``policy_deterministic``, ``gait``)."""
+    """Part 3's evaluation summaries by controller key (``policy``, ``policy_deterministic``, ``gait``),
+    the first training seed's."""
     out = {}
     for key, name in GOAL_CONTROLLERS.items():
-        r = results.one("goal", policy=name)
+        r = results.one("goal", policy=name, knob=None)
         if r is not None:
             out[key] = r.metrics
     return out
+
+
+def goal_seed_rows(results: Results) -> list[tuple[int, dict, dict | None]]:
+    """Part 3's learned policy per training seed: (seed, sampled summary, deterministic summary
+    or None), the first seed (``goal_rows``) first; empty while part 3 is pending."""
+    head = goal_rows(results)
+    if "policy" not in head:
+        return []
+    seeds = tuple(results.config.get("goal_seeds", (0,)))  # a results file from before seeds: seed 0
+    rows = [(int(seeds[0]), head["policy"], head.get("policy_deterministic"))]
+    for seed in seeds[1:]:
+        sampled = results.one("goal", policy=GOAL_CONTROLLERS["policy"], knob="seed", value=seed)
+        det = results.one("goal", policy=GOAL_CONTROLLERS["policy_deterministic"], knob="seed", value=seed)
+        if sampled is not None:
+            rows.append((int(seed), sampled.metrics, det.metrics if det is not None else None))
+    return rows
 
 
 def failure_breakdown(episodes: list[dict], cfg: EnvConfig) -> dict:
@@ -137,6 +154,9 @@ class Evidence:
     transfer: dict = field(default_factory=dict)  # the transfer record's metrics; empty: part 2 pending
     goal_counts: tuple[int, int, int] | None = None  # policy successes, gait successes, terrains
     goal_deterministic_successes: int | None = None
+    # the paper's recipe per training seed: (seed, sampled successes, deterministic successes or
+    # None), out of goal_counts' terrains; empty: one seed (goal_counts alone)
+    goal_seed_successes: tuple[tuple[int, int, int | None], ...] = ()
     engine_loss: dict[str, float] | None = None  # None: part 5 pending
     timings: dict = field(default_factory=dict)  # seconds per finished part
     episode_length: int = 1000
@@ -152,7 +172,9 @@ class Evidence:
             counts = (goal["policy"].get("successes", 0), goal["gait"].get("successes", 0),
                       goal["policy"]["episodes"])
         det = goal.get("policy_deterministic")
-        return cls(training=training_stats(training_groups(results)), transfer=tr.metrics if tr else {},
+        per_seed = tuple((seed, p.get("successes", 0), d.get("successes", 0) if d else None)
+                         for seed, p, d in goal_seed_rows(results))
+        return cls(goal_seed_successes=per_seed if len(per_seed) > 1 else (),training=training_stats(training_groups(results)), transfer=tr.metrics if tr else {},
                    goal_counts=counts, goal_deterministic_successes=det["successes"] if det else None,
                    engine_loss=engine_success_loss(results, results.config["backends"])
                    if results.has("matrix") else None,

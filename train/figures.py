@@ -89,6 +89,26 @@ def fig_goal(goal: dict[str, dict], cfg: EnvConfig, out: Path) -> str:
     return _save(fig, plt, out, "goal_end_positions.png")
 
 
+def fig_goal_seeds(seed_rows: list[tuple[int, dict, dict | None]], gait: dict, out: Path) -> str:
+    """Part 3's successes per training seed (sampled and deterministic) against the gait's."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    x = np.arange(len(seed_rows))
+    n = seed_rows[0][1]["episodes"]
+    sampled = [p.get("successes", 0) for _, p, _ in seed_rows]
+    det = [d.get("successes", 0) if d else np.nan for _, _, d in seed_rows]
+    ax.bar(x - 0.2, sampled, 0.4, color="tab:blue", label="learned, sampled (as the paper)")
+    ax.bar(x + 0.2, det, 0.4, color="tab:cyan", label="learned, deterministic")
+    ax.axhline(gait.get("successes", 0), color="tab:orange", ls="--", label="open-loop gait")
+    ax.axhline(np.mean(sampled), color="tab:blue", ls=":", label=f"sampled, seed mean {np.mean(sampled):.1f}")
+    ax.set_xticks(x, [f"seed {seed}" for seed, _, _ in seed_rows])
+    ax.set_ylim(0, n)
+    ax.set_ylabel(f"successes of {n} held-out terrains")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("skate to goal: the paper's recipe over training seeds")
+    return _save(fig, plt, out, "goal_seeds.png")
+
+
 def fig_skates(sk: dict, out: Path) -> str:
     """Part 4's skate y and phi over time, learned policy beside the gait."""
     plt = _plt()

@@ -6,10 +6,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from skatesim.train.claims import fmt, judge_claims
 from skatesim.train.evidence import (Evidence, engine_transfer_losses, failure_breakdown, goal_env, goal_rows,
-                                     training_groups, training_stats)
-from skatesim.train.figures import fig_curves, fig_engines, fig_goal, fig_skates
+                                     goal_seed_rows, training_groups, training_stats)
+from skatesim.train.figures import fig_curves, fig_engines, fig_goal, fig_goal_seeds, fig_skates
 from skatesim.train.results import Results
 
 PENDING = "*Not finished yet: run the same `skatesim reproduce` command again to complete this part.*"
@@ -96,8 +98,9 @@ def _section_goal(L, res: Results, out: Path) -> None:
     L.append(_goal_row("learned fs-cs policy", goal["policy"]))
     if goal.get("policy_deterministic"):
         L.append(_goal_row("learned fs-cs policy, deterministic (its mode)", goal["policy_deterministic"]))
-    L += [_goal_row("open-loop gait", goal["gait"]), "", "How the failures end (x measured along the start-goal line):",
-          ""]
+    L += [_goal_row("open-loop gait", goal["gait"]), ""]
+    _goal_seeds(L, res, goal, out)
+    L += ["How the failures end (x measured along the start-goal line):", ""]
     _table(L, ("controller", "failures", "fell", "timed out", "ended past the goal", "ended short of it",
                "ended beside it"))
     for key, label in (("policy", "learned fs-cs policy"), ("policy_deterministic", "learned, deterministic"),
@@ -106,6 +109,26 @@ def _section_goal(L, res: Results, out: Path) -> None:
             f = failure_breakdown(goal[key]["per_episode"], env)
             L.append(f"| {label} | {f['failures']} | {f['fell']} | {f['timed_out']} | {f['past']} | "
                      f"{f['short']} | {f['beside']} |")
+
+
+def _goal_seeds(L, res: Results, goal: dict, out: Path) -> None:
+    """The paper's recipe per training seed: one seed's count is not the recipe's result."""
+    rows = goal_seed_rows(res)
+    n, gait = goal["policy"]["episodes"], goal["gait"].get("successes", 0)
+    if len(rows) > 1:
+        L += [f"![goal_seeds]({fig_goal_seeds(rows, goal['gait'], out)})", ""]
+    L += [f"The paper's recipe over {len(rows)} training seed{'s' if len(rows) > 1 else ''} (the table above is "
+          f"seed {rows[0][0]}'s), on the same {n} held-out terrains:", ""]
+    _table(L, ("training seed", "successes, sampled", "successes, deterministic", "sampled beats the gait"))
+    for seed, p, d in rows:
+        L.append(f"| {seed} | {p.get('successes', 0)}/{n} | {d.get('successes', 0) if d else '-'}/{n} | "
+                 f"{'yes' if p.get('successes', 0) > gait else 'no'} |")
+    sampled = [p.get("successes", 0) for _, p, _ in rows]
+    dets = [d.get("successes", 0) for _, _, d in rows if d]
+    if len(rows) > 1:
+        L.append(f"| mean +- std | {np.mean(sampled):.1f} +- {np.std(sampled):.1f} | "
+                 f"{np.mean(dets):.1f} +- {np.std(dets):.1f} | {sum(s > gait for s in sampled)} of {len(rows)} |")
+    L.append("")
 
 
 def _ppo_batch_note(cfg: dict) -> list[str]:

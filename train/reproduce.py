@@ -51,6 +51,9 @@ class ReproduceConfig:
     ik_mode_steps: int = 1_000_000  # fs-cs function / cache runs (one seed)
     transfer_steps: int = 200_000
     goal_steps: int = 2_000_000
+    # part 3 trains the paper's recipe once per seed: one seed's count is not the recipe's
+    # result (issue 18); the first seed's run is the one parts 4-5 reuse and the report details
+    goal_seeds: tuple[int, ...] = (0, 1, 2)
     goal_terrains: int = 100
     goal_terrain_seed: int = 10_000  # held out: training uses terrain_seed 0
     engine_straight_steps: int = 1_000_000
@@ -122,12 +125,12 @@ class ReproduceConfig:
             return cls()
         if name == "quick":
             # 300-step episodes so that short runs still complete episodes (curves have points)
-            return cls(name="quick", seeds=(0, 1), straight_steps=49_152, ik_mode_steps=24_576,
+            return cls(name="quick", seeds=(0, 1), goal_seeds=(0, 1), straight_steps=49_152, ik_mode_steps=24_576,
                        transfer_steps=20_480, goal_steps=102_400, goal_terrains=10, engine_straight_steps=30_720,
                        engine_goal_steps=20_480, engine_eval_episodes=4, sweep_frictions=(0.3, 0.75, 1.2),
                        sweep_amplitudes=(0.0, 0.1, 0.25), sweep_episodes=2, num_envs=32, episode_length=300)
         if name == "smoke":
-            return cls(name="smoke", seeds=(0,), straight_steps=1024, ik_mode_steps=512, transfer_steps=512,
+            return cls(name="smoke", seeds=(0,), goal_seeds=(0, 1), straight_steps=1024, ik_mode_steps=512, transfer_steps=512,
                        goal_steps=1024, goal_terrains=2, engine_straight_steps=512, engine_goal_steps=512,
                        engine_eval_episodes=1, sweep_frictions=(0.5, 1.0), sweep_amplitudes=(0.0, 0.2),
                        sweep_episodes=1, num_envs=8, episode_length=50)
@@ -143,7 +146,6 @@ SKATES_TRACE_SEED = 5  # part 4: the sampled fs-cs policy whose skates are trace
 MATRIX_EVAL_SEED = 11  # part 5: the train-engine x eval-engine matrix
 SWEEP_EVAL_SEED = 21  # part 5: the friction / amplitude mismatch sweep
 HELDOUT_EVAL_SEED = 0  # parts 3 and 5: the held-out terrains (per-terrain seeds follow from it)
-GOAL_TRAIN_SEED = 0  # part 3: the MuJoCo skate-to-goal run
 
 
 def _done(out: Path, part: str) -> dict | None:
@@ -241,18 +243,28 @@ def gait_unit(cfg: EnvConfig, episodes: int, terrains) -> dict:
     return evaluate_gait(cfg, episodes=episodes, terrains=terrains)
 
 
+def goal_run_dir(out: Path, rc: ReproduceConfig, seed: int) -> Path:
+    """Part 3's run of ``seed``: the first of ``goal_seeds`` keeps the plain name parts 4-5 reuse."""
+    base = Path(out) / "goal" / f"fs-cs_{rc.train_backend}"
+    return base if seed == rc.goal_seeds[0] else base.with_name(f"{base.name}_s{seed}")
+
+
 def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
-    """Part 3: fs-cs skate-to-goal trained on terrain, then the policy (sampled and its mode)
-    and the open-loop gait on the held-out terrains."""
+    """Part 3: fs-cs skate-to-goal trained on terrain once per seed of ``goal_seeds``, then
+    each seed's policy (sampled and its mode) and the open-loop gait on the held-out terrains.
+    The first seed's figures are the top-level keys; ``other_seeds`` holds the rest, one dict per seed."""
     from skatesim.terrain import load_terrain_set
 
-    _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps")
+    if not rc.goal_seeds:
+        raise ValueError("ReproduceConfig.goal_seeds must name at least one seed")
+    _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps, seeds {list(rc.goal_seeds)}")
     eng = rc.train_backend
-    run = out / "goal" / f"fs-cs_{eng}"
-    [s] = train_runs([(run, TrainConfig(env=goal_env_config(rc, eng), ppo=rc.ppo(eng), total_steps=rc.goal_steps,
-                                        seed=GOAL_TRAIN_SEED, save_interval=25))], runner)
+    runs = [goal_run_dir(out, rc, seed) for seed in rc.goal_seeds]
+    summaries = train_runs([(run, TrainConfig(env=goal_env_config(rc, eng), ppo=rc.ppo(eng), total_steps=rc.goal_steps,
+                                              seed=seed, save_interval=25)) for run, seed in zip(runs, rc.goal_seeds)],
+                           runner)
     index = heldout_terrain_set(out / "goal" / "terrains", rc)
-    _say(f"goal: evaluating policy and open-loop gait on {rc.goal_terrains} held-out terrains")
+    _say(f"goal: evaluating {len(runs)} policies and the open-loop gait on {rc.goal_terrains} held-out terrains")
     terrains = load_terrain_set(index)
     gait_cfg = goal_env_config(rc, eng).replace(seed=HELDOUT_EVAL_SEED,
                                                 **({} if runner.in_process else {"num_threads": 1}))
@@ -260,10 +272,15 @@ def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
                               (gait_cfg, rc.goal_terrains, runner.put(terrains)), **unit_resources(eng))])
     cells = [Cell("goal", GOAL_CONTROLLERS[key], eng, str(run), eng, episodes=rc.goal_terrains,
                   seed=HELDOUT_EVAL_SEED, stochastic=stochastic, terrains="heldout", keep_episodes=True)
-             for key, stochastic in (("policy", True), ("policy_deterministic", False))]  # as the paper; its mode
-    pol, det = (r.metrics for r in _cells_or_raise(cells, runner, {"heldout": terrains}))
-    return {"run_dir": str(run), "train_wall_clock_s": s["wall_clock_s"], "terrains": str(index),
-            "policy": pol, "policy_deterministic": det, "gait": gait.value}
+             for run in runs for key, stochastic in (("policy", True), ("policy_deterministic", False))]
+    metrics = [r.metrics for r in _cells_or_raise(cells, runner, {"heldout": terrains})]
+    seeds = [{"seed": seed, "run_dir": str(run), "train_wall_clock_s": s["wall_clock_s"],
+              "policy": metrics[2 * i], "policy_deterministic": metrics[2 * i + 1]}
+             for i, (seed, run, s) in enumerate(zip(rc.goal_seeds, runs, summaries))]
+    head = seeds[0]
+    return {"run_dir": head["run_dir"], "train_wall_clock_s": head["train_wall_clock_s"], "terrains": str(index),
+            "policy": head["policy"], "policy_deterministic": head["policy_deterministic"], "gait": gait.value,
+            "other_seeds": seeds[1:]}
 
 
 def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
@@ -398,6 +415,11 @@ def part_records(rc: ReproduceConfig, results: dict) -> list[Record]:
             if key in results["goal"]:
                 trained = None if key == "gait" else rc.train_backend
                 recs.append(Record("goal", name, trained, rc.train_backend, metrics={**results["goal"][key], "env": env}))
+        for e in results["goal"].get("other_seeds", []):  # a results file of one seed has none
+            for key in ("policy", "policy_deterministic"):
+                recs.append(Record("goal", GOAL_CONTROLLERS[key], rc.train_backend, rc.train_backend, "seed",
+                                   e["seed"], metrics={**e[key], "env": env, "run_dir": e["run_dir"],
+                                                       "train_wall_clock_s": e["train_wall_clock_s"]}))
     if "skates" in results:
         recs.append(Record("skates", f"fs-cs-table_s{rc.seeds[0]}", rc.train_backend, rc.train_backend,
                            metrics=results["skates"]))
