@@ -17,9 +17,31 @@ def test_two_standard_errors_decide_or_leave_undecided():
     assert proportions_differ(2, 10, 9, 10) == "smaller"
 
 
+def _evaluated(successes: list[bool]) -> dict:
+    return {"episodes": len(successes), "successes": sum(successes), "per_episode": [{"success": s} for s in successes]}
+
+
+def test_cross_engine_matrix_pairs_each_policy_on_the_same_terrains():
+    """Each shipped goal policy's loss away from home, on the first n terrains both engines ran."""
+    from skatesim.train.quick_report import cross_engine_matrix, engine_verdict
+
+    R = {"goal_policy_mujoco": _evaluated([True] * 25 + [False] * 5 + [True] * 70),  # 100 terrains; 25/30 first
+         "goal_policy_pybullet": _evaluated([True] * 22 + [False] * 8),
+         "goal_pybullet_policy_pybullet": _evaluated([True] * 24 + [False] * 6),
+         "goal_pybullet_policy_mujoco": _evaluated([True] * 12 + [False] * 18)}
+    mj, pb = cross_engine_matrix(R)
+    assert (mj["trained"], mj["episodes"], mj["mujoco"], mj["pybullet"]) == ("mujoco", 30, 25, 22)
+    assert mj["loss"] == pytest.approx(10.0) and pb["loss"] == pytest.approx(40.0)
+    assert (pb["trained"], pb["mujoco"], pb["pybullet"]) == ("pybullet", 12, 24)
+    assert engine_verdict([pb]) == "no"  # 40 points lost, well past 15 + 1.645 se
+    assert engine_verdict([mj]) == UNDECIDED  # 10 +- 15: cannot say it is within 15
+    assert engine_verdict([mj, pb]) == "no"  # one decided failure is enough
+    assert len(cross_engine_matrix({k: v for k, v in R.items() if "pybullet_policy" not in k})) == 1
+
+
 @pytest.fixture(scope="module")
 def tiny_shipped(tmp_path_factory):
-    """Five tiny policies of the shipped names and kinds, exported into a folder of their own."""
+    """Six tiny policies of the shipped names and kinds, exported into a folder of their own."""
     from skatesim.envs.config import EnvConfig
     from skatesim.train.config import TrainConfig
     from skatesim.train.pretrained_export import export_pretrained
@@ -35,7 +57,9 @@ def tiny_shipped(tmp_path_factory):
                             (Q.FSCS, EnvConfig(system="fs-cs", **base), None),
                             (Q.FSJS, EnvConfig(system="fs-js", **base), None),
                             (Q.TRANSFER, EnvConfig(system="fs-cs", **base), "ss"),
-                            (Q.GOAL, EnvConfig.for_task("skate-to-goal", system="fs-cs", **base), None)):
+                            (Q.GOAL, EnvConfig.for_task("skate-to-goal", system="fs-cs", **base), None),
+                            (Q.GOAL_PYBULLET, EnvConfig.for_task("skate-to-goal", system="fs-cs", backend="pybullet",
+                                                                 **base), None)):
         init_from = str(latest_checkpoint(runs / Q.SS)) if init else None
         train(TrainConfig(env=env, total_steps=64, save_interval=1, init_from=init_from), runs / name, quiet=True)
         export_pretrained(runs / name, name, commit="0" * 40)

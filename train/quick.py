@@ -10,7 +10,8 @@ Two kinds of numbers, and every claims row says which it rests on:
   (``skatesim/pretrained``) evaluated with today's code in both engines (a
   claim whose policy this build does not ship is reported as not measured): skate
   to goal on the full run's 100 held-out terrains against the open-loop gait,
-  the goal policy in the other engine, the transfer row, the amplitude sweep;
+  the goal policies trained in MuJoCo and in PyBullet each in both engines (the 2x2
+  cross-engine matrix), the transfer row, the amplitude sweep;
 - curve from the full run: the shipped progress.csv files.
 
 A claim whose numbers cannot decide it (a difference inside two standard
@@ -34,6 +35,7 @@ from skatesim import pretrained
 
 SS, FSCS, FSJS = "straight_ss_mujoco_paper", "straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper"
 TRANSFER, GOAL = "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper"
+GOAL_PYBULLET = "goal_fs-cs_pybullet_paper"  # the same recipe trained in PyBullet (the full run's part 5)
 TRAINED_NOW = "trained now"
 SHIPPED = "shipped policy, evaluated now"
 
@@ -150,12 +152,14 @@ def _heldout(out: str, qc: dict) -> Path:
     return index
 
 
-def task_goal_policy(out: str, qc: dict, backend: str) -> dict:
-    """The shipped goal policy (stochastic, seed 0, as the full run's part 3) on held-out terrains."""
+def task_goal_policy(out: str, qc: dict, backend: str, policy: str = GOAL) -> dict:
+    """A shipped goal policy (stochastic, seed 0, as the full run's part 3) on held-out terrains:
+    all of them for the MuJoCo policy in MuJoCo, the first ``engine_terrains`` for the
+    cross-engine matrix's other cells (PyBullet steps a terrain about 5x slower)."""
     from skatesim.train.evaluate import evaluate
 
-    n = qc["goal_terrains"] if backend == "mujoco" else qc["engine_terrains"]
-    r = evaluate(pretrained.PREFIX + GOAL, backend=backend, episodes=n, terrains=_heldout(out, qc),
+    n = qc["goal_terrains"] if (backend, policy) == ("mujoco", GOAL) else qc["engine_terrains"]
+    r = evaluate(pretrained.PREFIX + policy, backend=backend, episodes=n, terrains=_heldout(out, qc),
                  stochastic=True, seed=0)
     return {"successes": r["successes"], "episodes": r["episodes"], "fell_rate": r["fell_rate"],
             "per_episode": r["per_episode"]}
@@ -203,6 +207,9 @@ def tasks() -> list[tuple[str, object, tuple, float, tuple[str, ...]]]:
     """The quick reproduction's tasks: (name, function, args, expected seconds, shipped policies needed)."""
     return [("ss_live", task_ss_live, (), 240, (SS,)), ("goal_policy_mujoco", task_goal_policy, ("mujoco",), 160, (GOAL,)),
             ("goal_policy_pybullet", task_goal_policy, ("pybullet",), 130, (GOAL,)),
+            # the PyBullet-trained policy at home and in MuJoCo: the 2x2 cross-engine matrix
+            ("goal_pybullet_policy_pybullet", task_goal_policy, ("pybullet", GOAL_PYBULLET), 130, (GOAL_PYBULLET,)),
+            ("goal_pybullet_policy_mujoco", task_goal_policy, ("mujoco", GOAL_PYBULLET), 50, (GOAL_PYBULLET,)),
             ("goal_gait_mujoco", task_goal_gait, (), 120, (GOAL,)),
             ("amplitude_pybullet", task_amplitude, ("pybullet",), 110, (SS,)),
             ("amplitude_mujoco", task_amplitude, ("mujoco",), 45, (SS,)), ("timing", task_timing, (), 40, ()),

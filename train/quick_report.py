@@ -10,7 +10,8 @@ import numpy as np
 from skatesim import pretrained
 from skatesim.train.amplitude import CLAIM as AMPLITUDE_CLAIM
 from skatesim.train.amplitude import amplitude_claim, amplitude_table, plot_amplitude_sweep
-from skatesim.train.quick import FSCS, FSJS, GOAL, SHIPPED, SS, TRAINED_NOW, TRANSFER, full_run_source, shipped
+from skatesim.train.quick import (FSCS, FSJS, GOAL, GOAL_PYBULLET, SHIPPED, SS, TRAINED_NOW, TRANSFER, full_run_source,
+                                  shipped)
 
 UNDECIDED = "undecided at this size"
 ENGINE_CLAIM = "project goal: the goal policy loses <= 15 success points in the other engine"
@@ -39,6 +40,36 @@ def proportions_differ(k1: int, n1: int, k2: int, n2: int) -> str:
     se = math.sqrt(max(p * (1 - p) * (1 / n1 + 1 / n2), 1e-12))
     d = k1 / n1 - k2 / n2
     return "greater" if d > Z * se else "smaller" if d < -Z * se else "undecided"
+
+
+def cross_engine_matrix(R: dict) -> list[dict]:
+    """The shipped goal policies x engines on the first held-out terrains: per policy its
+    successes in each engine, the points lost away from home and their standard error."""
+    cells = [(GOAL, "mujoco", R.get("goal_policy_mujoco"), R.get("goal_policy_pybullet")),
+             (GOAL_PYBULLET, "pybullet", R.get("goal_pybullet_policy_mujoco"), R.get("goal_pybullet_policy_pybullet"))]
+    out = []
+    for policy, trained, on_mj, on_pb in cells:
+        if not (on_mj and on_pb):
+            continue
+        n = min(on_mj["episodes"], on_pb["episodes"])  # the MuJoCo policy at home ran all 100: its first n
+        counts = {"mujoco": sum(e["success"] for e in on_mj["per_episode"][:n]),
+                  "pybullet": sum(e["success"] for e in on_pb["per_episode"][:n])}
+        other = "pybullet" if trained == "mujoco" else "mujoco"
+        home = counts[trained]
+        se = math.sqrt(max(home / n * (1 - home / n), 1 / n) / n) * math.sqrt(2)  # a difference of two counts
+        out.append({"policy": policy, "trained": trained, "other": other, "episodes": n, **counts,
+                    "loss": 100 * (home - counts[other]) / n, "se": 100 * se})
+    return out
+
+
+def engine_verdict(matrix: list[dict], limit: float = 15.0) -> str:
+    """The engine goal over every policy of the matrix: 'no' if one loss is decidedly above
+    ``limit`` points, 'yes' if every loss is decidedly at most that, else undecided."""
+    if any(m["episodes"] < MIN_EPISODES_FOR_COUNTS for m in matrix):
+        return UNDECIDED
+    if any(m["loss"] - Z * m["se"] > limit for m in matrix):
+        return "no"
+    return "yes" if all(m["loss"] + Z * m["se"] <= limit for m in matrix) else UNDECIDED
 
 
 def _full_curve(name: str) -> dict:
@@ -228,18 +259,18 @@ def write_quick_report(out, qc, results: dict, walls: dict) -> Path:
                        f"{SHIPPED} (gait: run now)", verdict))
     else:
         claims.append(not_measured("skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)", GOAL))
-    gb = R.get("goal_policy_pybullet")
-    if gp and gb:
-        n = gb["episodes"]
-        home = sum(e["success"] for e in gp["per_episode"][:n])
-        L.append(f"| shipped {GOAL} (stochastic) | pybullet | {gb['successes']}/{n} (MuJoCo on the same {n}: "
-                 f"{home}/{n}) | {gb['fell_rate']:.2f} |")
-        loss = 100 * (home - gb["successes"]) / n
-        se = 100 * math.sqrt(max(home / n * (1 - home / n), 1 / n) / n) * math.sqrt(2)
-        verdict = ("yes" if loss + Z * se <= 15 else "no" if loss - Z * se > 15 else UNDECIDED) \
-            if n >= MIN_EPISODES_FOR_COUNTS else UNDECIDED
-        claims.append((ENGINE_CLAIM, f"MuJoCo-trained, first {n} held-out terrains: {home} in MuJoCo, "
-                       f"{gb['successes']} in PyBullet ({loss:+.0f} points, +- {Z * se:.0f})", SHIPPED, verdict))
+    matrix = cross_engine_matrix(R)
+    if matrix:
+        n = matrix[0]["episodes"]
+        L += ["", f"The cross-engine matrix on the first {n} held-out terrains (successes of {n}, stochastic):", "",
+              "| policy (trained in) | mujoco | pybullet | lost in the other engine |", "| --- | --- | --- | --- |"]
+        for m in matrix:
+            L.append(f"| shipped {m['policy']} ({m['trained']}) | {m['mujoco']}/{n} | {m['pybullet']}/{n} | "
+                     f"{m['loss']:+.0f} points +- {Z * m['se']:.0f} |")
+        claims.append((ENGINE_CLAIM, "; ".join(f"{m['trained']}-trained: {m[m['trained']]} at home, {m[m['other']]} "
+                                               f"in {m['other']} ({m['loss']:+.0f} points, +- {Z * m['se']:.0f})"
+                                               for m in matrix) + f", first {n} held-out terrains", SHIPPED,
+                       engine_verdict(matrix)))
     elif not shipped(GOAL):
         claims.append(not_measured(ENGINE_CLAIM, GOAL))
     rows = (R.get("amplitude_mujoco") or {}).get("rows", []) + (R.get("amplitude_pybullet") or {}).get("rows", [])

@@ -12,7 +12,9 @@ training      part 1 run (metrics: system, ik, seed, wall-clock, final return an
               length, ``curve`` = the run's progress.csv columns)
 transfer      part 2's ss -> fs-cs run (returns before and after, ``curve``)
 goal          part 3 controller on the held-out terrains (``GOAL_CONTROLLERS``;
-              metrics: an evaluation summary with per-episode rows, ``env``)
+              metrics: an evaluation summary with per-episode rows, ``env``); the
+              first training seed's rows have no knob, the other seeds' policy rows
+              have ``knob`` = "seed", ``value`` = the seed
 skates        part 4's skate traces, policy and gait
 matrix        part 5 policy x engine it was evaluated on
 heldout       part 5 goal policy x engine on part 3's held-out terrains
