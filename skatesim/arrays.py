@@ -1,15 +1,16 @@
 """Array namespaces: the env core's array work on numpy arrays or on torch tensors.
 
 The env core (``envs/batch.py``), the skate kinematics, the action lattice, the IK
-table and the tasks are written once against a small namespace ``xp``. ``NUMPY``
-is numpy itself (every name falls through to the numpy function, so the numpy
-path runs the very calls it always ran, bit for bit). :func:`torch_namespace`
-gives the same names on torch tensors on one device (most names fall through to
-torch, whose numpy aliases such as ``axis=`` match numpy's), plus the few helpers
-whose numpy and torch spellings differ. Code that receives arrays picks the
-namespace from them with :func:`array_namespace`; constants kept as numpy arrays
-(chain constants, index maps, the IK table) reach the device once through
-:meth:`TorchNamespace.const`.
+modes (the table, and the live modes' batched Newton solver and warm starts) and the
+tasks are written once against a small namespace ``xp``. ``NUMPY`` is numpy itself
+(every name falls through to the numpy function, so the numpy path runs the very
+calls it always ran, bit for bit). :func:`torch_namespace` gives the same names on
+torch tensors on one device (most names fall through to torch, whose numpy aliases
+such as ``axis=`` match numpy's, and ``linalg.solve`` is the same call on both), plus
+the few helpers whose numpy and torch spellings differ. Code that receives arrays
+picks the namespace from them with :func:`array_namespace`; constants kept as numpy
+arrays (chain constants, index maps, the IK table, the solver's posture) reach the
+device once through :meth:`TorchNamespace.const`.
 """
 from __future__ import annotations
 
@@ -110,7 +111,10 @@ class TorchNamespace(_Namespace):
         return hit[1]
 
     def asarray(self, x, dtype=None):
-        """A tensor on this device (numpy input is converted, a tensor moved if needed)."""
+        """A tensor on this device (numpy input is converted, a tensor moved if needed; a
+        read-only numpy array is copied, since it cannot back a tensor)."""
+        if isinstance(x, np.ndarray) and not x.flags.writeable:
+            x = np.array(x)
         return self._module.as_tensor(x, dtype=dtype, device=self.device)
 
     def zeros(self, shape, dtype=None):
@@ -161,6 +165,36 @@ class TorchNamespace(_Namespace):
     def rint(x):
         """Round half to even (numpy's ``rint``)."""
         return x.round()
+
+    def array(self, x, dtype=None):
+        """A copy of ``x`` as a tensor on this device (numpy's ``array``: always a copy)."""
+        return self._module.as_tensor(x, dtype=dtype, device=self.device).clone()
+
+    def broadcast_arrays(self, *xs):
+        """The tensors broadcast against each other (views, as numpy's)."""
+        return self._module.broadcast_tensors(*xs)
+
+    def minimum(self, a, b):
+        """Elementwise minimum; either side may be a Python number (NaN propagates)."""
+        if not is_tensor(a):
+            a, b = b, a
+        return self._module.minimum(a, b) if is_tensor(b) else a.clamp(max=b)
+
+    def maximum(self, a, b):
+        """Elementwise maximum; either side may be a Python number (NaN propagates)."""
+        if not is_tensor(a):
+            a, b = b, a
+        return self._module.maximum(a, b) if is_tensor(b) else a.clamp(min=b)
+
+    @staticmethod
+    def ravel_multi_index(multi_index, dims):
+        """Row-major flat index of a tuple of index tensors in a grid of shape ``dims``
+        (numpy's ``ravel_multi_index``, without its bounds check)."""
+        flat, stride = 0, 1
+        for i, n in zip(reversed(multi_index), reversed(tuple(dims))):
+            flat = flat + i * stride
+            stride *= int(n)
+        return flat
 
 
 _TORCH: dict[str, TorchNamespace] = {}
