@@ -41,6 +41,10 @@ in ``robot.actuated_joint_names`` order, and ``reset(env_ids)``:
   warm starts from neighbours and cached on disk;
 - ``cache``: the same lattice keys, filled on demand by the function solver.
 
+Every mode, the solver and the chain kinematics run in the array namespace of their
+input (``skatesim/arrays.py``): numpy arrays, or torch tensors that stay on their
+device (the env core there), with one implementation for both.
+
 Only the robot description is used (never a simulator). One module per job:
 
 - ``chain``: kinematics of the root -> skate-site chains (:class:`SkateKinematics`,

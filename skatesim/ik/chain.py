@@ -5,9 +5,9 @@ the IK solves, built from the same bodies: poses, geometric Jacobians, skate
 states (x, y, z, phi) from joints (which the env's observations use too), and
 the task error between a site pose and a skate target.
 
-``frames``, ``forward``, ``jacobian``, ``skate_states``, ``limb_q`` and ``actuated``
-take numpy arrays or torch tensors (the env core on a device, see
-``skatesim/arrays.py``); the IK solver and ``task_error`` are numpy only.
+``frames``, ``forward``, ``jacobian``, ``skate_states``, ``limb_q``, ``actuated`` and
+``task_error`` take numpy arrays or torch tensors (the env core and the live IK on a
+device, see ``skatesim/arrays.py``) and return them in the same namespace.
 """
 from __future__ import annotations
 
@@ -21,9 +21,10 @@ from skatesim.description import Robot, quat_to_matrix
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """np.cross for (..., 3) arrays, without its overhead (this runs in the IK loop)."""
+    xp = array_namespace(a)
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    return xp.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _matvec(A: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -56,9 +57,16 @@ class ChainConsts:
     axis: np.ndarray  # (S, J, 3, 1) joint axes in their own frames
 
     def take(self, idx: np.ndarray) -> "ChainConsts":
-        """The constants of the skates ``idx`` (any integer index array)."""
+        """The constants of the skates ``idx`` (any integer index array of their namespace)."""
         return ChainConsts(self.base[idx], self.B0[idx], self.B1[idx], self.B2[idx],
                             self.axis[idx])
+
+    def on(self, xp) -> "ChainConsts":
+        """These constants in the namespace ``xp``: themselves on numpy, their (cached)
+        device copies on torch."""
+        if xp.is_numpy:
+            return self
+        return ChainConsts(*(xp.const(a) for a in (self.base, self.B0, self.B1, self.B2, self.axis)))
 
 
 def _chain_consts(fixed: list[np.ndarray], axes: list[np.ndarray]) -> tuple[np.ndarray, ...]:
@@ -253,16 +261,18 @@ def task_error(targets: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
 
     (..., 6): position error and the root-frame rotation vector taking the
     site frame R to the target frame Rz(phi) (log map of Rz(phi) R^T),
-    written out entry by entry because it runs in the IK loop."""
-    e = np.empty(p.shape[:-1] + (6,))
+    written out entry by entry because it runs in the IK loop. numpy arrays or torch
+    tensors (of one device)."""
+    xp = array_namespace(p)
+    e = xp.empty(p.shape[:-1] + (6,))
     e[..., :3] = targets[..., :3] - p
-    c, s = np.cos(targets[..., 3]), np.sin(targets[..., 3])
+    c, s = xp.cos(targets[..., 3]), xp.sin(targets[..., 3])
     r = [[R[..., i, j] for j in range(3)] for i in range(3)]
     w0 = 0.5 * (r[1][2] - s * r[2][0] - c * r[2][1])
     w1 = 0.5 * (c * r[2][0] - s * r[2][1] - r[0][2])
     w2 = 0.5 * (s * (r[0][0] + r[1][1]) + c * (r[0][1] - r[1][0]))
     cos_t = 0.5 * (c * (r[0][0] + r[1][1]) + s * (r[1][0] - r[0][1]) + r[2][2] - 1.0)
-    sin_t = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    scale = np.where(sin_t > 1e-12, np.arctan2(sin_t, cos_t) / np.maximum(sin_t, 1e-300), 1.0)
+    sin_t = xp.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    scale = xp.where(sin_t > 1e-12, xp.arctan2(sin_t, cos_t) / xp.maximum(sin_t, 1e-300), 1.0)
     e[..., 3], e[..., 4], e[..., 5] = w0 * scale, w1 * scale, w2 * scale
     return e

@@ -7,6 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
+from skatesim.arrays import array_namespace
 from skatesim.description import Robot
 from skatesim.ik.chain import task_error
 from skatesim.ik.solver import SkateIK
@@ -84,7 +85,15 @@ def _eps4(eps: float | Sequence[float]) -> tuple[float, float, float, float]:
 
 
 def check_refs(refs, n_skates: int, skate_names: Sequence[str]) -> np.ndarray:
-    """Skate references as a float (N, n_skates, 4) array, or ValueError naming the bad entry."""
+    """Skate references as a float (N, n_skates, 4) array, or ValueError naming the bad entry.
+    A torch tensor stays one on its device (float64), checked there; the message is
+    built on the host only when the check fails."""
+    xp = array_namespace(refs)
+    if not xp.is_numpy:
+        r = xp.asarray(refs, dtype=xp.float64)
+        if r.ndim != 3 or tuple(r.shape[1:]) != (n_skates, 4) or r.shape[0] < 1 or not bool(xp.isfinite(r).all()):
+            check_refs(xp.host(r), n_skates, skate_names)  # raises, naming what is wrong
+        return r
     r = np.asarray(refs, dtype=float)
     if r.ndim != 3 or r.shape[1:] != (n_skates, 4) or r.shape[0] < 1:
         raise ValueError(f"refs must have shape (N, {n_skates}, 4) = per env, per skate "
@@ -99,30 +108,37 @@ def check_refs(refs, n_skates: int, skate_names: Sequence[str]) -> np.ndarray:
 
 def lattice_index(box: SkateBox, nominal: np.ndarray, refs, skate_names: Sequence[str]) -> np.ndarray:
     """Integer lattice coordinates (N, n_skates, 4) from 0 at the box's low
-    corner; raises ValueError for a ref off the lattice or outside the box."""
+    corner; raises ValueError for a ref off the lattice or outside the box. On torch
+    tensors (``refs``; ``nominal`` may stay numpy) the coordinates are a tensor there."""
     r = check_refs(refs, len(nominal), skate_names)
-    eps = np.array(box.eps)
-    off = r - nominal
-    k = np.rint(off / eps)
-    bad = np.abs(off / eps - k) > LATTICE_TOL
+    xp = array_namespace(r)
+    eps = xp.asarray(np.array(box.eps))
+    off = r - xp.asarray(nominal)
+    k = xp.rint(off / eps)
+    bad = xp.abs(off / eps - k) > LATTICE_TOL
     if bad.any():
-        n, s, d = np.argwhere(bad)[0]
+        r, off, eps, nominal = (xp.host(x) for x in (r, off, eps, nominal))
+        n, s, d = np.argwhere(xp.host(bad))[0]
         raise ValueError(
             f"skate '{skate_names[s]}' (env {n}): {DIM_NAMES[d]} = {r[n, s, d]:.9g} is off "
             f"the action lattice: offset {off[n, s, d]:.9g} from nominal "
             f"{nominal[s, d]:.9g} is not a multiple of eps_{DIM_NAMES[d]} = {eps[d]}")
-    out = (k < box.k_lo) | (k > box.k_hi)
+    k_lo = xp.asarray(box.k_lo)
+    out = (k < k_lo) | (k > xp.asarray(box.k_hi))
     if out.any():
-        n, s, d = np.argwhere(out)[0]
+        r, off = xp.host(r), xp.host(off)
+        n, s, d = np.argwhere(xp.host(out))[0]
         raise ValueError(
             f"skate '{skate_names[s]}' (env {n}): {DIM_NAMES[d]} = {r[n, s, d]:.9g} is outside "
             f"the box: offset {off[n, s, d]:.9g} not in [{box.lo[d]}, {box.hi[d]}]")
-    return k.astype(np.int64) - box.k_lo
+    return xp.astype(k, xp.int64) - k_lo
 
 
 def flat_index(box: SkateBox, k: np.ndarray) -> np.ndarray:
-    """(N, S, 4) lattice coordinates -> (N, S) flat index into the per-skate grid."""
-    return np.ravel_multi_index(tuple(np.moveaxis(k, -1, 0)), box.shape)
+    """(N, S, 4) lattice coordinates -> (N, S) flat index into the per-skate grid
+    (numpy arrays or torch tensors)."""
+    xp = array_namespace(k)
+    return xp.ravel_multi_index(tuple(xp.moveaxis(k, -1, 0)), box.shape)
 
 
 def build_table(robot: Robot, box: SkateBox, solver: SkateIK | None = None) -> np.ndarray:

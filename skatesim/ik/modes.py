@@ -3,6 +3,10 @@
 Every mode maps absolute skate references (N, n_skates, 4) to joint targets
 (N, n_actuated) by :meth:`SkateIKMode.solve`; a mode with per-environment warm
 starts restarts them in :meth:`SkateIKMode.reset` (a no-op for the table).
+
+Every mode runs in the array namespace of its input (``skatesim/arrays.py``): numpy
+arrays, or torch tensors on their device. The table and the cache's memo are then
+tensors there, and the live modes' Newton solves and warm starts stay there too.
 """
 from __future__ import annotations
 
@@ -17,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from skatesim.arrays import array_namespace
+from skatesim.arrays import NUMPY, array_namespace
 from skatesim.description import Robot
 from skatesim.ik.chain import SkateKinematics, _matvec, chain_kinematics
 from skatesim.ik.lattice import SkateBox, build_table, check_refs, flat_index, lattice_index
@@ -56,8 +60,10 @@ class SkateIKMode(ABC):
 
     def solve_index(self, index, nominal: np.ndarray):
         """Joint targets (N, n_actuated) of lattice indices (N, S, 4) counted from ``nominal``
-        (the caller's nominal skate states): :meth:`solve` of ``nominal + index * eps``."""
-        return self.solve(nominal[None] + index * self._lattice_eps)
+        (the caller's nominal skate states): :meth:`solve` of ``nominal + index * eps``, in
+        the namespace of ``index`` (a numpy array or a torch tensor; ``nominal`` may be numpy)."""
+        xp = array_namespace(index)
+        return self.solve(xp.asarray(nominal)[None] + index * xp.const(self._lattice_eps))
 
     def reset(self, env_ids=None, q_actuated: np.ndarray | None = None) -> None:
         """Restart the warm starts of some (default all) envs; modes without any ignore it."""
@@ -74,7 +80,8 @@ class WarmStarts:
     """Per-environment last solutions (N, S, J), their references and sensitivities.
 
     They start at the nominal pose, and restart there when the number of
-    environments changes or on :meth:`reset`.
+    environments or the array namespace (numpy, torch on a device) changes, or on
+    :meth:`reset`; they live in the namespace of the solves that use them.
     """
 
     def __init__(self, kin: SkateKinematics):
@@ -83,29 +90,36 @@ class WarmStarts:
         self.refs: np.ndarray | None = None  # (N, S, 4) their references
         self.sens: np.ndarray | None = None  # (N, S, J, 4) their sensitivities
 
-    def get(self, n: int) -> np.ndarray:
-        """The warm starts of ``n`` envs (the nominal pose after a change of n)."""
-        if self.q is None or self.q.shape[0] != n:
-            self.set(np.tile(self.kin.nominal_q, (n, 1, 1)))
+    def get(self, n: int, xp=NUMPY) -> np.ndarray:
+        """The warm starts of ``n`` envs in namespace ``xp`` (the nominal pose after a
+        change of n or of namespace)."""
+        if self.q is None or self.q.shape[0] != n or array_namespace(self.q) is not xp:
+            self.set(xp.tile(xp.const(self.kin.nominal_q), (n, 1, 1)))
         return self.q
 
     def set(self, q_limbs: np.ndarray) -> None:
-        """Warm starts (N, S, J) without a predictor (zero sensitivity)."""
-        self.q = np.array(q_limbs, dtype=float)
-        self.refs = np.zeros(self.q.shape[:-1] + (4,))
-        self.sens = np.zeros(self.q.shape + (4,))
+        """Warm starts (N, S, J) without a predictor (zero sensitivity), in the namespace
+        of ``q_limbs``."""
+        xp = array_namespace(q_limbs)
+        self.q = xp.array(q_limbs, dtype=xp.float64)
+        self.refs = xp.zeros(self.q.shape[:-1] + (4,))
+        self.sens = xp.zeros(self.q.shape + (4,))
 
     def reset(self, env_ids=None, q_actuated: np.ndarray | None = None) -> None:
         """Some (default all) envs back to the nominal pose or to given actuated joints."""
         if self.q is None:
             return
-        ids = slice(None) if env_ids is None else np.asarray(env_ids)
-        self.q[ids] = self.kin.nominal_q if q_actuated is None else self.kin.limb_q(q_actuated)
+        xp = array_namespace(self.q)
+        ids = slice(None) if env_ids is None else xp.asarray(env_ids)
+        self.q[ids] = (xp.const(self.kin.nominal_q) if q_actuated is None
+                       else self.kin.limb_q(xp.asarray(q_actuated)))
         self.sens[ids] = 0.0
 
     def predict(self, refs: np.ndarray) -> np.ndarray:
         """First-order predictor: last solution + sensitivity x change of reference, in range."""
-        return np.clip(self.q + _matvec(self.sens, refs - self.refs), self.kin.lower, self.kin.upper)
+        xp = array_namespace(self.q)
+        return xp.clip(self.q + _matvec(self.sens, refs - self.refs),
+                       xp.const(self.kin.lower), xp.const(self.kin.upper))
 
 
 class FunctionIK(SkateIKMode):
@@ -141,14 +155,15 @@ class FunctionIK(SkateIKMode):
     def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
         """Per-skate joint vectors (N, S, J), solved from the predicted warm starts."""
         r = check_refs(refs, self.kin.n_skates, self.skate_names)
-        q0 = self.warm.get(r.shape[0])
+        xp = array_namespace(r)
+        q0 = self.warm.get(r.shape[0], xp)
         if self.predictor:
             q0 = self.warm.predict(r)
         res = self.solver.solve(r, q0, sensitivity=self.predictor)
-        self.warm.q, self.warm.refs, self.last = res.q, r.copy(), res
+        self.warm.q, self.warm.refs, self.last = res.q, xp.copy(r), res
         if self.predictor:
             self.warm.sens = res.sensitivity
-        return res.q.copy()
+        return xp.copy(res.q)
 
 
 def _describe_key(robot: Robot, box: SkateBox, solver: SkateIK) -> str:
@@ -245,9 +260,10 @@ class TableIK(SkateIKMode):
             pass  # a read-only cache only costs a rebuild next time
 
     def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
-        """Per-skate joint vectors (N, S, J), looked up."""
+        """Per-skate joint vectors (N, S, J), looked up (on torch: in the table's device copy)."""
         flat = self._flat_index(self.lattice_index(refs))
-        return self._flat[self._skate, flat]
+        xp = array_namespace(flat)
+        return xp.const(self._flat)[xp.const(self._skate), flat]
 
     def solve_index(self, index, nominal: np.ndarray | None = None):
         """Joint targets (N, n_actuated) of lattice indices (N, S, 4), looked up by the
@@ -266,7 +282,8 @@ class CacheIK(SkateIKMode):
     A miss is solved (to ``tol``, default 1e-10: an entry is reused many
     times), warm-started from that environment's last solution, so stored
     entries are the same solutions a table holds. ``hits``, ``misses`` and
-    ``hit_rate`` count skate lookups (N x n_skates per call).
+    ``hit_rate`` count skate lookups (N x n_skates per call). The memo lives in the
+    namespace of the references (moved, entries kept, when that changes).
     """
 
     mode = "cache"
@@ -298,6 +315,13 @@ class CacheIK(SkateIKMode):
         """Lattice entries solved so far, over all skates."""
         return int(self._filled.sum())
 
+    def _memo(self, xp):
+        """The memo (solutions, filled flags) in namespace ``xp``, moved there if it is elsewhere."""
+        here = array_namespace(self._flat)
+        if here is not xp:
+            self._flat, self._filled = (xp.asarray(here.host(a)) for a in (self._flat, self._filled))
+        return self._flat, self._filled
+
     def reset_stats(self) -> None:
         """Zero the hit and miss counters (the memo stays)."""
         self.hits = self.misses = 0
@@ -308,22 +332,24 @@ class CacheIK(SkateIKMode):
 
     def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
         """Per-skate joint vectors (N, S, J): memo hits, and misses solved and stored."""
-        r = np.asarray(refs, dtype=float)
+        xp = array_namespace(refs)
+        r = xp.asarray(refs, dtype=xp.float64)
         flat = self._flat_index(self.lattice_index(r))
         n = r.shape[0]
-        skate = np.broadcast_to(self._skate, (n, self.kin.n_skates))
-        hit = self._filled[skate, flat]
-        warm = self.warm.get(n)
-        out = self._flat[skate, flat]
+        memo, filled = self._memo(xp)
+        skate = xp.broadcast_to(xp.const(self._skate), (n, self.kin.n_skates))
+        hit = filled[skate, flat]
+        warm = self.warm.get(n, xp)
+        out = memo[skate, flat]
         miss = ~hit
         n_miss = int(miss.sum())
         if n_miss:
             res = self.solver.solve(r[miss], warm[miss], skate_index=skate[miss])
             out[miss] = res.q
-            self._flat[skate[miss], flat[miss]] = res.q
-            self._filled[skate[miss], flat[miss]] = True
+            memo[skate[miss], flat[miss]] = res.q
+            filled[skate[miss], flat[miss]] = True
         self.warm.set(out)
-        self.hits += hit.size - n_miss
+        self.hits += n * self.kin.n_skates - n_miss
         self.misses += n_miss
         return out
 

@@ -3,6 +3,10 @@
 A solution is the local minimiser of |q - posture|^2 subject to the 6 skate
 constraints f(q) = target; see the package docstring (:mod:`skatesim.ik`) for
 the iteration and why it converges quadratically.
+
+``SkateIK.step`` and ``SkateIK.solve`` run in the array namespace of their inputs
+(``skatesim/arrays.py``): numpy arrays, or torch tensors that stay on their device
+(float64, as numpy; the solver's constants reach the device once, via ``xp.const``).
 """
 from __future__ import annotations
 
@@ -10,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skatesim.arrays import array_namespace, is_tensor
 from skatesim.description import Robot
 from skatesim.ik.chain import ChainConsts, _cross, chain_kinematics, task_error
 
@@ -75,18 +80,19 @@ class SkateIK:
         D = d/ds J(q + s n) (the constraints' curvature along n, analytic for
         revolute chains) and u the posture term's multipliers.
         """
+        xp = array_namespace(q)
         R, p, J, a, d = self.kin.jacobian(q, consts, parts=True)
         e = task_error(targets, R, p)
         y = q - posture
-        JT = np.swapaxes(J, -1, -2)
-        A = J @ JT
+        JT = xp.swapaxes(J, -1, -2)
+        A = J @ JT  # a fresh contiguous array, so the flat view below writes its diagonal
         A.reshape(A.shape[:-2] + (36,))[..., ::7] += self.damping * (e * e).sum(-1)[..., None]
-        rhs = np.empty(e.shape + (7 if sensitivity else 3,))
-        rhs[..., :2] = J @ np.stack(np.broadcast_arrays(null, y), axis=-1)
+        rhs = xp.empty(e.shape + (7 if sensitivity else 3,))
+        rhs[..., :2] = J @ xp.stack(xp.broadcast_arrays(null, y), axis=-1)
         rhs[..., 2] = e
         if sensitivity:
-            rhs[..., 3:] = self._unit
-        S = np.linalg.solve(A, rhs)
+            rhs[..., 3:] = xp.const(self._unit)
+        S = xp.linalg.solve(A, rhs)
         X = JT @ S  # (..., J, 3 or 7)
         n = null - X[..., 0]  # self-motion direction at q (projection of the fixed one)
         u = S[..., 1]
@@ -96,27 +102,27 @@ class SkateIK:
         # Dw_k = omega_k x a_k and Dv_k = Dw_k x d_k - a_k x v_k, where
         # v_k = sum_{j<k} n_j Jv_j - omega_k x d_k (J n = 0 keeps the site still).
         w = a * n[..., None]
-        omega = np.cumsum(w, axis=-2) - w
-        Jvn = np.swapaxes(J[..., :3, :], -1, -2) * n[..., None]
-        od, Dw = _cross(omega, np.stack([d, a]))
-        vel = np.cumsum(Jvn, axis=-2) - Jvn - od
-        Dv = _cross(np.stack([Dw, a]), np.stack([d, vel]))
+        omega = xp.cumsum(w, axis=-2) - w
+        Jvn = xp.swapaxes(J[..., :3, :], -1, -2) * n[..., None]
+        od, Dw = _cross(omega, xp.stack([d, a]))
+        vel = xp.cumsum(Jvn, axis=-2) - Jvn - od
+        Dv = _cross(xp.stack([Dw, a]), xp.stack([d, vel]))
         Dv = Dv[0] - Dv[1]
         m = n - (Dv * u[..., None, :3]).sum(-1) - (Dw * u[..., None, 3:]).sum(-1)
         mn = (m * n).sum(-1)
         nn = (n * n).sum(-1)
         flat = ~(mn > 0.25 * nn)  # posture barely curved along n: fall back to Gauss-Newton
-        m = np.where(flat[..., None], n, m)
-        mn = np.where(flat, nn, mn)
+        m = xp.where(flat[..., None], n, m)
+        mn = xp.where(flat, nn, mn)
         g = (n * y).sum(-1)
         dq = dq_task + ((-g - (m * dq_task).sum(-1)) / mn)[..., None] * n
         sens = None
         if sensitivity:  # the same projection applied to unit task changes
             Xs = X[..., 3:]
             sens = Xs - n[..., None] * ((m[..., None] * Xs).sum(-2) / mn[..., None])[..., None, :]
-        size = np.abs(dq).max(-1)
-        dq *= np.minimum(1.0, self.max_step / np.maximum(size, 1e-300))[..., None]
-        return np.clip(q + dq, lower, upper), size, np.abs(e).max(-1), sens
+        size = xp.amax(xp.abs(dq), axis=-1)
+        dq *= xp.minimum(1.0, self.max_step / xp.maximum(size, 1e-300))[..., None]
+        return xp.clip(q + dq, lower, upper), size, xp.amax(xp.abs(e), axis=-1), sens
 
     def solve(self, targets: np.ndarray, q0: np.ndarray, skate_index: np.ndarray | None = None,
               tol: float | None = None, max_iters: int | None = None,
@@ -125,21 +131,27 @@ class SkateIK:
         the last leading axis is the skate; with it (an int array of the leading
         shape) each element names its skate, which is how a subset is solved.
         With ``sensitivity`` the result carries d q / d target at the solution
-        (from the last iteration), which a caller can use as a predictor."""
+        (from the last iteration), which a caller can use as a predictor.
+
+        numpy arrays, or torch tensors (if either targets or q0 is one): the
+        iteration then runs on their device, and the result holds tensors there."""
         tol = self.tol if tol is None else tol
         max_iters = self.max_iters if max_iters is None else max_iters
         kin = self.kin
-        if skate_index is None:
-            consts, posture, null, lo, hi = kin.consts, self.posture, self.null, kin.lower, kin.upper
-        else:
-            consts = kin.consts.take(skate_index)
-            posture, null = self.posture[skate_index], self.null[skate_index]
-            lo, hi = kin.lower[skate_index], kin.upper[skate_index]
-        q = np.array(q0, dtype=float)
+        xp = array_namespace(targets if is_tensor(targets) else q0)
+        if not xp.is_numpy:  # both on the device, float64 as the numpy path's arithmetic
+            targets = xp.asarray(targets, dtype=xp.float64)
+        consts = kin.consts.on(xp)
+        posture, null, lo, hi = (xp.const(c) for c in (self.posture, self.null, kin.lower, kin.upper))
+        if skate_index is not None:
+            idx = skate_index if xp.is_numpy else xp.asarray(skate_index)
+            consts = consts.take(idx)
+            posture, null, lo, hi = posture[idx], null[idx], lo[idx], hi[idx]
+        q = xp.array(q0, dtype=xp.float64)
         lead = q.shape[:-1]
-        size = prev = np.full(lead, np.inf)
-        err = np.full(lead, np.inf)
-        done = np.zeros(lead, dtype=bool)
+        size = prev = xp.full(lead, np.inf)
+        err = xp.full(lead, np.inf)
+        done = xp.zeros(lead, dtype=bool)
         sens = None
         it = 0
         while it < max_iters:
