@@ -66,9 +66,6 @@ class SkateActions:
         self.xp = xp
         if ik is not None and nominal is None:
             raise ValueError("the fs-cs action space needs the nominal skate states")
-        if ik is not None and not xp.is_numpy and not ik.on_device:
-            raise ValueError(f"IK mode '{ik.mode}' runs on numpy only (its batched Newton solver and warm "
-                             f"starts are host code); the env core on torch supports ik_mode='table'")
         self.active = np.array(self.box.hi) > np.array(self.box.lo)
         self.num_actions = 4 * int(self.active.sum())
         self.index = xp.zeros((num_envs, 4, 4), dtype=xp.int64)  # lattice indices of the offsets
@@ -100,7 +97,8 @@ class SkateActions:
         if self.ik is None:
             # the simple system's actuators: slide x, y, z and yaw per skate, in skate order
             return self.offsets.reshape(self.num_envs, -1)
-        return self.ik.solve_index(self.index, self.nominal)  # the table: by the integers themselves
+        # on xp: the table by the integers themselves, the live modes from nominal + index * eps
+        return self.ik.solve_index(self.index, self.nominal)
 
 
 class JointActions:

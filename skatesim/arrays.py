@@ -231,9 +231,6 @@ ARRAYS = ("numpy", "torch")
 def default_arrays(cfg) -> str:
     """Where the env core of a training run (an ``EnvConfig``) keeps its arrays, chosen
     from the backend: torch on the simulation's device for ``warp`` (its state is
-    already there), numpy for the CPU engines (``mujoco``, ``pybullet``). fs-cs with
-    live IK (``ik_mode`` 'function' or 'cache') stays on numpy on every backend: its
-    Newton solver and warm starts are host code."""
-    if cfg.backend != "warp" or (cfg.system == "fs-cs" and cfg.ik_mode != "table"):
-        return "numpy"
-    return "torch"
+    already there), numpy for the CPU engines (``mujoco``, ``pybullet``). Every system
+    and IK mode, live IK (``ik_mode`` 'function' or 'cache') included, runs on both."""
+    return "torch" if cfg.backend == "warp" else "numpy"

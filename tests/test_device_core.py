@@ -7,6 +7,8 @@ cores drive the same engine with the same seeded actions over ~100 steps with
 resets (short episodes), and must give the same observations and rewards within
 float32 tolerance and the same episode ends. MuJoCo C, and MuJoCo Warp on Warp's
 CPU device with 2 worlds (its state handed out as tensors through ``wp.to_torch``).
+fs-cs runs the table IK, and the live IK (``function``, ``cache``: the batched Newton
+solver, warm starts and memo on tensors) over both engines too.
 """
 from __future__ import annotations
 
@@ -22,10 +24,10 @@ EPISODE = 30  # control steps: every env is reset (time-out) three times in STEP
 CASES = [(s, t) for s in ("ss", "fs-cs", "fs-js") for t in ("skate-straight", "skate-to-goal")]
 
 
-def _config(backend: str, system: str, task: str) -> EnvConfig:
+def _config(backend: str, system: str, task: str, ik_mode: str = "table") -> EnvConfig:
     kw = {"num_threads": 1} if backend == "mujoco" else {"device": "cpu"}
     return EnvConfig.for_task(task, system=system, backend=backend, num_envs=2, seed=3,
-                              episode_length=EPISODE, ik_mode="table", **kw)
+                              episode_length=EPISODE, ik_mode=ik_mode, **kw)
 
 
 def _compare_cores(cfg: EnvConfig) -> int:
@@ -69,6 +71,18 @@ def test_torch_core_matches_numpy_core_on_warp_cpu(system, task):
     pytest.importorskip("mujoco_warp")
     cfg = _config("warp", system, task)
     assert _compare_cores(cfg) >= 2 * (STEPS // EPISODE)
+
+
+@pytest.mark.parametrize("mode", ["function", "cache"])
+@pytest.mark.parametrize("task", ["skate-straight", "skate-to-goal"])
+def test_torch_core_with_live_ik_matches_numpy_core_on_mujoco(mode, task):
+    assert _compare_cores(_config("mujoco", "fs-cs", task, mode)) >= 2 * (STEPS // EPISODE)
+
+
+@pytest.mark.parametrize("mode", ["function", "cache"])
+def test_torch_core_with_live_ik_matches_numpy_core_on_warp_cpu(mode):
+    pytest.importorskip("mujoco_warp")
+    assert _compare_cores(_config("warp", "fs-cs", "skate-to-goal", mode)) >= 2 * (STEPS // EPISODE)
 
 
 def test_warp_core_state_is_device_tensors_without_a_host_copy():
@@ -125,20 +139,35 @@ def test_vec_env_hands_tensors_from_a_torch_core():
         vec.close()
 
 
-def test_vec_env_picks_torch_for_warp_and_numpy_for_the_cpu_engines_and_live_ik():
+@pytest.mark.parametrize("ik_mode", ["table", "function", "cache"])
+def test_vec_env_picks_torch_for_warp_and_numpy_for_the_cpu_engines(ik_mode):
     from skatesim.arrays import default_arrays
 
-    assert default_arrays(EnvConfig(backend="warp", system="fs-cs")) == "torch"
+    assert default_arrays(EnvConfig(backend="warp", system="fs-cs", ik_mode=ik_mode)) == "torch"
     assert default_arrays(EnvConfig(backend="warp", system="fs-js")) == "torch"
-    assert default_arrays(EnvConfig(backend="warp", system="fs-cs", ik_mode="function")) == "numpy"
-    assert default_arrays(EnvConfig(backend="mujoco")) == default_arrays(EnvConfig(backend="pybullet")) == "numpy"
+    assert default_arrays(EnvConfig(backend="mujoco", system="fs-cs", ik_mode=ik_mode)) == "numpy"
+    assert default_arrays(EnvConfig(backend="pybullet", system="fs-cs", ik_mode=ik_mode)) == "numpy"
 
 
 @pytest.mark.parametrize("mode", ["function", "cache"])
-def test_live_ik_on_torch_is_refused_naming_the_limitation(mode):
-    cfg = _config("mujoco", "fs-cs", "skate-straight").replace(ik_mode=mode)
-    with pytest.raises(ValueError, match=r"runs on numpy only.*ik_mode='table'"):
-        SkateBatchEnv(cfg, arrays="torch")
+def test_live_ik_on_torch_keeps_its_solves_and_warm_starts_on_the_device(mode):
+    """Once refused (host-only Newton solver): now the warm starts, the solutions (and the
+    cache's memo) are tensors on the core's device, reset with the envs."""
+    env = SkateBatchEnv(_config("mujoco", "fs-cs", "skate-straight", mode), arrays="torch")
+    try:
+        ik = env.actions.ik
+        assert ik.mode == mode
+        env.step(torch.ones(2, env.num_actions, dtype=torch.int8))
+        for a in (ik.warm.q, ik.warm.sens, env.actions.targets()) + ((ik._flat, ik._filled) if mode == "cache" else ()):
+            assert isinstance(a, torch.Tensor) and a.device == env.xp.device
+        moved = ik.warm.q.clone()
+        env.reset_envs(np.array([1]))  # env 1 back at the nominal references, env 0 where it was
+        nominal = torch.tensor(ik.kin.nominal_q)
+        assert torch.allclose(ik.warm.q[0], moved[0], rtol=0, atol=1e-12)
+        assert torch.allclose(ik.warm.q[1], nominal, rtol=0, atol=1e-6)
+        assert not torch.allclose(moved[1], nominal, rtol=0, atol=1e-3)
+    finally:
+        env.close()
 
 
 def test_bad_arrays_name_is_refused():

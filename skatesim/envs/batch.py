@@ -9,8 +9,8 @@ imported here: the backend is chosen by name.
 The per-step array work runs in one array namespace ``xp`` (``skatesim/arrays.py``),
 chosen once at construction: numpy (the default; arrays in and out are numpy) or
 torch on the simulation's device (``arrays="torch"``: the physics state, action
-references, IK table, observations, rewards and episode counters are tensors
-there). What stays on the host either way: the randomisation draws and the
+references, the IK (table, or live solves with their warm starts), observations,
+rewards and episode counters are tensors there). What stays on the host either way: the randomisation draws and the
 backend calls of a reset (ids of finished envs come to the host once per step
 in which any env finished), the backend's own reference slew, and
 ``get_state``/``set_state`` (numpy, so checkpoints are the same on both).
@@ -55,17 +55,14 @@ class SkateBatchEnv:
 
     ``arrays`` picks the namespace of the per-step arrays: ``"numpy"`` (default) or
     ``"torch"`` (tensors on the Warp backend's device, or CPU tensors over the CPU
-    engines); ``xp`` is that namespace. The torch namespace supports the table IK
-    only (``ik_mode='function'`` and ``'cache'`` are host code; ValueError)."""
+    engines); ``xp`` is that namespace. Every IK mode runs there: the table's lookup,
+    and the live modes' (``ik_mode='function'``, ``'cache'``) batched Newton solves,
+    warm starts and memo."""
 
     def __init__(self, cfg: EnvConfig, terrain: Terrain | None = None, auto_reset: bool = True,
                  arrays: str = "numpy"):
         if arrays not in ARRAYS:
             raise ValueError(f"SkateBatchEnv: arrays = {arrays!r} must be one of {ARRAYS}")
-        if arrays == "torch" and cfg.system == "fs-cs" and cfg.ik_mode != "table":
-            raise ValueError(f"SkateBatchEnv: ik_mode = {cfg.ik_mode!r} runs on numpy only (the live IK's "
-                             "batched Newton solver and warm starts are host code); on arrays='torch' "
-                             "use ik_mode='table'")
         self.cfg = cfg
         # rsl_rl resets finished envs inside step; Gymnasium leaves that to the caller
         self.auto_reset = auto_reset

@@ -38,9 +38,6 @@ class SkateIKMode(ABC):
     """Common interface: ``solve(refs (N, n_skates, 4)) -> (N, n_actuated)``, ``reset``."""
 
     mode: str = ""
-    # whether solve_index runs on torch tensors where they are (the table); the live
-    # modes' Newton solver and warm starts are host (numpy) code
-    on_device: bool = False
 
     def __init__(self, robot: Robot, box: SkateBox):
         self.robot = robot
@@ -182,7 +179,6 @@ class TableIK(SkateIKMode):
     """Lookup in a table precomputed over the action lattice (built once, kept on disk)."""
 
     mode = "table"
-    on_device = True
 
     def __init__(self, robot: Robot, box: SkateBox | None = None,
                  cache_dir: str | os.PathLike | None = None, **solver_kw):
