@@ -13,12 +13,11 @@ import pytest
 from skatesim import pretrained
 
 ROOT = Path(__file__).resolve().parents[1]
-# shipped now: the three systems' skate-straight policies (ss is also the live training's
-# reference, zero-shot on fs-cs and the amplitude sweep), the transfer and the MuJoCo
-# skate-to-goal policy; the PyBullet skate-to-goal policy is to follow
-SHIPPED_NOW = ("straight_ss_mujoco_paper", "straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper",
-               "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper")
-PAPER_POLICIES = SHIPPED_NOW + ("goal_fs-cs_pybullet_paper",)
+# the full run's policies: the three systems' skate-straight policies (ss is also the live
+# training's reference, zero-shot on fs-cs and the amplitude sweep), the transfer, and the
+# skate-to-goal policies trained in MuJoCo and in PyBullet
+PAPER_POLICIES = ("straight_ss_mujoco_paper", "straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper",
+                  "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper", "goal_fs-cs_pybullet_paper")
 SIZE_LIMIT_BYTES = 5_000_000
 
 
@@ -26,16 +25,9 @@ def _missing(expected) -> list[str]:
     return [n for n in expected if n not in pretrained.names()]
 
 
-def test_the_package_ships_its_policies_under_5_mb():
-    assert not _missing(SHIPPED_NOW), f"not shipped: {_missing(SHIPPED_NOW)}"
-    assert pretrained.total_size_bytes() < SIZE_LIMIT_BYTES
-
-
-@pytest.mark.xfail(strict=True, reason="the PyBullet goal policy is not retrained yet: 2 M steps of fs-cs on "
-                   "PyBullet's height field run at 85-130 env steps/s on one core (4-6 h); train it as "
-                   "reproduce's full preset does (part 5) and `skatesim pretrained export` it")
-def test_the_package_ships_every_paper_policy():
+def test_the_package_ships_every_paper_policy_under_5_mb():
     assert not _missing(PAPER_POLICIES), f"not shipped: {_missing(PAPER_POLICIES)}"
+    assert pretrained.total_size_bytes() < SIZE_LIMIT_BYTES
 
 
 def test_every_manifest_says_how_its_policy_was_made():
