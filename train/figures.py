@@ -163,6 +163,7 @@ def fig_engines(results: Results, backends, out: Path) -> list[str]:
             ax.set_xlabel("friction mu" if knob == "friction" else "terrain amplitude (m)")
             ax.set_ylabel("success rate" if val == "success_rate" else "forward speed (m/s)")
             ax.set_title(f"{g}: {knob} sweep")
-            ax.legend(fontsize=7)
+            if ax.lines:  # a results file without this sweep: an empty panel, no legend
+                ax.legend(fontsize=7)
     figs.append(_save(fig, plt, out, "mismatch_sweep.png"))
     return figs
