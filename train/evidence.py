@@ -174,8 +174,9 @@ class Evidence:
         det = goal.get("policy_deterministic")
         per_seed = tuple((seed, p.get("successes", 0), d.get("successes", 0) if d else None)
                          for seed, p, d in goal_seed_rows(results))
-        return cls(goal_seed_successes=per_seed if len(per_seed) > 1 else (),training=training_stats(training_groups(results)), transfer=tr.metrics if tr else {},
+        return cls(training=training_stats(training_groups(results)), transfer=tr.metrics if tr else {},
                    goal_counts=counts, goal_deterministic_successes=det["successes"] if det else None,
+                   goal_seed_successes=per_seed if len(per_seed) > 1 else (),
                    engine_loss=engine_success_loss(results, results.config["backends"])
                    if results.has("matrix") else None,
                    timings=results.timings, episode_length=results.config["episode_length"],

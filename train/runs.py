@@ -30,26 +30,31 @@ def _done_mark(run_dir: Path) -> Path:
     return run_dir.parent / ".done" / f"{run_dir.name}.json"
 
 
+def _train_here(cfg: TrainConfig, run: Path, name: str) -> dict:
+    """Train (or resume) ``run`` in this process; the summary gains this attempt's wall-clock."""
+    from skatesim.train.runner import train
+
+    t0 = time.perf_counter()
+    # any checkpoint, even one a kill left without latest.json: train falls back to the newest intact one
+    summary = train(cfg, run, resume=any((run / "checkpoints").glob("model_*.pt")), quiet=False, label=name)
+    summary["session_wall_s"] = time.perf_counter() - t0
+    return summary
+
+
 def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previous: bytes | None,
                threads: int, home: tuple[str, str] | None = None) -> tuple[dict, bytes | None]:
     """Train one run and return its summary and the packed run directory. ``home`` is
     (the driver's host name, the run directory there): on that host the run trains in place
     (resuming its checkpoints) and no bytes come back; elsewhere, or with ``SKATESIM_SCRATCH``
     set, it trains in a scratch directory, resuming ``previous`` (a packed run directory)."""
-    import socket
-
     import torch
 
-    from skatesim.train.runner import train, write_config
+    from skatesim.train.runner import write_config
 
     torch.set_num_threads(threads)
     scratch = os.environ.get(SCRATCH_ENV) or None
     if home is not None and not scratch and socket.gethostname() == home[0]:
-        run = Path(home[1])
-        t0 = time.perf_counter()
-        summary = train(cfg, run, resume=any((run / "checkpoints").glob("model_*.pt")), quiet=False, label=name)
-        summary["session_wall_s"] = time.perf_counter() - t0
-        return summary, None
+        return _train_here(cfg, Path(home[1]), name), None
     if scratch:
         Path(scratch).mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="skatesim-run-", dir=scratch) as tmp:
@@ -62,11 +67,7 @@ def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previ
             src.parent.mkdir()
             src.write_bytes(init_checkpoint)
             local = replace(cfg, init_from=str(src))
-        t0 = time.perf_counter()
-        # any checkpoint, even one a kill left without latest.json: train falls back to the newest intact one
-        resume = any((run / "checkpoints").glob("model_*.pt"))
-        summary = train(local, run, resume=resume, quiet=False, label=name)
-        summary["session_wall_s"] = time.perf_counter() - t0
+        summary = _train_here(local, run, name)
         if local is not cfg:
             write_config(cfg, run / "config.yaml")  # the run names its source as the driver knows it
         return summary, pack_dir(run)

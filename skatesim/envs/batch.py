@@ -10,8 +10,8 @@ The per-step array work runs in one array namespace ``xp`` (``skatesim/arrays.py
 chosen once at construction: numpy (the default; arrays in and out are numpy) or
 torch on the simulation's device (``arrays="torch"``: the physics state, action
 references, the IK (table, or live solves with their warm starts), observations,
-rewards and episode counters are tensors there). What stays on the host either way: the randomisation draws and the
-backend calls of a reset (ids of finished envs come to the host once per step
+rewards and episode counters are tensors there). What stays on the host either way:
+the randomisation draws and the backend calls of a reset (ids of finished envs come to the host once per step
 in which any env finished), the backend's own reference slew, and
 ``get_state``/``set_state`` (numpy, so checkpoints are the same on both).
 """
