@@ -73,6 +73,28 @@ def test_a_second_run_resumes_without_training_and_other_sizes_are_refused(ablat
     assert e.value.code == 2 and "other episode_length" in capsys.readouterr().err
 
 
+def test_an_engine_added_to_a_finished_ablation_evaluates_only_its_cells(ablated, capsys):
+    """Runs last on the module's directory: adding warp keeps every finished evaluation (same
+    files, same numbers) and evaluates the 4 policies in warp alone; another training engine is refused."""
+    out, table = ablated
+    kept = {p.name: p.stat().st_mtime_ns for p in (out / ".cells").iterdir()}
+    assert len(kept) == 4 * 3  # 4 policies x (sampled, deterministic, pybullet)
+    assert main([a if a != "mujoco,pybullet" else "mujoco,pybullet,warp" for a in ARGS] + ["--out", str(out)]) == 0
+    assert "[paper_s0]" not in capsys.readouterr().err  # nothing trained again
+    now = {p.name: p.stat().st_mtime_ns for p in (out / ".cells").iterdir()}
+    assert len(now) == 4 * 4 and all(now[k] == t for k, t in kept.items())
+    grown = json.loads((out / "ablation.json").read_text())
+    for before, after in zip(table["rows"], grown["rows"]):
+        assert list(after["other_engines"]) == ["pybullet", "warp"]
+        assert after["other_engines"]["pybullet"] == before["other_engines"]["pybullet"]
+        assert (after["stochastic"], after["deterministic"]) == (before["stochastic"], before["deterministic"])
+        assert len(after["other_engines"]["warp"]["per_seed"]) == 2
+    assert "| pybullet /2 | warp /2 |" in (out / "ablation.md").read_text()
+    with pytest.raises(SystemExit) as e:
+        main([a if a != "mujoco,pybullet" else "pybullet,mujoco" for a in ARGS] + ["--out", str(out)])
+    assert e.value.code == 2 and "other training engine" in capsys.readouterr().err
+
+
 def test_bad_variants_and_seeds_are_one_line_errors_naming_them(tmp_path, capsys):
     for flag, value, says in (("--variants", "paper,nope", "'variants' = 'nope' must be one of"),
                               ("--seeds", "0,x", "'seeds' = '0,x' must be comma-separated integers"),

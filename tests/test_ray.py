@@ -18,7 +18,7 @@ from skatesim.train.jobs import JobRunner
 from skatesim.train.runs import SCRATCH_ENV, train_runs
 from skatesim.train.sweep import grid, run_cells, sweep
 
-NODE = {"num_cpus": 1, "object_store_memory": 80 * 1024**2}
+NODE = {"num_cpus": 1, "num_gpus": 0, "object_store_memory": 80 * 1024**2}  # no GPU, even on a GPU machine
 
 
 @pytest.fixture(scope="module")
@@ -214,6 +214,33 @@ def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_pa
     _, planned, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {}, 16, None)
     assert [u.cost for u in planned] == [4 * ENGINE_STEP_COST["mujoco"], 4 * ENGINE_STEP_COST["pybullet"]]
     assert [planned[i].label.split(" on ")[1].split()[0] for i in submission_order(planned)] == ["pybullet", "mujoco"]
+
+
+def _interrupt(*_):
+    raise TimeoutError("Ray still waits for a node that can hold the unit")
+
+
+def test_units_asking_more_than_any_node_has_run_with_what_the_largest_node_has(cluster, capsys):
+    """Ray waits forever for a task no node can hold: a Warp unit (one GPU) on GPU-less nodes and a
+    unit of 4 threads on 1-CPU nodes run instead, and stderr says so."""
+    from skatesim.train.jobs import Unit, fitted_resources, unit_resources
+
+    units = [Unit("warp", abs, (-2,), **unit_resources("warp")), Unit("threads", abs, (-3,), **unit_resources("mujoco", 4)),
+             Unit("plain", abs, (-4,))]
+    assert fitted_resources(units, ray.nodes()) == [(1.0, 0.0), (1.0, 0.0), (1.0, 0.0)]
+    gpu_node = [{"Alive": True, "Resources": {"CPU": 8.0, "GPU": 1.0}}, {"Alive": False, "Resources": {"CPU": 64.0}}]
+    assert fitted_resources(units, gpu_node) == [(1.0, 1.0), (4.0, 0.0), (1.0, 0.0)]  # dead nodes do not count
+    capsys.readouterr()
+    signal.signal(signal.SIGALRM, _interrupt)
+    signal.alarm(120)
+    try:
+        outcomes = JobRunner().start().run(units)
+    finally:
+        signal.alarm(0)
+    assert [o.value for o in outcomes] == [2, 3, 4]
+    err = capsys.readouterr().err
+    assert "no node has a GPU: 1 Warp unit(s) run on Warp's CPU device" in err
+    assert "1 unit(s) asked for more CPUs than any node has (1): they get 1" in err
 
 
 @pytest.mark.parametrize("elsewhere", [False, True])

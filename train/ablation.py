@@ -106,12 +106,16 @@ def _say(msg: str) -> None:
 
 
 def _check_sizes(out: Path, ac: AblationConfig) -> None:
-    """Refuse to resume an ablation of other sizes in the same directory (its rows would mix)."""
+    """Refuse to resume an ablation of other sizes or another training engine in the same
+    directory (its rows would mix). The engines it evaluates in after the first may change:
+    finished evaluations are kept per engine, so adding one (``--backends pybullet,mujoco,warp``
+    after ``pybullet,mujoco``) evaluates only the new engine's cells."""
     path = out / "ablation_config.json"
     if path.is_file():
         prev = json.loads(path.read_text())
-        changed = [f for f in SIZE_FIELDS + ("backends",) if prev.get(f) != (list(getattr(ac, f))
-                   if f == "backends" else getattr(ac, f))]
+        prev["training engine"] = (prev.get("backends") or [None])[0]
+        now = {**{f: getattr(ac, f) for f in SIZE_FIELDS}, "training engine": ac.train_engine}
+        changed = [f for f in now if prev.get(f) != now[f]]
         if changed:
             raise ValueError(f"'{out}' holds an ablation with other {', '.join(changed)} "
                              f"({', '.join(f'{f}={prev.get(f)}' for f in changed)}); use another --out")

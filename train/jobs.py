@@ -67,6 +67,27 @@ def unit_resources(backend: str, threads: int = 1) -> dict:
     return {"num_cpus": max(int(threads), 1), "num_gpus": 0}
 
 
+def fitted_resources(units: list[Unit], nodes: list[dict]) -> list[tuple[float, float]]:
+    """(num_cpus, num_gpus) each unit asks Ray for on a cluster of ``nodes`` (``ray.nodes()``):
+    what it declares, cut to what the largest live node has. Ray waits forever for a task no
+    node can hold, so a Warp unit on a cluster without GPUs runs on Warp's CPU device instead
+    (its Warp device defaults to the preferred one), and a unit wanting more threads than any
+    node has gets that node's CPUs; both are said on stderr."""
+    live = [n.get("Resources", {}) for n in nodes if n.get("Alive")]
+    max_cpus = max((r.get("CPU", 0.0) for r in live), default=0.0)
+    max_gpus = max((r.get("GPU", 0.0) for r in live), default=0.0)
+    out = [(min(u.num_cpus, max_cpus) if max_cpus else u.num_cpus, u.num_gpus if u.num_gpus <= max_gpus else 0.0)
+           for u in units]
+    no_gpu = sum(u.num_gpus > 0 and g == 0 for u, (_, g) in zip(units, out))
+    cut = sum(c < u.num_cpus for u, (c, _) in zip(units, out))
+    if no_gpu:
+        print(f"[jobs] no node has a GPU: {no_gpu} Warp unit(s) run on Warp's CPU device", file=sys.stderr, flush=True)
+    if cut:
+        print(f"[jobs] {cut} unit(s) asked for more CPUs than any node has ({max_cpus:g}): they get {max_cpus:g}",
+              file=sys.stderr, flush=True)
+    return out
+
+
 def submission_order(units: list[Unit]) -> list[int]:
     """Indices of ``units``, costliest first (ties in the order given): the order Ray gets them."""
     return sorted(range(len(units)), key=lambda i: -units[i].cost)
@@ -174,11 +195,13 @@ class JobRunner:
         import ray
 
         self.start()
+        fit = fitted_resources(units, ray.nodes())
         refs = {}
         for i in submission_order(units):
             u = units[i]
+            cpus, gpus = fit[i]
             # SPREAD: units are alike and independent, so fill every node rather than the local one first
-            ref = self._remote.options(num_cpus=u.num_cpus, num_gpus=u.num_gpus, max_retries=RETRIES,
+            ref = self._remote.options(num_cpus=cpus, num_gpus=gpus, max_retries=RETRIES,
                                        retry_exceptions=False, scheduling_strategy="SPREAD",
                                        name=u.label[:100]).remote(u.fn, *u.args)
             refs[ref] = i
