@@ -231,12 +231,13 @@ def test_units_asking_more_than_any_node_has_run_with_what_the_largest_node_has(
     gpu_node = [{"Alive": True, "Resources": {"CPU": 8.0, "GPU": 1.0}}, {"Alive": False, "Resources": {"CPU": 64.0}}]
     assert fitted_resources(units, gpu_node) == [(1.0, 1.0), (4.0, 0.0), (1.0, 0.0)]  # dead nodes do not count
     capsys.readouterr()
-    signal.signal(signal.SIGALRM, _interrupt)
+    before = signal.signal(signal.SIGALRM, _interrupt)
     signal.alarm(120)
     try:
         outcomes = JobRunner().start().run(units)
     finally:
         signal.alarm(0)
+        signal.signal(signal.SIGALRM, before)
     assert [o.value for o in outcomes] == [2, 3, 4]
     err = capsys.readouterr().err
     assert "no node has a GPU: 1 Warp unit(s) run on Warp's CPU device" in err
