@@ -175,6 +175,13 @@ def _train(args) -> int:
             except ValueError as e:
                 raise CliError(str(e)) from None
         cfg = _with_flags(base, args, flags)
+        if args.recipe and cfg.init_from is None:
+            from skatesim.train.recipes import RECIPES
+
+            start = RECIPES[args.recipe].start_from
+            if start is not None:
+                raise CliError(f"recipe '{args.recipe}' continues a finished run of recipe '{start}': "
+                               f"pass --init-from RUN_DIR (e.g. one trained with --recipe {start} and the same --seed)")
         if cfg.env.device is not None and cfg.env.backend != "warp":
             raise CliError(f"--device {cfg.env.device} is for --backend warp (got --backend {cfg.env.backend})")
         _note_steps(cfg)

@@ -95,8 +95,31 @@ def test_an_engine_added_to_a_finished_ablation_evaluates_only_its_cells(ablated
     assert e.value.code == 2 and "other training engine" in capsys.readouterr().err
 
 
+def test_a_second_stage_trains_from_its_first_stages_final_policy_and_counts_both(tmp_path):
+    """``staged`` continues ``paper``'s run of the same seed: its config names that run's final
+    checkpoint, and its row's steps and wall-clock are both stages' sums."""
+    from skatesim.train.runner import checkpoint_path, read_config
+
+    out = tmp_path / "staged"
+    assert main(["ablation", "--variants", "paper,staged", "--seeds", "3", "--steps", "64", "--terrains", "1",
+                 "--num-envs", "4", "--episode-length", "20", "--backends", "mujoco", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    first = checkpoint_path(out / "runs" / "paper_s3")
+    cfg = read_config(out / "runs" / "staged_s3" / "config.yaml")
+    assert cfg.init_from == str(first) and first.is_file()
+    assert cfg.ppo.entropy_coef == 0.0 and cfg.env.terrain_amplitude_range == (0.0, 0.2)
+    done = {n: json.loads((out / "runs" / ".done" / f"{n}.json").read_text()) for n in ("paper_s3", "staged_s3")}
+    paper, staged = json.loads((out / "ablation.json").read_text())["rows"]
+    assert staged["starts_from"] == "paper" and paper["starts_from"] is None
+    assert staged["train_steps"]["per_seed"] == [done["paper_s3"]["env_steps"] + done["staged_s3"]["env_steps"]]
+    assert paper["train_steps"]["per_seed"] == [done["paper_s3"]["env_steps"]]
+    assert staged["train_wall_clock_s"]["mean"] == pytest.approx(
+        done["paper_s3"]["wall_clock_s"] + done["staged_s3"]["wall_clock_s"])
+
+
 def test_bad_variants_and_seeds_are_one_line_errors_naming_them(tmp_path, capsys):
-    for flag, value, says in (("--variants", "paper,nope", "'variants' = 'nope' must be one of"),
+    for flag, value, says in (("--variants", "staged", "'staged' continues the runs of 'paper': name 'paper' too"),
+                              ("--variants", "paper,nope", "'variants' = 'nope' must be one of"),
                               ("--seeds", "0,x", "'seeds' = '0,x' must be comma-separated integers"),
                               ("--backends", "mujoco,mujoco", "must name at least one, each once")):
         with pytest.raises(SystemExit) as e:

@@ -29,3 +29,22 @@ def test_train_recipe_flag_applies_it_and_bad_names_are_one_line(tmp_path, capsy
     with pytest.raises(SystemExit) as e:
         main(["train", "--recipe", "nope", "--out", str(tmp_path / "x")])
     assert e.value.code == 2 and "unknown recipe 'nope'" in capsys.readouterr().err
+
+
+def test_a_second_stage_recipe_needs_the_run_it_continues(tmp_path, capsys):
+    from skatesim.cli import main
+    from skatesim.train.runner import checkpoint_path, read_config
+
+    with pytest.raises(SystemExit) as e:
+        main(["train", "--recipe", "staged", "--steps", "64", "--num-envs", "4", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "recipe 'staged' continues a finished run of recipe 'paper'" in err
+    assert "--init-from" in err and not (tmp_path / "x").exists()
+    first = tmp_path / "paper"
+    assert main(["train", "--recipe", "paper", "--steps", "64", "--num-envs", "4", "--quiet", "--out", str(first)]) == 0
+    out = tmp_path / "staged"
+    assert main(["train", "--recipe", "staged", "--steps", "64", "--num-envs", "4", "--init-from", str(first),
+                 "--quiet", "--out", str(out)]) == 0
+    cfg = read_config(out / "config.yaml")
+    assert cfg.init_from == str(first) and checkpoint_path(cfg.init_from).is_file()
+    assert cfg.ppo.entropy_coef == 0.0 and cfg.total_steps == 64

@@ -7,13 +7,15 @@ then evaluated on the held-out set of reproduce's part 3 (terrain seed 10000, am
 sampled and deterministic in its training engine, sampled in the others. The open-loop gait
 runs on the same terrains. Resumable like ``reproduce``: finished runs (``runs/.done``) and
 finished evaluation cells (``.cells``) are kept; training and evaluations are units on
-``JobRunner`` (progress with ETA on stderr). Writes ``ablation.json``, ``ablation.md`` and
+``JobRunner`` (progress with ETA on stderr). A second-stage recipe (``Recipe.start_from``) trains
+after its first stage, from that run's final checkpoint, and its row counts both stages' steps
+and wall-clock. Writes ``ablation.json``, ``ablation.md`` and
 ``ablation.png`` in the output directory.
 """
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +62,10 @@ class AblationConfig:
                 v.fail(where, name, values, "must name at least one, each once")
             for x in values:
                 v.choice(where, name, x, options)
+        for x in self.variants:
+            start = RECIPES[x].start_from
+            if start is not None and start not in self.variants:
+                v.fail(where, "variants", self.variants, f"'{x}' continues the runs of '{start}': name '{start}' too")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             v.fail(where, "seeds", self.seeds, "must name at least one seed, each once")
         object.__setattr__(self, "seeds", tuple(v.integer(where, "seeds", s, minimum=0) for s in self.seeds))
@@ -78,12 +84,14 @@ class AblationConfig:
         return ReproduceConfig(goal_terrains=self.terrains, num_envs=self.num_envs,
                                episode_length=self.episode_length, backends=self.backends)
 
-    def train_config(self, variant: str, seed: int):
-        """The TrainConfig of one run: recipe ``variant`` on reproduce's goal environment."""
+    def train_config(self, variant: str, seed: int, init_from: str | None = None):
+        """The TrainConfig of one run: recipe ``variant`` on reproduce's goal environment;
+        ``init_from`` (a second stage's start: its first stage's final checkpoint)."""
         env = goal_env_config(self.reproduce_config(), self.train_engine)
-        return recipe_config(variant, backend=self.train_engine, seed=seed, total_steps=self.steps or PAPER_GOAL_STEPS,
-                             steps_given=self.steps is not None, num_envs=env.num_envs,
-                             episode_length=env.episode_length, ik_mode=env.ik_mode)
+        cfg = recipe_config(variant, backend=self.train_engine, seed=seed, total_steps=self.steps or PAPER_GOAL_STEPS,
+                            steps_given=self.steps is not None, num_envs=env.num_envs,
+                            episode_length=env.episode_length, ik_mode=env.ik_mode)
+        return replace(cfg, init_from=init_from)
 
     def command(self) -> str:
         """The ``skatesim ablation`` command line of this config (the report names it)."""
@@ -152,6 +160,10 @@ def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[C
     rows = []
     for variant in ac.variants:
         names = [run_name(variant, s) for s in ac.seeds]
+        start = RECIPES[variant].start_from  # a second stage costs its first stage too
+
+        def spent(field: str, n: str, seed: int) -> float:
+            return float(summaries[n][field]) + (float(summaries[run_name(start, seed)][field]) if start else 0.0)
         home = [by[(n, ac.train_engine, True)] for n in names]
         det = [by[(n, ac.train_engine, False)] for n in names]
         bins = [successes_by_bin(m["per_episode"], amplitudes, AMPLITUDE_EDGES) for m in home]
@@ -167,8 +179,9 @@ def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[C
             "failures": {k: int(sum(f[k] for f in fails)) for k in fails[0]},  # summed over seeds
             "other_engines": {e: _spread([by[(n, e, True)]["successes"] for n in names])
                               for e in ac.backends[1:]},
-            "train_steps": _spread([int(summaries[n]["env_steps"]) for n in names]),
-            "train_wall_clock_s": _spread([float(summaries[n]["wall_clock_s"]) for n in names]),
+            "train_steps": _spread([int(spent("env_steps", n, s)) for n, s in zip(names, ac.seeds)]),
+            "train_wall_clock_s": _spread([spent("wall_clock_s", n, s) for n, s in zip(names, ac.seeds)]),
+            "starts_from": start,
             "seeds_beating_gait": sum(m["successes"] > gait["successes"] for m in home),
         })
     paper = next((r for r in rows if r["variant"] == "paper"), None)
@@ -197,8 +210,8 @@ def ablation_markdown(table: dict) -> str:
          f"{', '.join(map(str, table['config']['seeds']))}, and evaluated on the same {n} held-out terrains "
          f"(terrain seed {table['heldout']['terrain_seed']}, amplitude [0, 0.2] m, mu [0.5, 1]). Successes are "
          "mean ± std over seeds, then each seed; quartiles and failures are from the sampled policy in the "
-         "training engine (failures summed over seeds). 'perceptive' observes terrain heights: the paper's "
-         "policy is blind.", "",
+         "training engine (failures summed over seeds). A second stage's train steps and wall-clock include "
+         "its first stage's. 'perceptive' observes terrain heights: the paper's policy is blind.", "",
          f"Made by `{table['command']}`.", "",
          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -242,6 +255,23 @@ def ablation_figure(table: dict, out: Path) -> str:
     return _save(fig, plt, out, "ablation.png")
 
 
+def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> dict[str, dict]:
+    """Train every run (first stages, then the second stages from their final checkpoints);
+    their summaries by run name."""
+    from skatesim.train.runner import checkpoint_path
+
+    summaries = {}
+    for stage, variants in enumerate(([x for x in ac.variants if RECIPES[x].start_from is None],
+                                      [x for x in ac.variants if RECIPES[x].start_from is not None])):
+        jobs = [(out / "runs" / run_name(var, s), ac.train_config(var, s, init_from=None if stage == 0 else str(
+            checkpoint_path(out / "runs" / run_name(RECIPES[var].start_from, s))))) for var in variants for s in ac.seeds]
+        if jobs:
+            _say(f"training {len(jobs)} runs ({len(variants)} variants x {len(ac.seeds)} seeds) in {ac.train_engine}"
+                 + (", each from its first stage's final policy" if stage else ""))
+            summaries.update({Path(d).name: s for (d, _), s in zip(jobs, train_runs(jobs, runner))})
+    return summaries
+
+
 def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
     """Train, evaluate and tabulate (or finish doing so) in ``out``; returns ``ablation.md``'s path."""
     import os
@@ -254,10 +284,7 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
     with hold_run_dir(out, "ablation directory"), JobRunner(
             address=address, num_cpus=ac.jobs, in_process=ac.jobs == 1 and not address, what="runs") as runner:
         _check_sizes(out, ac)
-        jobs = [(out / "runs" / run_name(var, s), ac.train_config(var, s)) for var in ac.variants for s in ac.seeds]
-        _say(f"training {len(jobs)} runs ({len(ac.variants)} variants x {len(ac.seeds)} seeds) "
-             f"in {ac.train_engine}")
-        summaries = {Path(d).name: s for (d, _), s in zip(jobs, train_runs(jobs, runner))}
+        summaries = _train_stages(out, ac, runner)
         index = heldout_terrain_set(out / "terrains", ac.reproduce_config())
         terrains = load_terrain_set(index)[:ac.terrains]
         gait_path = out / "gait.json"

@@ -9,7 +9,9 @@ The variants beyond the paper are env fields too (``EnvConfig``): ``curriculum``
 per-episode amplitude range with the env steps, ``randomised`` draws each episode's mass
 and servo gain scale (and a wider friction range), ``perceptive`` observes the terrain
 heights around each skate (the paper's policy is blind), and ``robust`` combines what is
-expected to help a blind policy. ``skatesim ablation`` (``train/ablation.py``) compares them.
+expected to help a blind policy. A recipe with ``start_from`` is a second stage: it continues
+the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
+is both stages' steps. ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ class Recipe:
     ppo: dict = field(default_factory=dict)  # PPOConfig fields that differ
     env: dict = field(default_factory=dict)  # EnvConfig fields that differ
     total_steps: int | None = None  # None: the command's --steps
+    start_from: str | None = None  # the recipe whose final policy (same seed) this one continues
 
 
 # the env fields of the curriculum and the randomisation, shared by the variants that use them
@@ -52,7 +55,15 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("robust", "the best-blind-variant candidate: curriculum (over 5 M steps) + randomised + 2 x 256 "
            "networks + 10 M env steps", ppo={"hidden_dims": (256, 256)},
            env={**CURRICULUM, "amplitude_curriculum_steps": 5_000_000, **RANDOMISED}, total_steps=10_000_000),
+    Recipe("staged", "the paper's recipe (2 M steps), then 1 M more from its final policy on the held-out amplitude "
+           "range [0, 0.2] m per episode, without the entropy bonus (ppo2's default ent_coef 0), which lets the "
+           "sampled policy sharpen toward the deterministic one", ppo={"entropy_coef": 0.0},
+           env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}, total_steps=1_000_000,
+           start_from="paper"),
 )}
+for _r in RECIPES.values():  # a second stage continues a first stage: one that starts from scratch
+    if _r.start_from is not None and RECIPES[_r.start_from].start_from is not None:
+        raise ValueError(f"recipe '{_r.name}' continues '{_r.start_from}', itself a second stage")
 
 
 def apply_recipe(cfg: TrainConfig, name: str, steps_given: bool = False) -> TrainConfig:

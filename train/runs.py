@@ -76,6 +76,8 @@ def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previ
 def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[dict]:
     """Independent runs as units on ``runner``; summaries in job order. Finished runs are not
     trained again; each run directory is written by this process as its unit returns."""
+    from skatesim.train.runner import checkpoint_path
+
     summaries: list[dict | None] = [None] * len(jobs)
     units, index = [], []
     for k, (run_dir, cfg) in enumerate(jobs):
@@ -88,7 +90,7 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
         if not runner.in_process:  # one unit per CPU: a run steps its batch on one thread or process
             env = env.replace(num_threads=1, num_workers=1)
         cfg_k = replace(cfg, env=env)
-        init = Path(cfg.init_from).read_bytes() if cfg.init_from else None
+        init = checkpoint_path(cfg.init_from).read_bytes() if cfg.init_from else None  # a file or a run directory
         previous = pack_dir(run_dir) if run_dir.is_dir() else None
         threads = 1 if not runner.in_process else (os.cpu_count() or 1)
         res = unit_resources(env.backend, threads=env.num_threads or 1)
