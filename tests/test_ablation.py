@@ -73,6 +73,21 @@ def test_a_second_run_resumes_without_training_and_other_sizes_are_refused(ablat
     assert e.value.code == 2 and "other episode_length" in capsys.readouterr().err
 
 
+def test_a_copied_ablation_keeps_its_finished_cells(ablated, tmp_path, capsys):
+    """Cells name their runs relative to the ablation directory: a copy evaluates nothing again."""
+    import shutil
+
+    out, table = ablated
+    moved = tmp_path / "moved"
+    shutil.copytree(out, moved)
+    kept = {p.name: p.stat().st_mtime_ns for p in (moved / ".cells").iterdir()}
+    capsys.readouterr()
+    assert main(ARGS + ["--out", str(moved)]) == 0
+    assert "cells done" not in capsys.readouterr().err  # no evaluation unit ran
+    assert {p.name: p.stat().st_mtime_ns for p in (moved / ".cells").iterdir()} == kept
+    assert json.loads((moved / "ablation.json").read_text())["rows"] == table["rows"]
+
+
 def test_an_engine_added_to_a_finished_ablation_evaluates_only_its_cells(ablated, capsys):
     """Runs last on the module's directory: adding warp keeps every finished evaluation (same
     files, same numbers) and evaluates the 4 policies in warp alone; another training engine is refused."""

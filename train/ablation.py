@@ -130,16 +130,17 @@ def _check_sizes(out: Path, ac: AblationConfig) -> None:
     atomic_write_bytes(path, json.dumps(asdict(ac), indent=1).encode())
 
 
-def eval_cells(ac: AblationConfig, out: Path) -> list[Cell]:
+def eval_cells(ac: AblationConfig) -> list[Cell]:
     """Every policy's held-out evaluations: sampled and deterministic in its training engine,
-    sampled in each other engine."""
+    sampled in each other engine. A cell names its run relative to the ablation directory,
+    so a copied or moved ablation keeps its finished cells."""
     cells = []
     for variant in ac.variants:
         for seed in ac.seeds:
             name = run_name(variant, seed)
             for engine in ac.backends:
                 for stochastic in (True, False) if engine == ac.train_engine else (True,):
-                    cells.append(Cell("ablation", name, ac.train_engine, str(out / "runs" / name), engine,
+                    cells.append(Cell("ablation", name, ac.train_engine, f"runs/{name}", engine,
                                       episodes=ac.terrains, seed=HELDOUT_EVAL_SEED, stochastic=stochastic,
                                       terrains="heldout", keep_episodes=True))
     return cells
@@ -296,9 +297,9 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
                                    **unit_resources(ac.train_engine))])
             atomic_write_bytes(gait_path, json.dumps(g.value).encode())
         gait = json.loads(gait_path.read_text())
-        cells = eval_cells(ac, out)
+        cells = eval_cells(ac)
         _say(f"evaluating {len(cells)} cells on {ac.terrains} held-out terrains ({', '.join(ac.backends)})")
-        records = _cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells")
+        records = _cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells", root=out)
     table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains])
     atomic_write_bytes(out / "ablation.json", json.dumps(table, indent=1).encode())
     ablation_figure(table, out)

@@ -227,9 +227,13 @@ def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
     return index
 
 
-def _cells_or_raise(cells: list[Cell], runner: JobRunner, terrain_sets=None, done_dir=None) -> list[Record]:
-    """The cells' records; the reproduction needs every number, so a failed cell stops it."""
-    records = run_cells(cells, {c.checkpoint: c.checkpoint for c in cells}, runner, terrain_sets, done_dir=done_dir)
+def _cells_or_raise(cells: list[Cell], runner: JobRunner, terrain_sets=None, done_dir=None,
+                    root: Path | None = None) -> list[Record]:
+    """The cells' records; the reproduction needs every number, so a failed cell stops it.
+    With ``root``, a cell's checkpoint is a path relative to it (so its key, and its kept
+    finished-cell file, survive the directory being moved or copied)."""
+    where = {c.checkpoint: str(Path(root) / c.checkpoint) if root is not None else c.checkpoint for c in cells}
+    records = run_cells(cells, where, runner, terrain_sets, done_dir=done_dir)
     for c, r in zip(cells, records):
         if "error" in r.metrics:
             raise RuntimeError(f"{c.policy} on {c.engine} ({c.kind}) failed: {r.metrics['error']}")
