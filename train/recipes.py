@@ -60,6 +60,8 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "sampled policy sharpen toward the deterministic one", ppo={"entropy_coef": 0.0},
            env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}, total_steps=1_000_000,
            start_from="paper"),
+    Recipe("continued", "the control for 'staged': the paper's recipe, then 1 M more steps of it, unchanged, from its "
+           "final policy (as many steps as 'staged', nothing else changed)", total_steps=1_000_000, start_from="paper"),
 )}
 for _r in RECIPES.values():  # a second stage continues a first stage: one that starts from scratch
     if _r.start_from is not None and RECIPES[_r.start_from].start_from is not None:
