@@ -27,7 +27,7 @@ from skatesim.train.recipes import RECIPES, recipe_config
 from skatesim.train.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
                                       goal_env_config, heldout_terrain_set)
 from skatesim.train.runner import atomic_write_bytes
-from skatesim.train.runs import train_runs
+from skatesim.train.runs import _done_mark, train_runs
 from skatesim.train.sweep import Cell
 
 PAPER_GOAL_STEPS = ReproduceConfig().goal_steps  # the paper's skate-to-goal budget: a recipe's default
@@ -267,8 +267,9 @@ def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> dict[str,
         jobs = [(out / "runs" / run_name(var, s), ac.train_config(var, s, init_from=None if stage == 0 else str(
             checkpoint_path(out / "runs" / run_name(RECIPES[var].start_from, s))))) for var in variants for s in ac.seeds]
         if jobs:
-            _say(f"training {len(jobs)} runs ({len(variants)} variants x {len(ac.seeds)} seeds) in {ac.train_engine}"
-                 + (", each from its first stage's final policy" if stage else ""))
+            todo = sum(not _done_mark(d).is_file() for d, _ in jobs)
+            _say(f"training {todo} of {len(jobs)} runs ({len(variants)} variants x {len(ac.seeds)} seeds; the rest "
+                 f"finished) in {ac.train_engine}" + (", each from its first stage's final policy" if stage else ""))
             summaries.update({Path(d).name: s for (d, _), s in zip(jobs, train_runs(jobs, runner))})
     return summaries
 
