@@ -86,6 +86,30 @@ def test_skate_to_goal_episode_ends_on_success():
     assert info["episodes"]["success"][0]
 
 
+def test_success_bonus_is_paid_on_the_step_that_reaches_the_goal_only():
+    task = SkateToGoal(control_dt=0.02, goal=(5.0, 0.0), success_radius=0.2, success_bonus=2.0)
+    prev = np.array([[4.0, 0.0, 0.8], [4.5, 0.0, 0.8]])
+    now = np.array([[4.85, 0.0, 0.8], [4.75, 0.0, 0.8]])  # inside the circle; 0.25 m short of the goal
+    np.testing.assert_allclose(task.reward(prev, now), [0.85 + 2.0, 0.25], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="success_bonus"):
+        SkateToGoal(control_dt=0.02, success_bonus=-1.0)
+
+
+def test_success_bonus_reaches_the_env_reward_and_not_the_evaluation():
+    from skatesim.train.evaluate import evaluation_env
+
+    cfg = EnvConfig.for_task("skate-to-goal", num_envs=1, goal=(0.1, 0.0))
+    plain, bonus = (SkateBatchEnv(cfg.replace(success_bonus=b)) for b in (0.0, 3.0))
+    rewards = []
+    for env in (plain, bonus):
+        env.reset(seed=0)
+        _, r, term, _, _ = env.step(np.zeros((1, env.num_actions)))
+        assert term[0]
+        rewards.append(r[0])
+    assert rewards[1] - rewards[0] == pytest.approx(3.0, abs=1e-12)
+    assert evaluation_env(cfg.replace(success_bonus=3.0), "pybullet", seed=1).success_bonus == 0.0
+
+
 def test_wrong_actions_raise_clear_errors():
     env = SkateBatchEnv(EnvConfig(num_envs=2))
     with pytest.raises(ActionError, match=r"shape \(2, 8\)"):

@@ -18,7 +18,8 @@ from skatesim.envs.config import EnvConfig
 
 # what a policy's training config randomised that its evaluation does not: evaluations run the
 # nominal dynamics, and the terrain amplitude is the evaluation's own (no curriculum)
-TRAINING_ONLY = {"mass_scale_range": None, "gain_scale_range": None, "amplitude_curriculum_steps": 0}
+TRAINING_ONLY = {"mass_scale_range": None, "gain_scale_range": None, "amplitude_curriculum_steps": 0,
+                 "success_bonus": 0.0}  # returns stay progress only, comparable across recipes
 
 
 @dataclass
@@ -193,12 +194,18 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
     return out
 
 
+def evaluation_env(cfg: EnvConfig, backend: str, seed: int, **overrides) -> EnvConfig:
+    """A policy's training env as evaluation runs it: on ``backend`` with ``seed``, nominal
+    dynamics, the whole amplitude range at once and progress-only returns."""
+    return cfg.replace(backend=backend, seed=seed, **{**TRAINING_ONLY, **overrides})
+
+
 def _configs_for(path, backend, episodes, terrains, seed, overrides, terrain_offset=0, terrain_overrides=None):
     from skatesim.train.runner import checkpoint_meta, load_checkpoint
     from skatesim.train.config import TrainConfig
 
-    cfg = TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path))["config"]).env
-    cfg = cfg.replace(backend=backend, seed=seed, **{**TRAINING_ONLY, **overrides})
+    cfg = evaluation_env(TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path))["config"]).env,
+                         backend, seed, **overrides)
     return evaluation_configs(cfg, episodes, terrains, terrain_offset=terrain_offset,
                               terrain_overrides=terrain_overrides)
 

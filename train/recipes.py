@@ -8,7 +8,8 @@ VecNormalize did), so the normaliser's variant is its ablation (``no-obs-norm``)
 The variants beyond the paper are env fields too (``EnvConfig``): ``curriculum`` opens the
 per-episode amplitude range with the env steps, ``randomised`` draws each episode's mass
 and servo gain scale (and a wider friction range), ``perceptive`` observes the terrain
-heights around each skate (the paper's policy is blind), and ``robust`` combines what is
+heights around each skate (the paper's policy is blind), ``staged-bonus`` adds a reward for
+reaching the goal, and ``robust`` combines what is
 expected to help a blind policy. A recipe with ``start_from`` is a second stage: it continues
 the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
 is both stages' steps. ``skatesim ablation`` (``train/ablation.py``) compares them.
@@ -60,6 +61,11 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "sampled policy sharpen toward the deterministic one", ppo={"entropy_coef": 0.0},
            env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}, total_steps=1_000_000,
            start_from="paper"),
+    Recipe("staged-bonus", "'staged' with a success bonus: the reward of the step that reaches the goal gains 2 "
+           "(about 40 % of the 5 m progress an episode can earn), since progress alone pays a near miss of the "
+           "0.2 m circle almost as well as a hit", ppo={"entropy_coef": 0.0},
+           env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2), "success_bonus": 2.0},
+           total_steps=1_000_000, start_from="paper"),
     Recipe("continued", "the control for 'staged': the paper's recipe, then 1 M more steps of it, unchanged, from its "
            "final policy (as many steps as 'staged', nothing else changed)", total_steps=1_000_000, start_from="paper"),
 )}

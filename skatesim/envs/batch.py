@@ -75,7 +75,7 @@ class SkateBatchEnv:
         self.nominal_skates = self.fk.skate_states(self.robot.default_joint_vector())
         self._chain = self._chain_kinematics()
         self.task = make_task(cfg.task, control_dt=self.control_dt, **(
-            {"goal": cfg.goal, "success_radius": cfg.success_radius,
+            {"goal": cfg.goal, "success_radius": cfg.success_radius, "success_bonus": cfg.success_bonus,
              "goal_z": self.robot.standing_height} if cfg.task == "skate-to-goal" else {}))
         self.layout = ObservationLayout.for_system(cfg.system, self.robot, self.task.obs_names,
                                                    height_scan=cfg.height_scan_radius > 0)

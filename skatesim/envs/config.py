@@ -62,6 +62,9 @@ class EnvConfig:
     height_scan_radius: float = 0.0
     goal: tuple[float, float] = DEFAULT_GOAL
     success_radius: float = 0.2
+    # reward added on the step that reaches the goal (recipe 'staged-bonus'); 0: the paper's
+    # progress-only reward. Evaluation (train/evaluate.py) reports progress-only returns.
+    success_bonus: float = 0.0
     # divergence guard: a state beyond these is treated as a diverged simulation
     max_base_speed: float = 50.0  # m/s
     max_joint_speed: float = 500.0  # rad/s or m/s
@@ -102,7 +105,7 @@ class EnvConfig:
         for f in ("eps_y", "eps_phi", "eps_joint", "box_y", "box_phi", "terrain_period",
                   "success_radius", "max_base_speed", "max_joint_speed", "mass_scale", "gain_scale"):
             keep(f, v.number(where, f, getattr(self, f), minimum=0, open_min=True))
-        for f in ("terrain_amplitude", "init_joint_noise", "init_velocity_noise"):
+        for f in ("terrain_amplitude", "init_joint_noise", "init_velocity_noise", "success_bonus"):
             keep(f, v.number(where, f, getattr(self, f), minimum=0))
         keep("friction_range", v.interval(where, "friction_range", self.friction_range, minimum=0, open_min=True))
         keep("shift_range", v.interval(where, "shift_range", self.shift_range))
@@ -120,6 +123,9 @@ class EnvConfig:
         keep("height_scan_radius", v.number(where, "height_scan_radius", self.height_scan_radius, minimum=0,
                                             maximum=1.0))
         keep("goal", v.vector(where, "goal", self.goal, 2))
+        if self.success_bonus and self.task != "skate-to-goal":
+            v.fail(where, "success_bonus", self.success_bonus, f"needs task 'skate-to-goal' (task '{self.task}' "
+                   "has no success)")
         for f, eps in (("box_y", "eps_y"), ("box_phi", "eps_phi")):
             r = getattr(self, f) / getattr(self, eps)
             if abs(r - round(r)) > 1e-6:

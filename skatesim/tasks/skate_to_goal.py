@@ -2,6 +2,8 @@
 
 Phi(s) = -|p_b - p_g| in the plane (the paper assumes z_g = z_b), so
 F = d - d'. Reaching within ``success_radius`` ends the episode (success).
+``success_bonus`` (0 in the paper) is added to the reward of the step that
+succeeds: progress alone pays a near miss of the circle almost as well as a hit.
 The observation gains the goal's coordinates, the negative distance and the
 angle from the body's heading to the goal direction.
 """
@@ -22,9 +24,12 @@ class SkateToGoal:
     has_success = True
 
     def __init__(self, control_dt: float, goal=DEFAULT_GOAL, success_radius: float = 0.2,
-                 goal_z: float = 0.0):
+                 goal_z: float = 0.0, success_bonus: float = 0.0):
         if not success_radius > 0:
             raise ValueError(f"success_radius must be positive, got {success_radius}")
+        if not success_bonus >= 0:
+            raise ValueError(f"success_bonus must be >= 0, got {success_bonus}")
+        self.success_bonus = float(success_bonus)
         self.control_dt = float(control_dt)
         self.goal = np.array(goal, dtype=float)
         self.success_radius = float(success_radius)
@@ -43,8 +48,12 @@ class SkateToGoal:
         pass
 
     def reward(self, prev_pos: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """Decrease in distance to the goal (m) over the last control step."""
-        return self.distance(prev_pos) - self.distance(pos)
+        """Decrease in distance to the goal (m) over the last control step, plus
+        ``success_bonus`` where this step reached the goal."""
+        progress = self.distance(prev_pos) - self.distance(pos)
+        if self.success_bonus:  # the paper's reward (no bonus) skips the second distance
+            return progress + self.success_bonus * self.success(pos)
+        return progress
 
     def observe(self, base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
         """Goal (x, y, z), negative distance (m) and heading error to the goal (rad), (N, 5)."""
