@@ -36,6 +36,7 @@ def test_the_table_has_one_row_per_variant_with_every_column(ablated):
         f = r["failures"]
         assert f["failures"] == 4 - sum(r["stochastic"]["per_seed"]) == f["fell"] + f["timed_out"]
         assert f["past"] + f["short"] + f["beside"] == f["failures"]
+        assert 0 <= f["near_miss"] <= f["failures"]
         assert all(s >= 64 for s in r["train_steps"]["per_seed"])
     assert table["paper_seeds_beating_gait"] == table["rows"][0]["seeds_beating_gait"]
     md = (out / "ablation.md").read_text()

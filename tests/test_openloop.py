@@ -34,3 +34,26 @@ def test_openloop_rejects_joint_space(capsys):
         main(["openloop", "--system", "fs-js"])
     assert e.value.code == 2
     assert "fs-js" in capsys.readouterr().err
+
+
+def test_each_episode_records_the_closest_it_came_to_the_goal():
+    """The closest approach is the minimum distance over every state of that episode (those the
+    controller sees, then the end position), not the next episode's reset state."""
+    import numpy as np
+
+    from skatesim.envs.batch import SkateBatchEnv
+    from skatesim.envs.config import EnvConfig
+    from skatesim.train.evaluate import gait_controller, run_episodes
+
+    env = SkateBatchEnv(EnvConfig.for_task("skate-to-goal", num_envs=2, episode_length=80, goal=(0.6, 0.3)))
+    gait, seen = gait_controller(), []
+
+    def control(env, obs, t):
+        seen.append(env.task.distance(env.state.base_pos))
+        return gait(env, obs, t)
+    episodes, _ = run_episodes(env, control)
+    for i, e in enumerate(episodes):
+        during = [d[i] for d in seen[1:e.length]]  # the states after steps 1 .. length - 1
+        expected = min(during + [float(env.task.distance(np.array([e.end_position]))[0])])
+        assert e.closest_goal_distance == pytest.approx(expected, abs=1e-12)
+        assert e.closest_goal_distance < float(np.hypot(0.6, 0.3)) - 0.05  # the gait moved toward it

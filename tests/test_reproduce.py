@@ -135,14 +135,18 @@ def test_goal_failures_are_counted_by_how_they_end():
     from skatesim.envs.config import EnvConfig
     from skatesim.train.evidence import failure_breakdown
 
-    def ep(x, y=0.0, length=1000, fell=False, success=False):
-        return {"end_position": [x, y, 0.8], "length": length, "fell": fell, "success": success}
+    def ep(x, y=0.0, length=1000, fell=False, success=False, closest=None):
+        return {"end_position": [x, y, 0.8], "length": length, "fell": fell, "success": success,
+                "closest_goal_distance": closest}
 
-    eps = [ep(5.0, 0.05, length=240, success=True), ep(7.2), ep(6.0, fell=True, length=300), ep(1.0),
-           ep(5.1, 0.6)]
+    eps = [ep(5.0, 0.05, length=240, success=True, closest=0.05), ep(7.2, closest=0.39),
+           ep(6.0, fell=True, length=300, closest=0.41), ep(1.0, closest=4.0), ep(5.1, 0.6, closest=0.2)]
     cfg = EnvConfig.for_task("skate-to-goal", episode_length=1000)  # goal (5, 0), radius 0.2
+    # near misses: closest approach under 2 radii (0.4 m), the circle itself never reached
     assert failure_breakdown(eps, cfg) == {"failures": 4, "fell": 1, "timed_out": 3, "past": 2, "short": 1,
-                                            "beside": 1}
+                                            "beside": 1, "near_miss": 2}
+    old = [{k: v for k, v in e.items() if k != "closest_goal_distance"} for e in eps]  # recorded before it
+    assert failure_breakdown(old, cfg)["near_miss"] is None
 
 
 def test_goal_claims_are_judged_against_the_thresholds_in_the_claims_table():

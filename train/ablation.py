@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from skatesim import validation as v
-from skatesim.train.evidence import failure_breakdown, successes_by_bin
+from skatesim.train.evidence import NEAR_MISS_RADII, failure_breakdown, successes_by_bin
 from skatesim.train.jobs import JobRunner, Unit, unit_resources
 from skatesim.train.recipes import RECIPES, recipe_config
 from skatesim.train.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
@@ -177,7 +177,8 @@ def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[C
             "by_amplitude_quartile": [
                 {"amplitude": [AMPLITUDE_EDGES[b], AMPLITUDE_EDGES[b + 1]], "terrains": bins[0][b][1],
                  **_spread([s[b][0] for s in bins])} for b in range(len(AMPLITUDE_EDGES) - 1)],
-            "failures": {k: int(sum(f[k] for f in fails)) for k in fails[0]},  # summed over seeds
+            "failures": {k: None if any(f[k] is None for f in fails) else int(sum(f[k] for f in fails))
+                         for k in fails[0]},  # summed over seeds (None: not recorded for some seed)
             "other_engines": {e: _spread([by[(n, e, True)]["successes"] for n in names])
                               for e in ac.backends[1:]},
             "train_steps": _spread([int(spent("env_steps", n, s)) for n, s in zip(names, ac.seeds)]),
@@ -204,14 +205,15 @@ def ablation_markdown(table: dict) -> str:
     n, rows = table["terrains"], table["rows"]
     others = list(rows[0]["other_engines"]) if rows else []
     head = (["variant", f"stochastic /{n}", f"deterministic /{n}", "by amplitude quartile (stochastic)",
-             "failures: fell / timed out (past, short, beside)"] + [f"{e} /{n}" for e in others]
+             "failures: fell / timed out (past, short, beside)", f"near misses (within {NEAR_MISS_RADII} radii)"] + [f"{e} /{n}" for e in others]
             + ["train steps", "wall-clock (s)"])
     L = ["# Ablation: recipes on the held-out terrains", "",
          f"Every variant trained skate-to-goal on fs-cs in {table['config']['backends'][0]} with seeds "
          f"{', '.join(map(str, table['config']['seeds']))}, and evaluated on the same {n} held-out terrains "
          f"(terrain seed {table['heldout']['terrain_seed']}, amplitude [0, 0.2] m, mu [0.5, 1]). Successes are "
          "mean ± std over seeds, then each seed; quartiles and failures are from the sampled policy in the "
-         "training engine (failures summed over seeds). A second stage's train steps and wall-clock include "
+         f"training engine (failures summed over seeds; a near miss came within {NEAR_MISS_RADII} success radii "
+         "of the goal but never inside the circle). A second stage's train steps and wall-clock include "
          "its first stage's. 'perceptive' observes terrain heights: the paper's policy is blind.", "",
          f"Made by `{table['command']}`.", "",
          "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -219,7 +221,8 @@ def ablation_markdown(table: dict) -> str:
         f = r["failures"]
         quart = " / ".join(f"{q['mean']:.1f}/{q['terrains']}" for q in r["by_amplitude_quartile"])
         cells = [r["variant"], _pm(r["stochastic"]), _pm(r["deterministic"]), quart,
-                 f"{f['fell']} / {f['timed_out']} ({f['past']}, {f['short']}, {f['beside']})"]
+                 f"{f['fell']} / {f['timed_out']} ({f['past']}, {f['short']}, {f['beside']})",
+                 "n/a" if f.get("near_miss") is None else str(f["near_miss"])]
         cells += [_pm(r["other_engines"][e]) for e in others]
         cells += [f"{r['train_steps']['mean']:,.0f}", f"{r['train_wall_clock_s']['mean']:,.0f}"]
         L.append("| " + " | ".join(cells) + " |")

@@ -24,23 +24,28 @@ TRAINING_ONLY = {"mass_scale_range": None, "gain_scale_range": None, "amplitude_
 
 @dataclass
 class Episode:
-    """One finished episode: return, length, end position, outcome and forward speed (m/s)."""
+    """One finished episode: return, length, end position, outcome, forward speed (m/s) and,
+    for a task with a goal, the closest the body came to it (m, horizontal; None otherwise)."""
     ret: float
     length: int
     end_position: list
     success: bool
     fell: bool
     forward_speed_mps: float
+    closest_goal_distance: float | None = None
 
     def to_dict(self) -> dict:
         """The episode as a JSON-ready dict."""
         return {"return": self.ret, "length": self.length, "end_position": self.end_position,
-                "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps}
+                "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps,
+                "closest_goal_distance": self.closest_goal_distance}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Episode":
-        """The episode :meth:`to_dict` wrote (shards of one evaluation are merged from these)."""
-        return cls(d["return"], d["length"], d["end_position"], d["success"], d["fell"], d["forward_speed_mps"])
+        """The episode :meth:`to_dict` wrote (shards of one evaluation are merged from these;
+        evaluations written before the closest distance was recorded lack it: None)."""
+        return cls(d["return"], d["length"], d["end_position"], d["success"], d["fell"], d["forward_speed_mps"],
+                   d.get("closest_goal_distance"))
 
 
 def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
@@ -53,16 +58,23 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
     done_once = np.zeros(n, dtype=bool)
     episodes: list[Episode | None] = [None] * n
     start_x = env.state.base_pos[:, 0].copy()
+    goal = getattr(env.task, "distance", None)  # tasks with a goal: track each episode's closest approach
+    closest = np.full(n, np.inf)
     trace = {"t": [], "skates": []}
     t = 0
     while not done_once.all():
         kind, value = controller(env, obs, t)
         obs, _, _, _, info = env.step(value) if kind == "actions" else env.step_targets(value)
         t += 1
+        ep = info.get("episodes")
+        if goal is not None:  # a finished env's state is already its next episode's: use its end position
+            d = goal(env.state.base_pos)
+            if ep is not None:
+                d[ep["ids"]] = goal(ep["end_pos"])
+            closest = np.where(done_once, closest, np.minimum(closest, d))
         if record_skates and not done_once[0]:
             trace["t"].append(t * env.control_dt)
             trace["skates"].append(env.actions.offsets[0].copy() if hasattr(env.actions, "offsets") else None)
-        ep = info.get("episodes")
         if ep is None:
             continue
         for k, i in enumerate(ep["ids"]):
@@ -73,7 +85,8 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
             end = ep["end_pos"][k]
             episodes[i] = Episode(float(ep["return"][k]), length, [float(v) for v in end],
                                   bool(ep["success"][k]), bool(ep["fell"][k]),
-                                  float((end[0] - start_x[i]) / (length * env.control_dt)))
+                                  float((end[0] - start_x[i]) / (length * env.control_dt)),
+                                  None if goal is None else float(closest[i]))
             start_x[i] = 0.0
             if on_episode is not None:
                 on_episode()
