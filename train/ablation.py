@@ -205,8 +205,8 @@ def ablation_markdown(table: dict) -> str:
     n, rows = table["terrains"], table["rows"]
     others = list(rows[0]["other_engines"]) if rows else []
     head = (["variant", f"stochastic /{n}", f"deterministic /{n}", "by amplitude quartile (stochastic)",
-             "failures: fell / timed out (past, short, beside)", f"near misses (within {NEAR_MISS_RADII} radii)"] + [f"{e} /{n}" for e in others]
-            + ["train steps", "wall-clock (s)"])
+             "failures: fell / timed out (past, short, beside)", f"near misses (within {NEAR_MISS_RADII} radii)"]
+            + [f"{e} /{n}" for e in others] + ["train steps", "wall-clock (s)"])
     L = ["# Ablation: recipes on the held-out terrains", "",
          f"Every variant trained skate-to-goal on fs-cs in {table['config']['backends'][0]} with seeds "
          f"{', '.join(map(str, table['config']['seeds']))}, and evaluated on the same {n} held-out terrains "
