@@ -205,14 +205,16 @@ def ablation_markdown(table: dict) -> str:
     n, rows = table["terrains"], table["rows"]
     others = list(rows[0]["other_engines"]) if rows else []
     head = (["variant", f"stochastic /{n}", f"deterministic /{n}", "by amplitude quartile (stochastic)",
-             "failures: fell / timed out (past, short, beside)", f"near misses (within {NEAR_MISS_RADII} radii)"]
+             "failures: fell / timed out; where they stopped (past, short, beside)",
+             f"near misses (within {NEAR_MISS_RADII} radii)"]
             + [f"{e} /{n}" for e in others] + ["train steps", "wall-clock (s)"])
     L = ["# Ablation: recipes on the held-out terrains", "",
          f"Every variant trained skate-to-goal on fs-cs in {table['config']['backends'][0]} with seeds "
          f"{', '.join(map(str, table['config']['seeds']))}, and evaluated on the same {n} held-out terrains "
          f"(terrain seed {table['heldout']['terrain_seed']}, amplitude [0, 0.2] m, mu [0.5, 1]). Successes are "
          "mean ± std over seeds, then each seed; quartiles and failures are from the sampled policy in the "
-         f"training engine (failures summed over seeds; a near miss came within {NEAR_MISS_RADII} success radii "
+         "training engine (failures summed over seeds; past, short and beside say where every failure, fallen or "
+         f"timed out, stopped relative to the goal circle; a near miss came within {NEAR_MISS_RADII} success radii "
          "of the goal but never inside the circle). A second stage's train steps and wall-clock include "
          "its first stage's. 'perceptive' observes terrain heights: the paper's policy is blind.", "",
          f"Made by `{table['command']}`.", "",
@@ -221,7 +223,7 @@ def ablation_markdown(table: dict) -> str:
         f = r["failures"]
         quart = " / ".join(f"{q['mean']:.1f}/{q['terrains']}" for q in r["by_amplitude_quartile"])
         cells = [r["variant"], _pm(r["stochastic"]), _pm(r["deterministic"]), quart,
-                 f"{f['fell']} / {f['timed_out']} ({f['past']}, {f['short']}, {f['beside']})",
+                 f"{f['fell']} / {f['timed_out']}; {f['past']}, {f['short']}, {f['beside']}",
                  "n/a" if f.get("near_miss") is None else str(f["near_miss"])]
         cells += [_pm(r["other_engines"][e]) for e in others]
         cells += [f"{r['train_steps']['mean']:,.0f}", f"{r['train_wall_clock_s']['mean']:,.0f}"]
