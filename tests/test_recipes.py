@@ -15,8 +15,12 @@ def _flat(cfg: TrainConfig) -> dict:
 def test_a_recipe_differs_from_the_paper_only_where_it_says(name):
     paper, variant = _flat(recipe_config("paper")), _flat(recipe_config(name))
     r = RECIPES[name]
-    named = {f"ppo.{k}" for k in r.ppo} | {f"env.{k}" for k in r.env} | ({"total_steps"} if r.total_steps else set())
-    assert {k for k in paper if paper[k] != variant[k]} == named
+    named = {**{f"ppo.{k}": v for k, v in r.ppo.items()}, **{f"env.{k}": v for k, v in r.env.items()},
+             **({"total_steps": r.total_steps} if r.total_steps else {})}
+    assert {k for k in paper if paper[k] != variant[k]} <= set(named)
+    # a named field may equal the paper's (staged-long's 2 M budget), but it holds the recipe's value
+    as_list = lambda v: list(v) if isinstance(v, tuple) else v  # noqa: E731 (to_dict keeps some tuples)
+    assert {k: as_list(variant[k]) for k in named} == {k: as_list(v) for k, v in named.items()}
 
 
 def test_train_recipe_flag_applies_it_and_bad_names_are_one_line(tmp_path, capsys):

@@ -66,6 +66,10 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "0.2 m circle almost as well as a hit", ppo={"entropy_coef": 0.0},
            env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2), "success_bonus": 2.0},
            total_steps=1_000_000, start_from="paper"),
+    Recipe("staged-long", "'staged' with a second stage twice as long: 2 M more steps from the paper's final policy "
+           "(4 M in all) on the held-out amplitude range, without the entropy bonus; what a longer second stage buys",
+           ppo={"entropy_coef": 0.0}, env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)},
+           total_steps=2_000_000, start_from="paper"),
     Recipe("staged-entropy", "'staged' keeping the paper's entropy bonus (entropy_coef 0.01): the held-out amplitude "
            "range alone; beside 'continued' and 'staged' it separates the range from the entropy removal",
            env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}, total_steps=1_000_000,
