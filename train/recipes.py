@@ -33,8 +33,9 @@ class Recipe:
     start_from: str | None = None  # the recipe whose final policy (same seed) this one continues
 
 
-# the env fields of the curriculum and the randomisation, shared by the variants that use them
-CURRICULUM = {"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2), "amplitude_curriculum_steps": 1_000_000}
+# env fields shared by the variants that use them: the held-out range, the curriculum, the randomisation
+HELDOUT_RANGE = {"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}  # the held-out terrains' range
+CURRICULUM = {**HELDOUT_RANGE, "amplitude_curriculum_steps": 1_000_000}
 RANDOMISED = {"mass_scale_range": (0.8, 1.2), "gain_scale_range": (0.8, 1.2), "friction_range": (0.4, 1.2)}
 
 RECIPES: dict[str, Recipe] = {r.name: r for r in (
@@ -46,7 +47,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("wide-long", "2 x 256 networks and 10 M env steps", ppo={"hidden_dims": (256, 256)},
            total_steps=10_000_000),
     Recipe("amplitude-range", "trained on the held-out amplitude range [0, 0.2] m per episode instead of 0.1 m",
-           env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}),
+           env=HELDOUT_RANGE),
     Recipe("curriculum", "amplitude curriculum: per-episode amplitude from [0, a], a opening linearly from 0 to "
            "0.2 m over the first 1 M env steps (half the paper's budget)", env=CURRICULUM),
     Recipe("randomised", "per episode: total mass scale and servo kp scale in [0.8, 1.2], friction mu in "
@@ -59,20 +60,20 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("staged", "the paper's recipe (2 M steps), then 1 M more from its final policy on the held-out amplitude "
            "range [0, 0.2] m per episode, without the entropy bonus (ppo2's default ent_coef 0), which lets the "
            "sampled policy sharpen toward the deterministic one", ppo={"entropy_coef": 0.0},
-           env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}, total_steps=1_000_000,
+           env=HELDOUT_RANGE, total_steps=1_000_000,
            start_from="paper"),
     Recipe("staged-bonus", "'staged' with a success bonus: the reward of the step that reaches the goal gains 2 "
            "(about 40 % of the 5 m progress an episode can earn), since progress alone pays a near miss of the "
            "0.2 m circle almost as well as a hit", ppo={"entropy_coef": 0.0},
-           env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2), "success_bonus": 2.0},
+           env={**HELDOUT_RANGE, "success_bonus": 2.0},
            total_steps=1_000_000, start_from="paper"),
     Recipe("staged-long", "'staged' with a second stage twice as long: 2 M more steps from the paper's final policy "
            "(4 M in all) on the held-out amplitude range, without the entropy bonus; what a longer second stage buys",
-           ppo={"entropy_coef": 0.0}, env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)},
+           ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE,
            total_steps=2_000_000, start_from="paper"),
     Recipe("staged-entropy", "'staged' keeping the paper's entropy bonus (entropy_coef 0.01): the held-out amplitude "
            "range alone; beside 'continued' and 'staged' it separates the range from the entropy removal",
-           env={"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}, total_steps=1_000_000,
+           env=HELDOUT_RANGE, total_steps=1_000_000,
            start_from="paper"),
     Recipe("continued", "the control for 'staged': the paper's recipe, then 1 M more steps of it, unchanged, from its "
            "final policy (as many steps as 'staged', nothing else changed)", total_steps=1_000_000, start_from="paper"),
