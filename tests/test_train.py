@@ -167,3 +167,42 @@ def test_transfer_ss_to_fscs_and_refusal_of_another_space(ss_run, tmp_path):
     bad = TrainConfig(env=EnvConfig(system="fs-js", **SMALL), total_steps=512, init_from=str(ck))
     with pytest.raises(CheckpointError, match=r"observation shape \(45,\).*action shape \(8,\).*observation shape \(69,\).*action shape \(28,\)"):
         train(bad, tmp_path / "refused", quiet=True)
+
+
+@pytest.fixture(scope="module")
+def annealed_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "annealed"
+    cfg = TrainConfig(env=EnvConfig(**SMALL), ppo=PPOConfig(schedule="linear"), total_steps=4 * 2048, save_interval=1)
+    train(cfg, out, quiet=True)
+    return out
+
+
+def test_linear_schedule_anneals_the_rate_update_by_update(annealed_run):
+    """Baselines' anneal: update k of N runs at lr * (1 - k / N), as TensorBoard logs it."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(annealed_run / "tb"))
+    acc.Reload()
+    rates = [e.value for e in acc.Scalars("Loss/learning_rate")]
+    assert rates == pytest.approx([3e-4 * (1 - k / 4) for k in range(4)], rel=1e-6)
+
+
+def test_a_resumed_annealed_run_ends_where_an_uninterrupted_one_does(annealed_run, tmp_path):
+    """The rate follows the iteration, not the restart: resuming from iteration 1 gives the same weights."""
+    import shutil
+
+    out = tmp_path / "resumed"
+    shutil.copytree(annealed_run, out)
+    for it in (2, 3, 4):
+        (out / "checkpoints" / f"model_{it}.pt").unlink(missing_ok=True)
+    (out / "checkpoints" / "latest.json").write_text(json.dumps({"checkpoint": "model_1.pt", "iteration": 1}))
+    train(None, out, resume=True, quiet=True)
+    whole, again = (load_checkpoint(d / "checkpoints" / "model_3.pt") for d in (annealed_run, out))
+    for name, t in whole["actor_state_dict"].items():
+        assert torch.equal(t, again["actor_state_dict"][name]), name
+    assert again["optimizer_state_dict"]["param_groups"][0]["lr"] == pytest.approx(3e-4 / 4)
+
+
+def test_an_unknown_schedule_is_refused_by_name():
+    with pytest.raises(ValueError, match="schedule 'cosine' is not one of fixed, adaptive, linear"):
+        PPOConfig(schedule="cosine")

@@ -11,7 +11,7 @@ Baselines name the same knob, the value is Baselines' ``ppo2.learn`` default:
 | mini-batches | 4 | ppo2 nminibatches |
 | clip | 0.2 | ppo2 cliprange |
 | gamma, lambda | 0.99, 0.95 | ppo2 |
-| learning rate | 3e-4, fixed | ppo2 lr (Baselines anneals linearly; rsl_rl has fixed or adaptive) |
+| learning rate | 3e-4, fixed | ppo2 lr (its MuJoCo defaults anneal it linearly: ``schedule="linear"``, which skatesim adds to rsl_rl's fixed and adaptive) |
 | value loss coef | 0.5 | ppo2 vf_coef |
 | max grad norm | 0.5 | ppo2 max_grad_norm |
 | entropy coef | 0.01 | rsl_rl's default (ppo2's is 0; a small bonus keeps the discrete policy exploring) |
@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass, field
 from skatesim.envs.config import EnvConfig
 
 DISTRIBUTION = "skatesim.train.distribution:TernaryCategorical"
+SCHEDULES = ("fixed", "adaptive", "linear")
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,7 @@ class PPOConfig:
     gamma: float = 0.99
     lam: float = 0.95
     learning_rate: float = 3e-4
-    schedule: str = "fixed"
+    schedule: str = "fixed"  # "fixed", "adaptive" (rsl_rl's KL-driven) or "linear" (Baselines' anneal to 0)
     value_loss_coef: float = 0.5
     max_grad_norm: float = 0.5
     entropy_coef: float = 0.01
@@ -50,6 +51,18 @@ class PPOConfig:
             raise ValueError("PPOConfig: steps_per_update, num_learning_epochs, num_mini_batches must be >= 1")
         if not (0 < self.gamma <= 1 and 0 <= self.lam <= 1):
             raise ValueError(f"PPOConfig: gamma {self.gamma} and lam {self.lam} must lie in (0, 1]")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"PPOConfig: schedule '{self.schedule}' is not one of {', '.join(SCHEDULES)}")
+        if not self.learning_rate > 0:
+            raise ValueError(f"PPOConfig: learning_rate = {self.learning_rate} must be > 0")
+
+    def learning_rate_at(self, iteration: int, iterations: int) -> float | None:
+        """The linear schedule's rate for 0-based ``iteration`` of ``iterations``: Baselines'
+        ``lr * (1 - iteration / iterations)``, so the last update still moves; None for the
+        schedules rsl_rl runs itself."""
+        if self.schedule != "linear":
+            return None
+        return self.learning_rate * (1.0 - min(iteration, iterations - 1) / iterations)
 
 
 @dataclass(frozen=True)
@@ -96,7 +109,9 @@ class TrainConfig:
             "algorithm": {
                 "class_name": "PPO", "num_learning_epochs": p.num_learning_epochs,
                 "num_mini_batches": p.num_mini_batches, "clip_param": p.clip_param, "gamma": p.gamma,
-                "lam": p.lam, "learning_rate": p.learning_rate, "schedule": p.schedule,
+                "lam": p.lam, "learning_rate": p.learning_rate,
+                # rsl_rl knows fixed and adaptive; the runner sets the linear schedule's rate per update
+                "schedule": "fixed" if p.schedule == "linear" else p.schedule,
                 "value_loss_coef": p.value_loss_coef, "max_grad_norm": p.max_grad_norm,
                 "entropy_coef": p.entropy_coef,
             },

@@ -387,6 +387,7 @@ class SkateLogger(Logger):
             loss_dict: dict, learning_rate: float, action_std: torch.Tensor, rnd_weight=None, **_) -> None:
         """Record an iteration: a progress.csv row, TensorBoard scalars, a progress line unless quiet."""
         env, r = self.runner.env, self.runner
+        r.set_scheduled_learning_rate(it + 1)  # the next update's rate: rsl_rl's loop has no hook before update
         for ep in env.completed:
             for k in EPISODE_STATS:
                 self.episodes[k].extend(ep[k].tolist())
@@ -486,6 +487,16 @@ class SkateRunner(OnPolicyRunner):
         self.logger = SkateLogger(self, log_dir, quiet, label or f"{cfg.env.system} {cfg.env.task}")
         self.current_learning_iteration = 0
 
+    def set_scheduled_learning_rate(self, iteration: int) -> None:
+        """Give update ``iteration`` (0-based) its rate under a schedule skatesim runs
+        (``PPOConfig.learning_rate_at``); a no-op for rsl_rl's own schedules."""
+        rate = self.skate_cfg.ppo.learning_rate_at(iteration, self.skate_cfg.iterations)
+        if rate is None:
+            return
+        self.alg.learning_rate = rate
+        for group in self.alg.optimizer.param_groups:
+            group["lr"] = rate
+
     def meta(self) -> dict:
         """The checkpoint's skatesim metadata (plain types)."""
         e = self.skate_cfg.env
@@ -579,6 +590,7 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
         if runner.current_learning_iteration == 0:
             atomic_write_bytes(csv_path, (",".join(CSV_FIELDS) + "\n").encode())
         remaining = cfg.iterations - runner.current_learning_iteration
+        runner.set_scheduled_learning_rate(runner.current_learning_iteration)  # also after a restored optimiser
         if remaining > 0:
             runner.learn(remaining, init_at_random_ep_len=False)
     finally:
