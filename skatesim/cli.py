@@ -218,6 +218,20 @@ def _eval(args) -> int:
     return 0
 
 
+def _eval_checkpoints(args) -> int:
+    from skatesim.progress import Progress
+    from skatesim.train.checkpoint_curve import CurveSettings, checkpoint_curve, run_checkpoints
+
+    total = sum(len(run_checkpoints(r, args.every, args.from_iteration)) for r in args.runs)
+    bar = Progress("eval-checkpoints", total, "checkpoints", quiet=args.quiet)
+    settings = CurveSettings(backend=args.backend, episodes=args.episodes, terrains=args.terrains,
+                             stochastic=args.stochastic, seed=args.seed)
+    curve = checkpoint_curve(args.runs, args.out, settings, every=args.every, start=args.from_iteration,
+                             jobs=args.jobs, progress=bar.update)
+    print(f"{args.out}/curve.md, curve.json, curve.png: {total} checkpoints of {len(curve['runs'])} runs")
+    return 0
+
+
 def _export(args) -> int:
     from skatesim.progress import Progress
 
@@ -441,6 +455,21 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--workers", type=_positive_int, default=1, help="processes stepping the simulator")
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    c = _command(sub, "eval-checkpoints", "evaluate a run's checkpoints one by one on the same terrains "
+                 "(curve.json / .md / .png)", _eval_checkpoints)
+    c.add_argument("--runs", nargs="+", required=True, metavar="RUN", help="run directories (distinct names)")
+    c.add_argument("--out", required=True, metavar="DIR", help="where the curve and its kept cells go")
+    c.add_argument("--every", type=_positive_int, help="every N-th iteration's checkpoint (default: all on disk); "
+                   "the last is always included")
+    c.add_argument("--from-iteration", type=int, default=0, metavar="IT", help="skip checkpoints before IT")
+    c.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    c.add_argument("--episodes", type=_positive_int, default=100)
+    c.add_argument("--terrains", metavar="DIR", help="a terrain set (skatesim terrain generate)")
+    c.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--jobs", type=_positive_int, default=1, help="checkpoints evaluated side by side (processes)")
+    c.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     x = _command(sub, "export", "export a policy to ONNX, or the robot and scene to MJCF / URDF", _export)
     x.add_argument("--checkpoint", help="the policy for --onnx: a model_*.pt, a run directory or its checkpoints/")

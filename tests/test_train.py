@@ -206,3 +206,53 @@ def test_a_resumed_annealed_run_ends_where_an_uninterrupted_one_does(annealed_ru
 def test_an_unknown_schedule_is_refused_by_name():
     with pytest.raises(ValueError, match="schedule 'cosine' is not one of fixed, adaptive, linear"):
         PPOConfig(schedule="cosine")
+
+
+@pytest.fixture(scope="module")
+def goal_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "goal"
+    env = EnvConfig.for_task("skate-to-goal", system="ss", num_envs=16, episode_length=100)
+    train(TrainConfig(env=env, total_steps=4 * 2048, save_interval=1), out, quiet=True)
+    return out
+
+
+def test_eval_checkpoints_evaluates_each_chosen_checkpoint_as_eval_does(goal_run, tmp_path):
+    """Every 2nd checkpoint and the last; each point is `evaluate` of that checkpoint; kept cells are reused."""
+    from skatesim.cli import main
+    from skatesim.train.evaluate import evaluate
+
+    out = tmp_path / "curve"
+    args = ["eval-checkpoints", "--runs", str(goal_run), "--every", "2", "--episodes", "3", "--stochastic",
+            "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    curve = json.loads((out / "curve.json").read_text())
+    points = curve["runs"]["goal"]
+    assert [p["iteration"] for p in points] == [0, 2, 3]  # model_3, the final save, is always included
+    direct = evaluate(goal_run / "checkpoints" / "model_2.pt", episodes=3, stochastic=True)
+    assert curve["metric"] == "successes" and points[1]["successes"] == direct["successes"]
+    assert points[1]["mean_return"] == direct["mean_return"] and points[2]["env_steps"] == 4 * 2048
+    assert (out / "curve.png").stat().st_size > 0 and "| goal |" in (out / "curve.md").read_text()
+    kept = {p: p.stat().st_mtime_ns for p in (out / "cells").iterdir()}
+    assert main(args) == 0  # nothing evaluated again
+    assert {p: p.stat().st_mtime_ns for p in (out / "cells").iterdir()} == kept
+    assert json.loads((out / "curve.json").read_text()) == curve
+
+
+def test_eval_checkpoints_names_a_run_without_checkpoints(tmp_path, capsys):
+    from skatesim.cli import main
+
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit) as e:
+        main(["eval-checkpoints", "--runs", str(tmp_path / "empty"), "--out", str(tmp_path / "c")])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "has no checkpoints" in err and str(tmp_path / "empty") in err
+
+
+def test_eval_checkpoints_side_by_side_gives_the_same_curve(goal_run, tmp_path):
+    from skatesim.train.checkpoint_curve import CurveSettings, checkpoint_curve
+
+    s = CurveSettings(episodes=2, stochastic=True)
+    one = checkpoint_curve([goal_run], tmp_path / "one", s, start=2)
+    two = checkpoint_curve([goal_run], tmp_path / "two", s, start=2, jobs=2)
+    assert [p["iteration"] for p in one["runs"]["goal"]] == [2, 3] and one == two
