@@ -79,10 +79,6 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "Baselines' MuJoCo defaults do), so the policy settles where the fixed rate kept it moving by up to 16 "
            "points between checkpoints", ppo={"entropy_coef": 0.0, "schedule": "linear"}, env=HELDOUT_RANGE,
            total_steps=1_000_000, start_from="paper"),
-    Recipe("staged-anneal-long", "'staged-anneal' with a second stage twice as long (2 M steps, annealed over all of "
-           "them): whether the longer stage that cost 'staged-long' 8.7 points pays once the rate settles",
-           ppo={"entropy_coef": 0.0, "schedule": "linear"}, env=HELDOUT_RANGE, total_steps=2_000_000,
-           start_from="paper"),
     Recipe("continued", "the control for 'staged': the paper's recipe, then 1 M more steps of it, unchanged, from its "
            "final policy (as many steps as 'staged', nothing else changed)", total_steps=1_000_000, start_from="paper"),
 )}
