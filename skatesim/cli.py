@@ -400,6 +400,15 @@ def _command(sub, name: str, summary: str, func) -> argparse.ArgumentParser:
     return p
 
 
+def _evaluation_flags(p: argparse.ArgumentParser, episodes: int) -> None:
+    """How a policy is evaluated: eval's flags, shared by eval-checkpoints."""
+    p.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    p.add_argument("--episodes", type=_positive_int, default=episodes)
+    p.add_argument("--terrains", metavar="DIR", help="a terrain set (skatesim terrain generate)")
+    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    p.add_argument("--seed", type=int, default=0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``skatesim`` argument parser: every subcommand with its options and defaults."""
     p = argparse.ArgumentParser(prog="skatesim", description=__doc__.split("\n\n")[0],
@@ -447,11 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = _command(sub, "eval", "evaluate a checkpoint for whole episodes", _eval)
     e.add_argument("--checkpoint", required=True, help="a model_*.pt file, a run directory or its checkpoints/")
-    e.add_argument("--backend", choices=BACKENDS, default="mujoco")
-    e.add_argument("--episodes", type=_positive_int, default=10)
-    e.add_argument("--terrains", metavar="DIR", help="a terrain set (skatesim terrain generate)")
-    e.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
-    e.add_argument("--seed", type=int, default=0)
+    _evaluation_flags(e, episodes=10)
     e.add_argument("--workers", type=_positive_int, default=1, help="processes stepping the simulator")
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -463,11 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--every", type=_positive_int, help="every N-th iteration's checkpoint (default: all on disk); "
                    "the last is always included")
     c.add_argument("--from-iteration", type=int, default=0, metavar="IT", help="skip checkpoints before IT")
-    c.add_argument("--backend", choices=BACKENDS, default="mujoco")
-    c.add_argument("--episodes", type=_positive_int, default=100)
-    c.add_argument("--terrains", metavar="DIR", help="a terrain set (skatesim terrain generate)")
-    c.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
-    c.add_argument("--seed", type=int, default=0)
+    _evaluation_flags(c, episodes=100)  # each checkpoint evaluated as eval would
     c.add_argument("--jobs", type=_positive_int, default=1, help="checkpoints evaluated side by side (processes)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
