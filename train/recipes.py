@@ -76,8 +76,8 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            env=HELDOUT_RANGE, total_steps=1_000_000,
            start_from="paper"),
     Recipe("staged-anneal", "'staged' with its second stage's learning rate annealed linearly from 3e-4 to 0 (what "
-           "Baselines' MuJoCo defaults do), so the policy settles where the fixed rate kept it moving by up to 16 "
-           "points between checkpoints", ppo={"entropy_coef": 0.0, "schedule": "linear"}, env=HELDOUT_RANGE,
+           "Baselines' MuJoCo defaults do): does the second stage settle, where the fixed rate kept it moving by up "
+           "to 16 points between checkpoints", ppo={"entropy_coef": 0.0, "schedule": "linear"}, env=HELDOUT_RANGE,
            total_steps=1_000_000, start_from="paper"),
     Recipe("continued", "the control for 'staged': the paper's recipe, then 1 M more steps of it, unchanged, from its "
            "final policy (as many steps as 'staged', nothing else changed)", total_steps=1_000_000, start_from="paper"),
