@@ -469,7 +469,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "the last is always included")
     c.add_argument("--from-iteration", type=int, default=0, metavar="IT", help="skip checkpoints before IT")
     _evaluation_flags(c, episodes=100)  # each checkpoint evaluated as eval would
-    c.add_argument("--jobs", type=_positive_int, default=1, help="checkpoints evaluated side by side (processes)")
+    c.add_argument("--jobs", type=_positive_int, default=1, help="CPUs of a local Ray instance the evaluations share (1: in this "
+                   "process; RAY_ADDRESS joins a cluster)")
     c.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     x = _command(sub, "export", "export a policy to ONNX, or the robot and scene to MJCF / URDF", _export)

@@ -3,16 +3,15 @@
 ``skatesim eval-checkpoints --runs RUN [RUN ...] --out DIR`` evaluates every ``--every``-th
 checkpoint of each run (and always its last) exactly as ``skatesim eval`` does, and writes
 ``curve.json``, ``curve.md`` and ``curve.png``: successes (mean return for a task without a
-goal) against the run's own env steps, one line per run and their mean. Each evaluation is kept in ``DIR/cells/`` as it finishes, so a
-killed command resumes and a longer run adds only its new checkpoints.
+goal) against the run's own env steps, one line per run and their mean. Each checkpoint is a cell of ``sweep.run_cells`` (as in
+``skatesim ablation``), kept in ``DIR/cells/`` as it finishes, so a killed command resumes and a
+longer run adds only its new checkpoints.
 """
 from __future__ import annotations
 
 import json
 import re
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -42,57 +41,52 @@ def run_checkpoints(run_dir, every: int | None = None, start: int = 0) -> list[t
     return [(it, p) for it, p in found if it >= start and (every is None or it % every == 0 or it == last)]
 
 
-def _evaluate_one(path: str, s: CurveSettings) -> dict:
-    from skatesim.train.evaluate import evaluate
-    from skatesim.train.runner import checkpoint_meta, load_checkpoint
-
-    res = evaluate(path, backend=s.backend, episodes=s.episodes, terrains=s.terrains, stochastic=s.stochastic,
-                   seed=s.seed)
-    steps = int(checkpoint_meta(load_checkpoint(path))["env_steps"])
-    return {"env_steps": steps, "successes": res.get("successes"), "episodes": res["episodes"],
-            "mean_return": res["mean_return"]}  # successes: None for a task without a goal
-
-
 def checkpoint_curve(runs, out, settings: CurveSettings = CurveSettings(), every: int | None = None,
                      start: int = 0, jobs: int = 1, progress=None) -> dict:
-    """Evaluate the checkpoints of ``runs`` (run directories) and write curve.json/.md/.png in ``out``;
-    ``progress()`` is called as each evaluation ends. Returns curve.json's content."""
+    """Evaluate the checkpoints of ``runs`` (run directories) and write curve.json/.md/.png in ``out``.
+    Each checkpoint is a cell of ``sweep.run_cells``, the route ablation and reproduce evaluate by
+    (kept cells in ``out/cells``, terrain shards on Ray with ``jobs`` > 1); ``progress()`` is called
+    as each cell ends. Returns curve.json's content."""
+    from skatesim.train.jobs import JobRunner
+    from skatesim.train.runner import checkpoint_meta, load_checkpoint
+    from skatesim.train.sweep import Cell, run_cells
+
     out = Path(out)
-    cells = out / "cells"
-    cells.mkdir(parents=True, exist_ok=True)
     names = [Path(r).name for r in runs]
     if len(set(names)) != len(names):
         raise ValueError(f"runs must have distinct directory names, got {', '.join(names)}")
-    todo, results = [], {}
+    terrain_sets = {}
+    if settings.terrains is not None:
+        from skatesim.terrain import load_terrain_set
+
+        index = Path(settings.terrains)
+        terrain_sets["set"] = load_terrain_set(index / "index.json" if index.is_dir() else index)
+        if settings.episodes > len(terrain_sets["set"]):
+            raise ValueError(f"--episodes {settings.episodes} is more than the {len(terrain_sets['set'])} terrains "
+                             f"of '{settings.terrains}' (one episode per terrain)")
+    points, cells, paths = [], [], {}
     for run, name in zip(runs, names):
         for it, path in run_checkpoints(run, every, start):
-            cell = cells / f"{name}_{it}.json"
-            key = {"checkpoint": str(path.resolve()), **asdict(settings)}
-            if cell.is_file() and (kept := json.loads(cell.read_text())).get("key") == key:
-                results[(name, it)] = kept["value"]
-                if progress:
-                    progress()
-            else:
-                todo.append((name, it, path, cell, key))
-    def finished(name, it, cell, key, value):
-        atomic_write_bytes(cell, json.dumps({"key": key, "value": value}).encode())
-        results[(name, it)] = value
-        if progress:
-            progress()
-
-    if jobs <= 1 or len(todo) <= 1:  # in this process: no interpreter start per checkpoint
-        for name, it, path, cell, key in todo:
-            finished(name, it, cell, key, _evaluate_one(str(path), settings))
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            futures = [(name, it, cell, key, pool.submit(_evaluate_one, str(path), settings))
-                       for name, it, path, cell, key in todo]
-            for name, it, cell, key, fut in futures:
-                finished(name, it, cell, key, fut.result())
-    curve = {**asdict(settings), "runs": {n: [{"iteration": it, **results[(n2, it)]}
-                                              for (n2, it) in sorted(results) if n2 == n] for n in names}}
-    metric = curve["metric"] = "successes" if all(v["successes"] is not None for v in results.values()) \
-        else "mean_return"
+            key = str(path.resolve())
+            paths[key] = key
+            points.append((name, it, int(checkpoint_meta(load_checkpoint(path))["env_steps"])))
+            cells.append(Cell("checkpoint", f"{name}@{it}", None, key, settings.backend, episodes=settings.episodes,
+                              seed=settings.seed, stochastic=settings.stochastic,
+                              terrains="set" if terrain_sets else None))
+    with JobRunner(num_cpus=jobs, in_process=jobs <= 1, what="checkpoints") as runner:
+        records = run_cells(cells, paths, runner, terrain_sets, done_dir=out / "cells",
+                            on_record=(lambda c, r: progress()) if progress else None)
+    for cell, rec in zip(cells, records):
+        if "error" in rec.metrics:  # not kept: a mended checkpoint or setting evaluates again
+            (out / "cells" / f"{cell.key()}.json").unlink(missing_ok=True)
+            raise ValueError(f"checkpoint '{cell.checkpoint}': {rec.metrics['error']}")
+    curve = {**asdict(settings), "runs": {n: [] for n in names}}
+    for (name, it, steps), rec in zip(points, records):
+        m = rec.metrics
+        curve["runs"][name].append({"iteration": it, "env_steps": steps, "successes": m.get("successes"),
+                                    "episodes": m["episodes"], "mean_return": m["mean_return"]})
+    metric = curve["metric"] = "successes" if all(p["successes"] is not None for pts in curve["runs"].values()
+                                                 for p in pts) else "mean_return"
     shared = sorted(set.intersection(*({p["iteration"] for p in pts} for pts in curve["runs"].values())))
     curve["mean"] = [{"iteration": it, metric: float(np.mean(
         [next(p[metric] for p in pts if p["iteration"] == it) for pts in curve["runs"].values()]))}
