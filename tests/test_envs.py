@@ -110,6 +110,19 @@ def test_success_bonus_reaches_the_env_reward_and_not_the_evaluation():
     assert evaluation_env(cfg.replace(success_bonus=3.0), "pybullet", seed=1).success_bonus == 0.0
 
 
+def test_a_tighter_training_circle_ends_training_episodes_and_not_the_evaluations():
+    from skatesim.train.evaluate import evaluation_env
+
+    cfg = EnvConfig.for_task("skate-to-goal", num_envs=1, goal=(0.15, 0.0))  # 0.15 m away: inside 0.2, not 0.1
+    ended = []
+    for radius in (0.2, 0.1):
+        env = SkateBatchEnv(cfg.replace(success_radius=radius))
+        env.reset(seed=0)
+        _, _, term, _, _ = env.step(np.zeros((1, env.num_actions)))
+        ended.append(bool(term[0]))
+    assert ended == [True, False]
+    assert evaluation_env(cfg.replace(success_radius=0.1), "mujoco", seed=1).success_radius == 0.2  # the task's
+
 def test_wrong_actions_raise_clear_errors():
     env = SkateBatchEnv(EnvConfig(num_envs=2))
     with pytest.raises(ActionError, match=r"shape \(2, 8\)"):

@@ -16,10 +16,12 @@ from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
 
 
-# what a policy's training config randomised that its evaluation does not: evaluations run the
-# nominal dynamics, and the terrain amplitude is the evaluation's own (no curriculum)
+# what a policy's training config randomised or shaped that its evaluation does not: evaluations
+# run the nominal dynamics, the terrain amplitude is the evaluation's own (no curriculum), returns
+# stay progress only and success is the task's own circle (the paper's 0.2 m), so every recipe is
+# judged alike whatever circle its training episodes ended in (recipe 'staged-tight')
 TRAINING_ONLY = {"mass_scale_range": None, "gain_scale_range": None, "amplitude_curriculum_steps": 0,
-                 "success_bonus": 0.0}  # returns stay progress only, comparable across recipes
+                 "success_bonus": 0.0, "success_radius": EnvConfig.__dataclass_fields__["success_radius"].default}
 
 
 @dataclass

@@ -9,7 +9,8 @@ The variants beyond the paper are env fields too (``EnvConfig``): ``curriculum``
 per-episode amplitude range with the env steps, ``randomised`` draws each episode's mass
 and servo gain scale (and a wider friction range), ``perceptive`` observes the terrain
 heights around each skate (the paper's policy is blind), ``staged-bonus`` adds a reward for
-reaching the goal, ``staged-anneal`` anneals the second stage's learning rate, and ``robust`` combines what is
+reaching the goal, ``staged-anneal`` anneals the second stage's learning rate, ``staged-tight`` trains on a goal circle
+half the one it is judged on, and ``robust`` combines what is
 expected to help a blind policy. A recipe with ``start_from`` is a second stage: it continues
 the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
 is both stages' steps. ``skatesim ablation`` (``train/ablation.py``) compares them.
@@ -78,6 +79,11 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("staged-anneal", "'staged' with its second stage's learning rate annealed linearly from 3e-4 to 0 (what "
            "Baselines' MuJoCo defaults do): does the second stage settle, where the fixed rate kept it moving by up "
            "to 16 points between checkpoints", ppo={"entropy_coef": 0.0, "schedule": "linear"}, env=HELDOUT_RANGE,
+           total_steps=1_000_000, start_from="paper"),
+    Recipe("staged-tight", "'staged' whose second stage ends an episode only within 0.1 m of the goal (half the "
+           "0.2 m circle it is judged on): its failures are lateral misses of 0.2-0.4 m that skate on past, and a "
+           "tighter circle both aims the policy at the goal's centre and keeps the episodes that pass it going, so "
+           "it learns to come back", ppo={"entropy_coef": 0.0}, env={**HELDOUT_RANGE, "success_radius": 0.1},
            total_steps=1_000_000, start_from="paper"),
     Recipe("continued", "the control for 'staged': the paper's recipe, then 1 M more steps of it, unchanged, from its "
            "final policy (as many steps as 'staged', nothing else changed)", total_steps=1_000_000, start_from="paper"),
