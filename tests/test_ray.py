@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import ray
@@ -299,3 +300,20 @@ train_runs([(Path(r"{tmp_path}") / "a", cfg)], JobRunner(in_process=True))
     assert {n: (ck / n).stat().st_mtime_ns for n in before} == before, "the run started again from zero"
     assert (ck / "model_39.pt").is_file() and (tmp_path / ".done" / "a.json").is_file()
     assert json.loads((tmp_path / ".done" / "a.json").read_text())["env_steps"] == 10_240
+
+
+def test_a_second_stage_named_by_a_relative_path_trains_on_workers_in_another_directory(cluster, tmp_path,
+                                                                                         monkeypatch):
+    """The cluster's workers run in the directory it started in, not the driver's: a run
+    continuing a relative ``init_from`` still finds its source, and records it absolutely."""
+    from dataclasses import replace
+
+    from skatesim.train.runner import read_config
+
+    monkeypatch.delenv(SCRATCH_ENV, raising=False)
+    monkeypatch.chdir(tmp_path)  # after the cluster started: its workers' directory is another
+    cfg = TrainConfig(env=EnvConfig(num_envs=4, episode_length=20), total_steps=256)
+    [first] = train_runs([(Path("first"), cfg)], JobRunner())
+    [second] = train_runs([(Path("second"), replace(cfg, init_from="first"))], JobRunner())
+    assert second["env_steps"] == first["env_steps"] > 0
+    assert read_config(tmp_path / "second" / "config.yaml").init_from == str(tmp_path / "first")

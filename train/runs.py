@@ -89,7 +89,10 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
         env = cfg.env
         if not runner.in_process:  # one unit per CPU: a run steps its batch on one thread or process
             env = env.replace(num_threads=1, num_workers=1)
-        cfg_k = replace(cfg, env=env)
+        # a unit may run in another working directory (a cluster started elsewhere): it gets its
+        # source checkpoint's absolute path, and the run records that
+        init_from = str(Path(cfg.init_from).resolve()) if cfg.init_from else None
+        cfg_k = replace(cfg, env=env, init_from=init_from)
         init = checkpoint_path(cfg.init_from).read_bytes() if cfg.init_from else None  # a file or a run directory
         previous = pack_dir(run_dir) if run_dir.is_dir() else None
         threads = 1 if not runner.in_process else (os.cpu_count() or 1)
