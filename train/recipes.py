@@ -85,6 +85,10 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "tighter circle both aims the policy at the goal's centre and keeps the episodes that pass it going, so "
            "it learns to come back", ppo={"entropy_coef": 0.0}, env={**HELDOUT_RANGE, "success_radius": 0.1},
            total_steps=1_000_000, start_from="paper"),
+    Recipe("staged-tight-0.15", "'staged-tight' with a training circle of 0.15 m, between 'staged' (0.2 m: its "
+           "failures skate on past the goal) and 'staged-tight' (0.1 m: most of its failures stall short of it)",
+           ppo={"entropy_coef": 0.0}, env={**HELDOUT_RANGE, "success_radius": 0.15},
+           total_steps=1_000_000, start_from="paper"),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
