@@ -123,6 +123,7 @@ def test_a_tighter_training_circle_ends_training_episodes_and_not_the_evaluation
     assert ended == [True, False]
     assert evaluation_env(cfg.replace(success_radius=0.1), "mujoco", seed=1).success_radius == 0.2  # the task's
 
+
 def test_wrong_actions_raise_clear_errors():
     env = SkateBatchEnv(EnvConfig(num_envs=2))
     with pytest.raises(ActionError, match=r"shape \(2, 8\)"):

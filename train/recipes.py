@@ -81,9 +81,9 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "to 16 points between checkpoints", ppo={"entropy_coef": 0.0, "schedule": "linear"}, env=HELDOUT_RANGE,
            total_steps=1_000_000, start_from="paper"),
     Recipe("staged-tight", "'staged' whose second stage ends an episode only within 0.1 m of the goal (half the "
-           "0.2 m circle it is judged on): its failures are lateral misses of 0.2-0.4 m that skate on past, and a "
-           "tighter circle both aims the policy at the goal's centre and keeps the episodes that pass it going, so "
-           "it learns to come back", ppo={"entropy_coef": 0.0}, env={**HELDOUT_RANGE, "success_radius": 0.1},
+           "0.2 m circle it is judged on): its failures are lateral misses of 0.2-0.4 m that skate on past; does a "
+           "tighter circle aim the policy at the goal's centre, and teach it to come back by keeping the episodes "
+           "that pass it going", ppo={"entropy_coef": 0.0}, env={**HELDOUT_RANGE, "success_radius": 0.1},
            total_steps=1_000_000, start_from="paper"),
     Recipe("staged-tight-0.15", "'staged-tight' with a training circle of 0.15 m, between 'staged' (0.2 m: its "
            "failures skate on past the goal) and 'staged-tight' (0.1 m: most of its failures stall short of it)",
