@@ -211,7 +211,7 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
 
 def evaluation_env(cfg: EnvConfig, backend: str, seed: int, **overrides) -> EnvConfig:
     """A policy's training env as evaluation runs it: on ``backend`` with ``seed``, nominal
-    dynamics, the whole amplitude range at once and progress-only returns."""
+    dynamics, the whole amplitude range at once, progress-only returns and the task's success circle."""
     return cfg.replace(backend=backend, seed=seed, **{**TRAINING_ONLY, **overrides})
 
 

@@ -93,7 +93,7 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
         # source checkpoint's absolute path, and the run records that
         init_from = str(Path(cfg.init_from).resolve()) if cfg.init_from else None
         cfg_k = replace(cfg, env=env, init_from=init_from)
-        init = checkpoint_path(cfg.init_from).read_bytes() if cfg.init_from else None  # a file or a run directory
+        init = checkpoint_path(init_from).read_bytes() if init_from else None  # a file or a run directory
         previous = pack_dir(run_dir) if run_dir.is_dir() else None
         threads = 1 if not runner.in_process else (os.cpu_count() or 1)
         res = unit_resources(env.backend, threads=env.num_threads or 1)
