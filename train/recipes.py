@@ -89,6 +89,15 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "failures skate on past the goal) and 'staged-tight' (0.1 m: most of its failures stall short of it)",
            ppo={"entropy_coef": 0.0}, env={**HELDOUT_RANGE, "success_radius": 0.15},
            total_steps=1_000_000, start_from="paper"),
+    Recipe("staged-slippery", "'staged' whose second stage draws each episode's friction from [0.3, 1.0] instead of "
+           "the held-out [0.5, 1.0]: half the terrains that fail repeatedly have mu < 0.61, so the policy trains "
+           "where grip is scarcer than it is ever judged on (0.3 chosen, not tuned)", ppo={"entropy_coef": 0.0},
+           env={**HELDOUT_RANGE, "friction_range": (0.3, 1.0)}, total_steps=1_000_000, start_from="paper"),
+    Recipe("staged-big-batch", "'staged' whose second stage collects 8192 env steps per update instead of 2048 (4 "
+           "mini-batches of 2048, not 512): its checkpoints moved by up to 16 points from one to the next even under "
+           "an annealed rate, so does a less noisy gradient, from fewer updates, settle at a better point",
+           ppo={"entropy_coef": 0.0, "steps_per_update": 8192}, env=HELDOUT_RANGE, total_steps=1_000_000,
+           start_from="paper"),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
