@@ -256,3 +256,28 @@ def test_eval_checkpoints_side_by_side_gives_the_same_curve(goal_run, tmp_path):
     one = checkpoint_curve([goal_run], tmp_path / "one", s, start=2)
     two = checkpoint_curve([goal_run], tmp_path / "two", s, start=2, jobs=2)
     assert [p["iteration"] for p in one["runs"]["goal"]] == [2, 3] and one == two
+
+
+def test_a_run_records_the_software_and_cpu_it_trained_on(ss_run):
+    import mujoco
+
+    from skatesim.train.provenance import software_environment
+
+    [entry] = json.loads((ss_run / "environment.json").read_text())
+    assert entry["packages"]["mujoco"] == mujoco.__version__ and entry["packages"]["torch"] == torch.__version__
+    assert entry["packages"]["rsl-rl-lib"] == "5.5.1" and entry == software_environment()
+
+
+def test_a_run_resumed_in_another_software_environment_appends_it_and_says_which_differ(tmp_path, capsys):
+    out = tmp_path / "run"
+    train(TrainConfig(env=EnvConfig(**SMALL), total_steps=1024, save_interval=1), out, quiet=True)
+    path = out / "environment.json"
+    [entry] = json.loads(path.read_text())
+    path.write_text(json.dumps([{**entry, "packages": {**entry["packages"], "mujoco": "3.3.0"}}]))
+    capsys.readouterr()
+    train(None, out, resume=True, quiet=True)  # finished: resumes nothing, but records where it ran
+    older, now = json.loads(path.read_text())
+    assert older["packages"]["mujoco"] == "3.3.0" and now == entry
+    assert "another software environment (mujoco differ)" in capsys.readouterr().err
+    train(None, out, resume=True, quiet=True)  # the same environment again: nothing appended
+    assert len(json.loads(path.read_text())) == 2

@@ -46,6 +46,7 @@ from rsl_rl.utils.utils import resolve_class
 from skatesim.envs.config import EnvConfig
 from skatesim.envs.vec_env import SkateVecEnv
 from skatesim.train.config import PPOConfig, TrainConfig
+from skatesim.train.provenance import record_environment
 from skatesim.train.rundir import atomic_torch_save, atomic_write_bytes, hold_run_dir
 from skatesim.validation import plain
 
@@ -576,6 +577,7 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
             init = load_checkpoint(checkpoint_path(cfg.init_from))
             init_meta = checkpoint_meta(init)
         write_config(cfg, run_dir / "config.yaml")
+    record_environment(run_dir)  # beside the config: what a same-seed rerun elsewhere must match
     seed_everything(cfg.seed)
     env = SkateVecEnv(cfg.env.replace(seed=cfg.seed), device=policy_device(cfg.env))
     try:

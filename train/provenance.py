@@ -1,0 +1,63 @@
+"""What software and machine a run trained on, kept beside its config (``environment.json``).
+
+A seed reproduces a run bit for bit only on the same code, library versions and CPU: MuJoCo's
+and torch's floating point follow the instruction set, and an unpinned ``mujoco>=`` may install
+a newer release on a fresh machine. When the same seed gives another policy, this file says
+which of those changed. A run resumed elsewhere appends an entry, so a run trained in parts
+says so.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from importlib import metadata
+from pathlib import Path
+
+ENVIRONMENT_FILE = "environment.json"
+PACKAGES = ("mujoco", "pybullet", "mujoco-warp", "warp-lang", "torch", "numpy", "rsl-rl-lib", "gymnasium",
+            "tensordict", "ray")
+
+
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def software_environment() -> dict:
+    """This process's Python, machine, CPU model and the versions of the packages training uses."""
+    return {"python": platform.python_version(), "machine": platform.machine(), "system": platform.system(),
+            "cpu": _cpu_model(), "packages": {p: _version(p) for p in PACKAGES}}
+
+
+def record_environment(run_dir: Path) -> list[dict]:
+    """Append this process's environment to ``run_dir/environment.json`` unless the last entry
+    already is it; returns the entries. A change on resume is said on stderr: from there on the
+    run is not the one a fresh start on either environment would give."""
+    from skatesim.train.rundir import atomic_write_bytes
+
+    path = Path(run_dir) / ENVIRONMENT_FILE
+    entries = json.loads(path.read_text()) if path.is_file() else []
+    now = software_environment()
+    if entries and entries[-1] != now:
+        changed = sorted(k for k in {**entries[-1]["packages"], **now["packages"]}
+                         if entries[-1]["packages"].get(k) != now["packages"].get(k))
+        changed += [k for k in ("python", "machine", "cpu") if entries[-1].get(k) != now.get(k)]
+        print(f"[{Path(run_dir).name}] resumed in another software environment ({', '.join(changed)} differ); "
+              f"recorded in {path}", file=sys.stderr)
+    if not entries or entries[-1] != now:
+        entries.append(now)
+        atomic_write_bytes(path, json.dumps(entries, indent=1).encode())
+    return entries
