@@ -281,3 +281,14 @@ def test_a_run_resumed_in_another_software_environment_appends_it_and_says_which
     assert "another software environment (mujoco differ)" in capsys.readouterr().err
     train(None, out, resume=True, quiet=True)  # the same environment again: nothing appended
     assert len(json.loads(path.read_text())) == 2
+
+
+def test_an_unreadable_environment_file_is_kept_aside_and_does_not_stop_a_resume(tmp_path, capsys):
+    out = tmp_path / "run"
+    train(TrainConfig(env=EnvConfig(**SMALL), total_steps=512, save_interval=1), out, quiet=True)
+    (out / "environment.json").write_text('[{"python": ')  # cut short
+    capsys.readouterr()
+    train(None, out, resume=True, quiet=True)
+    assert "environment.json is unreadable" in capsys.readouterr().err
+    assert (out / "environment.json.unreadable").read_text() == '[{"python": '
+    assert len(json.loads((out / "environment.json").read_text())) == 1

@@ -4,7 +4,7 @@ A seed reproduces a run bit for bit only on the same code, library versions and 
 and torch's floating point follow the instruction set, and an unpinned ``mujoco>=`` may install
 a newer release on a fresh machine. When the same seed gives another policy, this file says
 which of those changed. A run resumed elsewhere appends an entry, so a run trained in parts
-says so.
+says so; a run from before this file existed gets its first entry when it next resumes.
 """
 from __future__ import annotations
 
@@ -42,6 +42,26 @@ def software_environment() -> dict:
             "cpu": _cpu_model(), "packages": {p: _version(p) for p in PACKAGES}}
 
 
+def _read_entries(path: Path) -> list[dict]:
+    """The entries so far; an unreadable file is kept aside (``.unreadable``), said on stderr, and
+    started again, since what a run trained on must not stop it from resuming."""
+    if not path.is_file():
+        return []
+    try:
+        entries = json.loads(path.read_text())
+        if isinstance(entries, list) and all(isinstance(e, dict) and isinstance(e.get("packages"), dict)
+                                             for e in entries):
+            return entries
+        problem = "not a list of environments"
+    except (OSError, ValueError) as e:
+        problem = " ".join(str(e).split())
+    aside = path.with_name(path.name + ".unreadable")
+    path.replace(aside)
+    print(f"[{path.parent.name}] {path} is unreadable ({problem}): kept as {aside.name}, started again",
+          file=sys.stderr)
+    return []
+
+
 def record_environment(run_dir: Path) -> list[dict]:
     """Append this process's environment to ``run_dir/environment.json`` unless the last entry
     already is it; returns the entries. A change on resume is said on stderr: from there on the
@@ -49,7 +69,7 @@ def record_environment(run_dir: Path) -> list[dict]:
     from skatesim.train.rundir import atomic_write_bytes
 
     path = Path(run_dir) / ENVIRONMENT_FILE
-    entries = json.loads(path.read_text()) if path.is_file() else []
+    entries = _read_entries(path)
     now = software_environment()
     if entries and entries[-1] != now:
         changed = sorted(k for k in {**entries[-1]["packages"], **now["packages"]}
