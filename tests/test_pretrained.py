@@ -119,6 +119,7 @@ def test_export_ships_a_finished_run_whose_figures_check(tmp_path, monkeypatch):
     m = json.loads(export_pretrained(run, "straight_ss_mujoco_tiny", commit="f" * 40).read_text())
     assert pretrained.names() == ["straight_ss_mujoco_tiny"]
     assert m["env_steps"] == cfg.steps_per_iteration and m["seed"] == 0 and m["commit"] == "f" * 40
+    assert m["trained_with"] == json.loads((run / "environment.json").read_text())  # the run's software, kept
     assert m["metrics"][0]["command"].startswith("skatesim eval --checkpoint pretrained:straight_ss_mujoco_tiny")
     [r] = check("straight_ss_mujoco_tiny")
     assert r.ok and r.now == r.shipped  # same code, seeded deterministic episodes: the same figure
