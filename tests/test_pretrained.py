@@ -123,6 +123,10 @@ def test_export_ships_a_finished_run_whose_figures_check(tmp_path, monkeypatch):
     assert m["metrics"][0]["command"].startswith("skatesim eval --checkpoint pretrained:straight_ss_mujoco_tiny")
     [r] = check("straight_ss_mujoco_tiny")
     assert r.ok and r.now == r.shipped  # same code, seeded deterministic episodes: the same figure
+    (run / "environment.json").write_text("{")
+    with pytest.raises(ValueError, match="environment.json: unreadable"):
+        export_pretrained(run, "straight_ss_mujoco_other")
+    assert "straight_ss_mujoco_other" not in pretrained.names()  # refused before anything is written
 
 
 @pytest.mark.slow

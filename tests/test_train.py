@@ -289,6 +289,6 @@ def test_an_unreadable_environment_file_is_kept_aside_and_does_not_stop_a_resume
     (out / "environment.json").write_text('[{"python": ')  # cut short
     capsys.readouterr()
     train(None, out, resume=True, quiet=True)
-    assert "environment.json is unreadable" in capsys.readouterr().err
+    assert "environment.json: unreadable (Expecting value" in capsys.readouterr().err
     assert (out / "environment.json.unreadable").read_text() == '[{"python": '
     assert len(json.loads((out / "environment.json").read_text())) == 1

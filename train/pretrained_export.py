@@ -20,6 +20,7 @@ from pathlib import Path
 
 from skatesim import pretrained
 from skatesim.train.runner import atomic_write_bytes, checkpoint_meta, latest_checkpoint, load_checkpoint
+from skatesim.train.provenance import read_environment
 
 # the goal policy's check terrains: the first 10 of the reproduction's held-out set
 # (terrain k of a set depends only on (seed, k), so these are terrains 0-9 of the 100)
@@ -120,19 +121,6 @@ def _git_head() -> str | None:
         return None
 
 
-def _trained_with(run_dir: Path) -> list | None:
-    """The run's ``environment.json`` entries (None: a run from before runs recorded them)."""
-    from skatesim.train.provenance import ENVIRONMENT_FILE
-
-    path = Path(run_dir) / ENVIRONMENT_FILE
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text())
-    except ValueError as e:
-        raise ValueError(f"{path}: unreadable ({' '.join(str(e).split())}); resume the run once to start it again") from None
-
-
 def export_pretrained(run_dir, name: str, commit: str | None = None, description: str = "",
                       trained_wall_clock_s: float | None = None, note: str = "") -> Path:
     """Ship the final checkpoint of ``run_dir`` as pretrained policy ``name``; returns its manifest path.
@@ -150,6 +138,7 @@ def export_pretrained(run_dir, name: str, commit: str | None = None, description
         raise FileNotFoundError(f"run directory '{run_dir}' has no checkpoints to export")
     loaded = load_checkpoint(ck)
     meta = checkpoint_meta(loaded)
+    trained_with = read_environment(run_dir) or None  # before anything is written; None: a run from before it
     cfg = meta["config"]
     env = cfg["env"]
     out = pretrained.ROOT / name
@@ -165,7 +154,7 @@ def export_pretrained(run_dir, name: str, commit: str | None = None, description
          "commit": commit or _git_head(), "commit_is": "trained at" if commit else "exported at (HEAD)",
          "source_checkpoint": str(ck), "exported": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
          "machine": f"{platform.machine()}, {platform.python_version()}",
-         "trained_with": _trained_with(run_dir),
+         "trained_with": trained_with,
          "expects": {"robot": _robot(env["system"]), "robot_description_sha256":
                      pretrained.robot_description_hash(env["system"]),
                      "env_config_sha256": pretrained.env_config_hash(env_now), "env_config": env_now},

@@ -42,42 +42,50 @@ def software_environment() -> dict:
             "cpu": _cpu_model(), "packages": {p: _version(p) for p in PACKAGES}}
 
 
-def _read_entries(path: Path) -> list[dict]:
-    """The entries so far; an unreadable file is kept aside (``.unreadable``), said on stderr, and
-    started again, since what a run trained on must not stop it from resuming."""
+def read_environment(run_dir) -> list[dict]:
+    """The run's ``environment.json`` entries ([] for a run from before runs recorded them); a
+    file that is not a list of environments raises ValueError naming it."""
+    path = Path(run_dir) / ENVIRONMENT_FILE
     if not path.is_file():
         return []
     try:
         entries = json.loads(path.read_text())
-        if isinstance(entries, list) and all(isinstance(e, dict) and isinstance(e.get("packages"), dict)
-                                             for e in entries):
-            return entries
-        problem = "not a list of environments"
-    except (OSError, ValueError) as e:
-        problem = " ".join(str(e).split())
-    aside = path.with_name(path.name + ".unreadable")
-    path.replace(aside)
-    print(f"[{path.parent.name}] {path} is unreadable ({problem}): kept as {aside.name}, started again",
-          file=sys.stderr)
-    return []
+    except ValueError as e:
+        raise ValueError(f"{path}: unreadable ({' '.join(str(e).split())})") from None
+    if not (isinstance(entries, list) and all(isinstance(e, dict) and isinstance(e.get("packages"), dict)
+                                              for e in entries)):
+        raise ValueError(f"{path}: unreadable (not a list of environments)")
+    return entries
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    packages = sorted(k for k in {**old["packages"], **new["packages"]}
+                      if old["packages"].get(k) != new["packages"].get(k))
+    return packages + [k for k in new if k != "packages" and old.get(k) != new[k]]
 
 
 def record_environment(run_dir: Path) -> list[dict]:
     """Append this process's environment to ``run_dir/environment.json`` unless the last entry
     already is it; returns the entries. A change on resume is said on stderr: from there on the
-    run is not the one a fresh start on either environment would give."""
+    run is not the one a fresh start on either environment would give. An unreadable file is
+    kept aside (``.unreadable``), said on stderr and started again: what a run trained on must
+    not stop it from resuming."""
     from skatesim.train.rundir import atomic_write_bytes
 
-    path = Path(run_dir) / ENVIRONMENT_FILE
-    entries = _read_entries(path)
-    now = software_environment()
-    if entries and entries[-1] != now:
-        changed = sorted(k for k in {**entries[-1]["packages"], **now["packages"]}
-                         if entries[-1]["packages"].get(k) != now["packages"].get(k))
-        changed += [k for k in ("python", "machine", "cpu") if entries[-1].get(k) != now.get(k)]
-        print(f"[{Path(run_dir).name}] resumed in another software environment ({', '.join(changed)} differ); "
-              f"recorded in {path}", file=sys.stderr)
-    if not entries or entries[-1] != now:
-        entries.append(now)
-        atomic_write_bytes(path, json.dumps(entries, indent=1).encode())
+    run_dir, now = Path(run_dir), software_environment()
+    path = run_dir / ENVIRONMENT_FILE
+    try:
+        entries = read_environment(run_dir)
+    except ValueError as e:
+        aside = path.with_name(path.name + ".unreadable")
+        path.replace(aside)
+        print(f"[{run_dir.name}] {e}: kept as {aside.name}, started again", file=sys.stderr)
+        entries = []
+    if entries and entries[-1] == now:
+        return entries
+    if entries:
+        print(f"[{run_dir.name}] resumed in another software environment ({', '.join(_differences(entries[-1], now))} "
+              f"differ); recorded in {path}", file=sys.stderr)
+    entries.append(now)
+    atomic_write_bytes(path, json.dumps(entries, indent=1).encode())
     return entries
