@@ -74,12 +74,18 @@ class TrainConfig:
     save_interval: int = 10  # iterations between checkpoints
     seed: int = 0
     init_from: str | None = None  # checkpoint whose networks start this run (transfer)
+    # the final policy is the mean of the weights saved from this fraction of the run on
+    # (train/averaging.py); None: the last checkpoint's
+    average_from: float | None = None
 
     def __post_init__(self):
         if self.total_steps < 1:
             raise ValueError(f"TrainConfig: total_steps = {self.total_steps} must be >= 1")
         if self.save_interval < 1:
             raise ValueError(f"TrainConfig: save_interval = {self.save_interval} must be >= 1")
+        if self.average_from is not None and not 0.0 <= self.average_from < 1.0:
+            raise ValueError(f"TrainConfig: average_from = {self.average_from} must lie in [0, 1) "
+                             "(the fraction of the run after which saved weights are averaged), or be None")
 
     @property
     def steps_per_env(self) -> int:

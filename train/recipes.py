@@ -10,7 +10,8 @@ per-episode amplitude range with the env steps, ``randomised`` draws each episod
 and servo gain scale (and a wider friction range), ``perceptive`` observes the terrain
 heights around each skate (the paper's policy is blind), ``staged-bonus`` adds a reward for
 reaching the goal, ``staged-anneal`` anneals the second stage's learning rate, ``staged-tight`` trains on a goal circle
-half the one it is judged on, and ``robust`` combines what is
+half the one it is judged on, ``staged-averaged`` makes the final policy the mean of the
+weights saved over the second stage's second half, and ``robust`` combines what is
 expected to help a blind policy. A recipe with ``start_from`` is a second stage: it continues
 the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
 is both stages' steps. ``skatesim ablation`` (``train/ablation.py``) compares them.
@@ -32,6 +33,7 @@ class Recipe:
     env: dict = field(default_factory=dict)  # EnvConfig fields that differ
     total_steps: int | None = None  # None: the command's --steps
     start_from: str | None = None  # the recipe whose final policy (same seed) this one continues
+    average_from: float | None = None  # TrainConfig.average_from: the final policy averages the saved weights
 
 
 # env fields shared by the variants that use them: the held-out range, the curriculum, the randomisation
@@ -98,6 +100,11 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "an annealed rate, so does a less noisy gradient, from fewer updates, settle at a better point",
            ppo={"entropy_coef": 0.0, "steps_per_update": 8192}, env=HELDOUT_RANGE, total_steps=1_000_000,
            start_from="paper"),
+    Recipe("staged-averaged", "'staged' whose final policy is the mean of the weights its second stage saved over "
+           "its second half (every 25 updates, 11 checkpoints; train/averaging.py): its held-out count moves by up "
+           "to 16 points from one checkpoint to the next, so take the centre of where the updates wander, not "
+           "where the last one stopped", ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=1_000_000,
+           start_from="paper", average_from=0.5),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
@@ -118,7 +125,8 @@ def apply_recipe(cfg: TrainConfig, name: str, steps_given: bool = False) -> Trai
     ppo = PPOConfig(**{**cfg.ppo.__dict__, **r.ppo})
     env = cfg.env.replace(**r.env)
     steps = cfg.total_steps if steps_given or r.total_steps is None else r.total_steps
-    return replace(cfg, ppo=ppo, env=env, total_steps=steps)
+    average_from = cfg.average_from if r.average_from is None else r.average_from
+    return replace(cfg, ppo=ppo, env=env, total_steps=steps, average_from=average_from)
 
 
 def recipe_config(name: str, task: str = "skate-to-goal", system: str = "fs-cs", backend: str = "mujoco",

@@ -6,6 +6,7 @@ A run directory holds:
     progress.csv       one row per iteration
     tb/                TensorBoard event files (rsl_rl's writer)
     checkpoints/       model_<it>.pt, written atomically; latest.json names the newest
+                       (or averaged.pt, the final policy of a run with average_from)
     .lock              held (fcntl.flock) by the one process working in the directory
 
 rsl_rl is extended, never patched: :class:`SkateRunner` subclasses
@@ -45,6 +46,8 @@ from rsl_rl.utils.utils import resolve_class
 
 from skatesim.envs.config import EnvConfig
 from skatesim.envs.vec_env import SkateVecEnv
+from skatesim.train.averaging import AVERAGED_NAME, average_networks, averaged_iterations, checkpoint_file, \
+    missing_checkpoints
 from skatesim.train.config import PPOConfig, TrainConfig
 from skatesim.train.provenance import record_environment
 from skatesim.train.rundir import atomic_torch_save, atomic_write_bytes, hold_run_dir
@@ -550,6 +553,30 @@ class SkateRunner(OnPolicyRunner):
         atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": target.name, "iteration": it}).encode())
 
 
+def write_averaged_policy(run_dir: Path, cfg: TrainConfig, quiet: bool = False) -> Path:
+    """Average the finished run's checkpoints from ``cfg.average_from`` on into
+    ``checkpoints/averaged.pt`` and point latest.json at it (train/averaging.py)."""
+    last = cfg.iterations - 1
+    its = averaged_iterations(last, cfg.save_interval, cfg.average_from)
+    missing = missing_checkpoints(run_dir, its)
+    if missing:
+        raise CheckpointError(f"cannot average run '{run_dir}' (average_from = {cfg.average_from}): it lacks "
+                              f"{', '.join(p.name for p in missing)}, saved when it trained")
+    # only the networks of all but the last: a checkpoint's resume state is most of its size
+    kept = [{k: load_checkpoint(checkpoint_file(run_dir, i))[k] for k in ("actor_state_dict", "critic_state_dict")}
+            for i in its[:-1]]
+    final = average_networks(kept + [load_checkpoint(checkpoint_file(run_dir, last))])
+    final["infos"] = {**final["infos"], "skatesim": {**final["infos"]["skatesim"], "averaged_iterations": its}}
+    ckdir = run_dir / "checkpoints"
+    atomic_torch_save(final, ckdir / AVERAGED_NAME)
+    atomic_write_bytes(ckdir / "latest.json",
+                       json.dumps({"checkpoint": AVERAGED_NAME, "iteration": last, "averaged_iterations": its}).encode())
+    if not quiet:
+        print(f"[train] final policy: the mean of {len(its)} checkpoints (iterations {its[0]}..{its[-1]}, every "
+              f"{cfg.save_interval}) in {ckdir / AVERAGED_NAME}", file=sys.stderr)
+    return ckdir / AVERAGED_NAME
+
+
 # -- train -------------------------------------------------------------------------
 def train(cfg: TrainConfig | None, run_dir, resume: bool = False, quiet: bool = False,
           label: str | None = None, lock_wait_s: float = 0.0) -> dict:
@@ -597,5 +624,7 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
             runner.learn(remaining, init_at_random_ep_len=False)
     finally:
         env.close()
+    if cfg.average_from is not None:  # also when a finished run is resumed: rewriting it is idempotent
+        write_averaged_policy(run_dir, cfg, quiet=quiet)
     last = runner.logger.last_row or _last_row(csv_path)  # a finished run resumed: its last row
     return {"run_dir": str(run_dir), "iterations": cfg.iterations, **last}

@@ -1,0 +1,96 @@
+"""Weight averaging (TrainConfig.average_from): the final policy is the mean of the saved weights."""
+import json
+import shutil
+
+import pytest
+import torch
+
+from skatesim.envs.config import EnvConfig
+from skatesim.train.averaging import AVERAGED_NAME, averaged_iterations
+from skatesim.train.config import TrainConfig
+from skatesim.train.recipes import recipe_config
+from skatesim.train.runner import CheckpointError, checkpoint_path, load_checkpoint, train
+
+SMALL = dict(num_envs=16, episode_length=100)
+
+
+@pytest.fixture(scope="module")
+def averaged_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "averaged"
+    # 4 updates (iterations 0..3), each saved: the second half is iterations 2 and 3
+    cfg = TrainConfig(env=EnvConfig(**SMALL), total_steps=4 * 2048, save_interval=1, average_from=0.5)
+    train(cfg, out, quiet=True)
+    return out
+
+
+@pytest.mark.parametrize("last, every, start, expected", [
+    (488, 25, 0.5, [250, 275, 300, 325, 350, 375, 400, 425, 450, 475, 488]),  # staged-averaged's 11
+    (3, 1, 0.5, [2, 3]),
+    (3, 1, 0.0, [0, 1, 2, 3]),
+    (10, 4, 0.95, [10]),  # the last is always among them
+])
+def test_averaged_iterations_are_those_saved_from_the_fraction_on(last, every, start, expected):
+    assert averaged_iterations(last, every, start) == expected
+
+
+@pytest.mark.parametrize("bad", [1.0, -0.1, 2.0])
+def test_an_average_from_outside_zero_to_one_is_refused_by_name(bad):
+    with pytest.raises(ValueError, match=f"average_from = {bad} must lie in \\[0, 1\\)"):
+        TrainConfig(average_from=bad)
+
+
+def test_the_final_policy_is_the_mean_of_the_saved_weights(averaged_run):
+    ckdir = averaged_run / "checkpoints"
+    two, three, avg = (load_checkpoint(ckdir / n) for n in ("model_2.pt", "model_3.pt", AVERAGED_NAME))
+    assert checkpoint_path(averaged_run) == ckdir / AVERAGED_NAME
+    assert json.loads((ckdir / "latest.json").read_text())["averaged_iterations"] == [2, 3]
+    for part in ("actor_state_dict", "critic_state_dict"):
+        for name, t in avg[part].items():
+            if "obs_normalizer" in name:  # the last checkpoint's statistics, not a mean of them
+                assert torch.equal(t, three[part][name]), name
+            else:
+                assert torch.allclose(t, (two[part][name] + three[part][name]) / 2, atol=1e-7), name
+    # the weights moved between the two, so the mean is neither of them
+    w = "mlp.0.weight"
+    assert not torch.equal(avg["actor_state_dict"][w], three["actor_state_dict"][w])
+    assert avg["infos"]["skatesim"]["averaged_iterations"] == [2, 3]
+    assert avg["iter"] == 3 and avg["infos"]["skatesim"]["env_steps"] == 4 * 2048
+
+
+def test_evaluating_the_run_evaluates_its_averaged_policy(averaged_run):
+    from skatesim.train.evaluate import evaluate
+
+    of_run = evaluate(averaged_run, episodes=2, seed=3)
+    of_file = evaluate(averaged_run / "checkpoints" / AVERAGED_NAME, episodes=2, seed=3)
+    assert of_run["checkpoint"].endswith(AVERAGED_NAME)
+    assert {k: v for k, v in of_run.items() if k != "checkpoint"} == {k: v for k, v in of_file.items()
+                                                                       if k != "checkpoint"}
+
+
+def test_a_run_killed_before_averaging_averages_on_resume(averaged_run, tmp_path):
+    """Killed after its last update but before averaged.pt: resuming trains nothing and writes the same policy."""
+    out = tmp_path / "killed"
+    shutil.copytree(averaged_run, out)
+    (out / "checkpoints" / AVERAGED_NAME).unlink()
+    (out / "checkpoints" / "latest.json").write_text(json.dumps({"checkpoint": "model_3.pt", "iteration": 3}))
+    train(None, out, resume=True, quiet=True)
+    whole, again = (load_checkpoint(d / "checkpoints" / AVERAGED_NAME) for d in (averaged_run, out))
+    for name, t in whole["actor_state_dict"].items():
+        assert torch.equal(t, again["actor_state_dict"][name]), name
+    assert checkpoint_path(out) == out / "checkpoints" / AVERAGED_NAME
+
+
+def test_averaging_names_the_checkpoints_it_lacks(averaged_run, tmp_path):
+    out = tmp_path / "pruned"
+    shutil.copytree(averaged_run, out)
+    (out / "checkpoints" / "model_2.pt").unlink()
+    with pytest.raises(CheckpointError, match="lacks model_2.pt"):
+        train(None, out, resume=True, quiet=True)
+
+
+def test_staged_averaged_is_staged_with_its_second_half_averaged():
+    staged, averaged = recipe_config("staged"), recipe_config("staged-averaged")
+    assert averaged.average_from == 0.5 and staged.average_from is None
+    assert averaged.ppo == staged.ppo and averaged.env == staged.env and averaged.total_steps == staged.total_steps
+    last = averaged.iterations - 1
+    assert len(averaged_iterations(last, averaged.save_interval, averaged.average_from)) == 11
