@@ -16,7 +16,8 @@ def test_a_recipe_differs_from_the_paper_only_where_it_says(name):
     paper, variant = _flat(recipe_config("paper")), _flat(recipe_config(name))
     r = RECIPES[name]
     named = {**{f"ppo.{k}": v for k, v in r.ppo.items()}, **{f"env.{k}": v for k, v in r.env.items()},
-             **({"total_steps": r.total_steps} if r.total_steps else {})}
+             **({"total_steps": r.total_steps} if r.total_steps else {}),
+             **({"average_from": r.average_from} if r.average_from is not None else {})}
     assert {k for k in paper if paper[k] != variant[k]} <= set(named)
     # a named field may equal the paper's (staged-long's 2 M budget), but it holds the recipe's value
     as_list = lambda v: list(v) if isinstance(v, tuple) else v  # noqa: E731 (to_dict keeps some tuples)
