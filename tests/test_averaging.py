@@ -80,6 +80,25 @@ def test_a_run_killed_before_averaging_averages_on_resume(averaged_run, tmp_path
     assert checkpoint_path(out) == out / "checkpoints" / AVERAGED_NAME
 
 
+def test_an_averaged_run_extended_continues_from_its_trained_weights_not_the_average(averaged_run, tmp_path):
+    """--resume --steps on a finished averaged run: updates 4-5 follow update 3 exactly as in a
+    6-update run, and the new average covers the new second half (iterations 3-5)."""
+    from skatesim.train.runner import read_config, write_config
+
+    whole = tmp_path / "whole"
+    train(TrainConfig(env=EnvConfig(**SMALL), total_steps=6 * 2048, save_interval=1, average_from=0.5), whole,
+          quiet=True)
+    out = tmp_path / "extended"
+    shutil.copytree(averaged_run, out)
+    cfg = read_config(out / "config.yaml")
+    write_config(TrainConfig(**{**cfg.__dict__, "total_steps": 6 * 2048}), out / "config.yaml")
+    train(None, out, resume=True, quiet=True)
+    a, b = (load_checkpoint(d / "checkpoints" / "model_5.pt") for d in (whole, out))
+    for name, t in a["actor_state_dict"].items():
+        assert torch.equal(t, b["actor_state_dict"][name]), name
+    assert json.loads((out / "checkpoints" / "latest.json").read_text())["averaged_iterations"] == [3, 4, 5]
+
+
 def test_averaging_names_the_checkpoints_it_lacks(averaged_run, tmp_path):
     out = tmp_path / "pruned"
     shutil.copytree(averaged_run, out)

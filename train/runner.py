@@ -201,6 +201,10 @@ def load_resume_checkpoint(run_dir: Path) -> tuple[Path, dict]:
         log.warning("%s", e)
         named = None
     candidates = _checkpoints_newest_first(run_dir)
+    if named is not None and named.name == AVERAGED_NAME:
+        # the average is a policy, not a training state: a run extended past it continues
+        # from its last trained weights (the newest model_<it>.pt), as it would have unaveraged
+        named = None
     if named is not None:
         candidates = [named] + [p for p in candidates if p != named]
     if not candidates:
