@@ -113,3 +113,6 @@ def test_staged_averaged_is_staged_with_its_second_half_averaged():
     assert averaged.ppo == staged.ppo and averaged.env == staged.env and averaged.total_steps == staged.total_steps
     last = averaged.iterations - 1
     assert len(averaged_iterations(last, averaged.save_interval, averaged.average_from)) == 11
+    long = recipe_config("staged-long-averaged")
+    assert long.total_steps == 2_000_000 and long.average_from == 0.5
+    assert len(averaged_iterations(long.iterations - 1, long.save_interval, long.average_from)) == 21

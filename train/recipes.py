@@ -105,6 +105,10 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "to 16 points from one checkpoint to the next, so take the centre of where the updates wander, not "
            "where the last one stopped", ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=1_000_000,
            start_from="paper", average_from=0.5),
+    Recipe("staged-long-averaged", "'staged-long' (a 2 M second stage) whose final policy is the mean of the weights "
+           "saved over its second half (every 25 updates, 21 checkpoints): 'staged-long''s end points fell to 85.0 while "
+           "its best checkpoints reached the 90s, so does the longer stage pay once its wandering is averaged out",
+           ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=2_000_000, start_from="paper", average_from=0.5),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
