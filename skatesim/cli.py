@@ -232,6 +232,20 @@ def _eval_checkpoints(args) -> int:
     return 0
 
 
+def _average(args) -> int:
+    from pathlib import Path
+
+    from skatesim.train.rundir import atomic_torch_save
+    from skatesim.train.runner import averaged_checkpoint, read_config
+
+    every = args.every or read_config(Path(args.run) / "config.yaml").save_interval
+    final = averaged_checkpoint(Path(args.run), args.average_from, every)
+    its = final["infos"]["skatesim"]["averaged_iterations"]
+    atomic_torch_save(final, Path(args.out))
+    print(f"{args.out}: the mean of {len(its)} checkpoints of {args.run} (iterations {', '.join(map(str, its))})")
+    return 0
+
+
 def _export(args) -> int:
     from skatesim.progress import Progress
 
@@ -461,6 +475,14 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--json", action="store_true", help="print one JSON object")
     e.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    a = _command(sub, "average", "average a run's saved weights into one checkpoint (as TrainConfig.average_from "
+                 "does when training ends); the run is untouched", _average)
+    a.add_argument("--run", required=True, help="a run directory")
+    a.add_argument("--average-from", type=float, default=0.5,
+                   help="average the checkpoints saved from this fraction of the way to the newest one on")
+    a.add_argument("--every", type=int, default=None,
+                   help="iterations between the checkpoints averaged (default: the run's save_interval)")
+    a.add_argument("--out", required=True, help="the checkpoint file to write")
     c = _command(sub, "eval-checkpoints", "evaluate a run's checkpoints one by one on the same terrains "
                  "(curve.json / .md / .png)", _eval_checkpoints)
     c.add_argument("--runs", nargs="+", required=True, metavar="RUN", help="run directories (distinct names)")

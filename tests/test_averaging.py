@@ -107,6 +107,33 @@ def test_averaging_names_the_checkpoints_it_lacks(averaged_run, tmp_path):
         train(None, out, resume=True, quiet=True)
 
 
+def test_a_config_written_before_averaging_existed_reads_as_unaveraged(averaged_run, tmp_path):
+    import yaml
+
+    from skatesim.train.runner import ConfigError, read_config
+
+    data = yaml.safe_load((averaged_run / "config.yaml").read_text())
+    del data["average_from"]
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(data))
+    assert read_config(tmp_path / "config.yaml").average_from is None
+    del data["save_interval"]  # any other setting missing is still refused by name
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="missing key 'save_interval'"):
+        read_config(tmp_path / "config.yaml")
+
+
+def test_average_command_writes_what_training_would_and_leaves_the_run(averaged_run, tmp_path):
+    from skatesim.cli import main
+
+    before = sorted(p.name for p in (averaged_run / "checkpoints").iterdir())
+    assert main(["average", "--run", str(averaged_run), "--average-from", "0.5", "--out", str(tmp_path / "a.pt")]) == 0
+    made, trained = load_checkpoint(tmp_path / "a.pt"), load_checkpoint(averaged_run / "checkpoints" / AVERAGED_NAME)
+    for part in ("actor_state_dict", "critic_state_dict"):
+        for name, t in trained[part].items():
+            assert torch.equal(t, made[part][name]), name
+    assert sorted(p.name for p in (averaged_run / "checkpoints").iterdir()) == before
+
+
 def test_staged_averaged_is_staged_with_its_second_half_averaged():
     staged, averaged = recipe_config("staged"), recipe_config("staged-averaged")
     assert averaged.average_from == 0.5 and staged.average_from is None

@@ -240,6 +240,9 @@ def _to_yaml(x):
 
 
 _SECTIONS = {"env": EnvConfig, "ppo": PPOConfig}
+# settings added after runs were already being written, with the value every run written
+# before them had: their absence is no silent default but what such a run did
+ADDED_LATER = {"average_from": None}
 
 
 def read_config(path) -> TrainConfig:
@@ -268,7 +271,9 @@ def _check_keys(path: Path, data, cls, prefix: str) -> None:
         if k not in names:
             raise ConfigError(f"{path}: unknown key '{prefix}{k}' (known: {', '.join(names)})")
     for k in names:
-        if k not in data:
+        if k not in data and f"{prefix}{k}" in ADDED_LATER:
+            data[k] = ADDED_LATER[f"{prefix}{k}"]
+        elif k not in data:
             raise ConfigError(f"{path}: missing key '{prefix}{k}'")
         if k in _SECTIONS and cls is TrainConfig:
             _check_keys(path, data[k], _SECTIONS[k], f"{k}.")
@@ -557,24 +562,36 @@ class SkateRunner(OnPolicyRunner):
         atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": target.name, "iteration": it}).encode())
 
 
-def write_averaged_policy(run_dir: Path, cfg: TrainConfig, quiet: bool = False) -> Path:
-    """Average the finished run's checkpoints from ``cfg.average_from`` on into
-    ``checkpoints/averaged.pt`` and point latest.json at it (train/averaging.py)."""
-    last = cfg.iterations - 1
-    its = averaged_iterations(last, cfg.save_interval, cfg.average_from)
+def averaged_checkpoint(run_dir: Path, average_from: float, save_interval: int) -> dict:
+    """A checkpoint whose actor and critic are the mean of the run's checkpoints saved from
+    ``average_from`` of the way to its newest one on (train/averaging.py); the run is untouched."""
+    run_dir = Path(run_dir)
+    saved = [p for p in _checkpoints_newest_first(run_dir) if p.stem.split("_", 1)[1].isdigit()]
+    if not saved:
+        raise FileNotFoundError(f"run '{run_dir}' has no checkpoints to average (no checkpoints/model_<it>.pt)")
+    last = int(saved[0].stem.split("_", 1)[1])
+    its = averaged_iterations(last, save_interval, average_from)
     missing = missing_checkpoints(run_dir, its)
     if missing:
-        raise CheckpointError(f"cannot average run '{run_dir}' (average_from = {cfg.average_from}): it lacks "
+        raise CheckpointError(f"cannot average run '{run_dir}' (average_from = {average_from}): it lacks "
                               f"{', '.join(p.name for p in missing)}, saved when it trained")
     # only the networks of all but the last: a checkpoint's resume state is most of its size
     kept = [{k: load_checkpoint(checkpoint_file(run_dir, i))[k] for k in ("actor_state_dict", "critic_state_dict")}
             for i in its[:-1]]
     final = average_networks(kept + [load_checkpoint(checkpoint_file(run_dir, last))])
     final["infos"] = {**final["infos"], "skatesim": {**final["infos"]["skatesim"], "averaged_iterations": its}}
+    return final
+
+
+def write_averaged_policy(run_dir: Path, cfg: TrainConfig, quiet: bool = False) -> Path:
+    """Average the finished run's checkpoints from ``cfg.average_from`` on into
+    ``checkpoints/averaged.pt`` and point latest.json at it."""
+    final = averaged_checkpoint(run_dir, cfg.average_from, cfg.save_interval)
+    its = final["infos"]["skatesim"]["averaged_iterations"]
     ckdir = run_dir / "checkpoints"
     atomic_torch_save(final, ckdir / AVERAGED_NAME)
-    atomic_write_bytes(ckdir / "latest.json",
-                       json.dumps({"checkpoint": AVERAGED_NAME, "iteration": last, "averaged_iterations": its}).encode())
+    atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": AVERAGED_NAME, "iteration": its[-1],
+                                                          "averaged_iterations": its}).encode())
     if not quiet:
         print(f"[train] final policy: the mean of {len(its)} checkpoints (iterations {its[0]}..{its[-1]}, every "
               f"{cfg.save_interval}) in {ckdir / AVERAGED_NAME}", file=sys.stderr)
