@@ -480,7 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--run", required=True, help="a run directory")
     a.add_argument("--average-from", type=float, default=0.5,
                    help="average the checkpoints saved from this fraction of the way to the newest one on")
-    a.add_argument("--every", type=int, default=None,
+    a.add_argument("--every", type=positive_int_arg, default=None,
                    help="iterations between the checkpoints averaged (default: the run's save_interval)")
     a.add_argument("--out", required=True, help="the checkpoint file to write")
     c = _command(sub, "eval-checkpoints", "evaluate a run's checkpoints one by one on the same terrains "

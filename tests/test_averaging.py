@@ -134,6 +134,16 @@ def test_average_command_writes_what_training_would_and_leaves_the_run(averaged_
     assert sorted(p.name for p in (averaged_run / "checkpoints").iterdir()) == before
 
 
+def test_average_command_refuses_a_fraction_outside_zero_to_one_in_one_line(averaged_run, tmp_path, capsys):
+    from skatesim.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["average", "--run", str(averaged_run), "--average-from", "1.5", "--out", str(tmp_path / "a.pt")])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip() == "skatesim average: error: average_from = 1.5 must lie in [0, 1)"
+    assert not (tmp_path / "a.pt").exists()
+
+
 def test_staged_averaged_is_staged_with_its_second_half_averaged():
     staged, averaged = recipe_config("staged"), recipe_config("staged-averaged")
     assert averaged.average_from == 0.5 and staged.average_from is None
