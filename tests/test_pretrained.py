@@ -15,10 +15,10 @@ from skatesim import pretrained
 ROOT = Path(__file__).resolve().parents[1]
 # the full run's policies: the three systems' skate-straight policies (ss is also the live
 # training's reference, zero-shot on fs-cs and the amplitude sweep), the transfer, and the
-# skate-to-goal policies trained in MuJoCo and in PyBullet, and the best variant of issue 18's ablation
+# skate-to-goal policies trained in MuJoCo and in PyBullet, and the best variants of issue 18's ablation
 PAPER_POLICIES = ("straight_ss_mujoco_paper", "straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper",
                   "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper", "goal_fs-cs_pybullet_paper",
-                  "goal_fs-cs_mujoco_staged")
+                  "goal_fs-cs_mujoco_staged", "goal_fs-cs_mujoco_staged-long-averaged")
 SIZE_LIMIT_BYTES = 5_000_000
 
 
