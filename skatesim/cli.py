@@ -236,10 +236,9 @@ def _average(args) -> int:
     from pathlib import Path
 
     from skatesim.train.rundir import atomic_torch_save
-    from skatesim.train.runner import averaged_checkpoint, read_config
+    from skatesim.train.runner import averaged_checkpoint
 
-    every = args.every or read_config(Path(args.run) / "config.yaml").save_interval
-    final = averaged_checkpoint(Path(args.run), args.average_from, every)
+    final = averaged_checkpoint(Path(args.run), args.average_from, args.every)
     its = final["infos"]["skatesim"]["averaged_iterations"]
     atomic_torch_save(final, Path(args.out))
     print(f"{args.out}: the mean of {len(its)} checkpoints of {args.run} (iterations {', '.join(map(str, its))})")

@@ -144,6 +144,14 @@ def test_average_command_refuses_a_fraction_outside_zero_to_one_in_one_line(aver
     assert not (tmp_path / "a.pt").exists()
 
 
+def test_average_command_names_a_run_without_checkpoints(tmp_path, capsys):
+    from skatesim.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["average", "--run", str(tmp_path / "nothing"), "--out", str(tmp_path / "a.pt")])
+    assert e.value.code == 2 and "has no checkpoints to average" in capsys.readouterr().err
+
+
 def test_staged_averaged_is_staged_with_its_second_half_averaged():
     staged, averaged = recipe_config("staged"), recipe_config("staged-averaged")
     assert averaged.average_from == 0.5 and staged.average_from is None

@@ -46,8 +46,8 @@ from rsl_rl.utils.utils import resolve_class
 
 from skatesim.envs.config import EnvConfig
 from skatesim.envs.vec_env import SkateVecEnv
-from skatesim.train.averaging import AVERAGED_NAME, average_networks, averaged_iterations, checkpoint_file, \
-    missing_checkpoints
+from skatesim.train.averaging import AVERAGED_NAME, NETWORKS, average_networks, averaged_iterations, \
+    checkpoint_file, missing_checkpoints
 from skatesim.train.config import PPOConfig, TrainConfig
 from skatesim.train.provenance import record_environment
 from skatesim.train.rundir import atomic_torch_save, atomic_write_bytes, hold_run_dir
@@ -183,13 +183,16 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
         raise CheckpointError(f"'{pointer}' is unreadable ({type(e).__name__}: {e})") from None
 
 
+def _saved_iteration(p: Path) -> int:
+    """The iteration of a ``model_<it>.pt`` file; -1 for any other name."""
+    try:
+        return int(p.stem.split("_", 1)[1])
+    except (IndexError, ValueError):
+        return -1
+
+
 def _checkpoints_newest_first(run_dir: Path) -> list[Path]:
-    def it(p: Path) -> int:
-        try:
-            return int(p.stem.split("_", 1)[1])
-        except (IndexError, ValueError):
-            return -1
-    return sorted((Path(run_dir) / "checkpoints").glob("model_*.pt"), key=it, reverse=True)
+    return sorted((Path(run_dir) / "checkpoints").glob("model_*.pt"), key=_saved_iteration, reverse=True)
 
 
 def load_resume_checkpoint(run_dir: Path) -> tuple[Path, dict]:
@@ -562,23 +565,26 @@ class SkateRunner(OnPolicyRunner):
         atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": target.name, "iteration": it}).encode())
 
 
-def averaged_checkpoint(run_dir: Path, average_from: float, save_interval: int) -> dict:
+def averaged_checkpoint(run_dir: Path, average_from: float, save_interval: int | None = None) -> dict:
     """A checkpoint whose actor and critic are the mean of the run's checkpoints saved from
-    ``average_from`` of the way to its newest one on (train/averaging.py); the run is untouched."""
+    ``average_from`` of the way to its newest one on, every ``save_interval`` iterations (default:
+    the interval the run saved at, from its newest checkpoint's config; train/averaging.py).
+    The run is untouched."""
     run_dir = Path(run_dir)
-    saved = [p for p in _checkpoints_newest_first(run_dir) if p.stem.split("_", 1)[1].isdigit()]
-    if not saved:
+    newest = next((p for p in _checkpoints_newest_first(run_dir) if _saved_iteration(p) >= 0), None)
+    if newest is None:
         raise FileNotFoundError(f"run '{run_dir}' has no checkpoints to average (no checkpoints/model_<it>.pt)")
-    last = int(saved[0].stem.split("_", 1)[1])
-    its = averaged_iterations(last, save_interval, average_from)
+    last_ckpt = load_checkpoint(newest)
+    if save_interval is None:
+        save_interval = int(checkpoint_meta(last_ckpt)["config"]["save_interval"])
+    its = averaged_iterations(_saved_iteration(newest), save_interval, average_from)
     missing = missing_checkpoints(run_dir, its)
     if missing:
         raise CheckpointError(f"cannot average run '{run_dir}' (average_from = {average_from}): it lacks "
                               f"{', '.join(p.name for p in missing)}, saved when it trained")
     # only the networks of all but the last: a checkpoint's resume state is most of its size
-    kept = [{k: load_checkpoint(checkpoint_file(run_dir, i))[k] for k in ("actor_state_dict", "critic_state_dict")}
-            for i in its[:-1]]
-    final = average_networks(kept + [load_checkpoint(checkpoint_file(run_dir, last))])
+    kept = [{k: load_checkpoint(checkpoint_file(run_dir, i))[k] for k in NETWORKS} for i in its[:-1]]
+    final = average_networks(kept + [last_ckpt])
     final["infos"] = {**final["infos"], "skatesim": {**final["infos"]["skatesim"], "averaged_iterations": its}}
     return final
 
