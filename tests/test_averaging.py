@@ -161,3 +161,7 @@ def test_staged_averaged_is_staged_with_its_second_half_averaged():
     long = recipe_config("staged-long-averaged")
     assert long.total_steps == 2_000_000 and long.average_from == 0.5
     assert len(averaged_iterations(long.iterations - 1, long.save_interval, long.average_from)) == 21
+    longer = recipe_config("staged-3m-averaged")
+    assert longer.total_steps == 3_000_000 and longer.average_from == 0.5
+    assert longer.ppo == long.ppo and longer.env == long.env
+    assert len(averaged_iterations(longer.iterations - 1, longer.save_interval, longer.average_from)) == 30
