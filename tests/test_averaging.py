@@ -1,6 +1,7 @@
 """Weight averaging (TrainConfig.average_from): the final policy is the mean of the saved weights."""
 import json
 import shutil
+from dataclasses import replace
 
 import pytest
 import torch
@@ -165,3 +166,7 @@ def test_staged_averaged_is_staged_with_its_second_half_averaged():
     assert longer.total_steps == 3_000_000 and longer.average_from == 0.5
     assert longer.ppo == long.ppo and longer.env == long.env
     assert len(averaged_iterations(longer.iterations - 1, longer.save_interval, longer.average_from)) == 30
+    late = recipe_config("staged-long-averaged-late")
+    assert replace(late, average_from=0.5) == long  # the same runs: only the window differs
+    assert averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)[:2] == [750, 775]
+    assert len(averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)) == 11

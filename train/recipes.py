@@ -12,7 +12,8 @@ heights around each skate (the paper's policy is blind), ``staged-bonus`` adds a
 reaching the goal, ``staged-anneal`` anneals the second stage's learning rate, ``staged-tight`` trains on a goal circle
 half the one it is judged on, ``staged-averaged`` makes the final policy the mean of the
 weights saved over the second stage's second half (``staged-long-averaged`` and
-``staged-3m-averaged`` over 2 M and 3 M stages), and ``robust`` combines what is
+``staged-3m-averaged`` over 2 M and 3 M stages, ``staged-long-averaged-late`` over a 2 M
+stage's last quarter), and ``robust`` combines what is
 expected to help a blind policy. A recipe with ``start_from`` is a second stage: it continues
 the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
 is both stages' steps. ``skatesim ablation`` (``train/ablation.py``) compares them.
@@ -110,6 +111,11 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "saved over its second half (every 25 updates, 21 checkpoints): 'staged-long''s end points fell to 85.0 while "
            "its best checkpoints reached the 90s, so does the longer stage pay once its wandering is averaged out",
            ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=2_000_000, start_from="paper", average_from=0.5),
+    Recipe("staged-long-averaged-late", "'staged-long-averaged' averaged over its last quarter instead (1.5-2 M: 11 "
+           "checkpoints), the window the validation terrains (seed 20000) chose on set 3's runs (95.3 against the "
+           "half's 93.3); fixed before any run of it was trained, to judge that choice on first stages it was not "
+           "made on", ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=2_000_000, start_from="paper",
+           average_from=0.75),
     Recipe("staged-3m-averaged", "'staged-long-averaged' with a 3 M second stage (5 M in all, the issue's lower "
            "budget), averaged over its second half (1.5-3 M: 30 checkpoints): the 2 M stage's averages beat its end "
            "points by 4 points, and its validation count rose with the span averaged, so does a longer stage keep paying",
