@@ -117,8 +117,8 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "made on", ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=2_000_000, start_from="paper",
            average_from=0.75),
     Recipe("staged-3m-averaged", "'staged-long-averaged' with a 3 M second stage (5 M in all, the issue's lower "
-           "budget), averaged over its second half (1.5-3 M: 30 checkpoints): the 2 M stage's averages beat its end "
-           "points by 4 points, and its validation count rose with the span averaged, so does a longer stage keep paying",
+           "budget), averaged over its second half (1.5-3 M: 30 checkpoints): on set 3 the 2 M stage averaged beat the 1 M "
+           "one by 2 points and its own end point by 4, so does a still longer stage keep paying",
            ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=3_000_000, start_from="paper", average_from=0.5),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
