@@ -162,11 +162,17 @@ def test_staged_averaged_is_staged_with_its_second_half_averaged():
     long = recipe_config("staged-long-averaged")
     assert long.total_steps == 2_000_000 and long.average_from == 0.5
     assert len(averaged_iterations(long.iterations - 1, long.save_interval, long.average_from)) == 21
-    longer = recipe_config("staged-3m-averaged")
+
+
+def test_staged_3m_averaged_is_staged_long_averaged_with_a_3m_stage():
+    long, longer = recipe_config("staged-long-averaged"), recipe_config("staged-3m-averaged")
     assert longer.total_steps == 3_000_000 and longer.average_from == 0.5
-    assert longer.ppo == long.ppo and longer.env == long.env
+    assert replace(longer, total_steps=2_000_000) == long  # its first 2 M steps are staged-long-averaged's
     assert len(averaged_iterations(longer.iterations - 1, longer.save_interval, longer.average_from)) == 30
-    late = recipe_config("staged-long-averaged-late")
+
+
+def test_staged_long_averaged_late_is_the_same_runs_averaged_over_the_last_quarter():
+    long, late = recipe_config("staged-long-averaged"), recipe_config("staged-long-averaged-late")
     assert replace(late, average_from=0.5) == long  # the same runs: only the window differs
     assert averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)[:2] == [750, 775]
     assert len(averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)) == 11
