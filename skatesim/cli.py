@@ -176,12 +176,16 @@ def _train(args) -> int:
                 raise CliError(str(e)) from None
         cfg = _with_flags(base, args, flags)
         if args.recipe and cfg.init_from is None:
-            from skatesim.train.recipes import RECIPES
+            from skatesim.train.recipes import RECIPES, candidate_seeds
 
-            start = RECIPES[args.recipe].start_from
-            if start is not None:
-                raise CliError(f"recipe '{args.recipe}' continues a finished run of recipe '{start}': "
-                               f"pass --init-from RUN_DIR (e.g. one trained with --recipe {start} and the same --seed)")
+            r = RECIPES[args.recipe]
+            if r.start_from is not None:
+                pick = (f"; it continues the best of {r.first_stage_candidates} such runs (seeds "
+                        f"{', '.join(map(str, candidate_seeds(r, cfg.seed)))}) on validation terrains, which "
+                        "'skatesim ablation' chooses for you" if r.first_stage_candidates > 1 else "")
+                raise CliError(f"recipe '{args.recipe}' continues a finished run of recipe '{r.start_from}': "
+                               f"pass --init-from RUN_DIR (e.g. one trained with --recipe {r.start_from} and the same "
+                               f"--seed){pick}")
         if cfg.env.device is not None and cfg.env.backend != "warp":
             raise CliError(f"--device {cfg.env.device} is for --backend warp (got --backend {cfg.env.backend})")
         _note_steps(cfg)

@@ -144,3 +144,43 @@ def test_bad_variants_and_seeds_are_one_line_errors_naming_them(tmp_path, capsys
         with pytest.raises(SystemExit) as e:
             main(["ablation", flag, value, "--out", str(tmp_path / "x")])
         assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_best_candidate_takes_the_most_validation_successes_and_a_tie_keeps_the_seeds_own_run():
+    from skatesim.train.ablation import best_candidate
+
+    assert best_candidate(["paper_s3", "paper_s1003"], [31, 72]) == "paper_s1003"
+    assert best_candidate(["paper_s3", "paper_s1003"], [80, 68]) == "paper_s3"
+    assert best_candidate(["paper_s3", "paper_s1003"], [50, 50]) == "paper_s3"
+
+
+def test_a_best_of_2_second_stage_trains_both_first_stages_and_continues_the_one_validation_chose(tmp_path):
+    """``staged-long-averaged-best-of-2`` trains ``paper`` with seeds 3 and 1003, evaluates both
+    on validation terrains that are not the held-out ones, continues the one with more successes
+    (the counts a direct evaluation gives), and counts both first stages in its cost."""
+    from skatesim.terrain import load_terrain_set
+    from skatesim.train.ablation import VALIDATION_EVAL_SEED, best_candidate
+    from skatesim.train.evaluate import evaluate
+    from skatesim.train.runner import checkpoint_path, read_config
+
+    out = tmp_path / "best"
+    assert main(["ablation", "--variants", "paper,staged-long-averaged-best-of-2", "--seeds", "3", "--steps", "64",
+                 "--terrains", "2", "--num-envs", "4", "--episode-length", "20", "--backends", "mujoco", "--jobs",
+                 "1", "--out", str(out)]) == 0
+    [choice] = json.loads((out / "first_stages.json").read_text())["choices"]["staged-long-averaged-best-of-2"]
+    assert choice["candidates"] == ["paper_s3", "paper_s1003"]
+    direct = [evaluate(out / "runs" / n, backend="mujoco", episodes=2, terrains=out / "validation_terrains",
+                       stochastic=True, seed=VALIDATION_EVAL_SEED)["successes"] for n in choice["candidates"]]
+    assert choice["validation_successes"] == direct
+    assert choice["chosen"] == best_candidate(choice["candidates"], direct)
+    cfg = read_config(out / "runs" / "staged-long-averaged-best-of-2_s3" / "config.yaml")
+    assert cfg.init_from == str(checkpoint_path(out / "runs" / choice["chosen"]))
+    held = {(t.amplitude, t.friction) for t in load_terrain_set(out / "terrains" / "index.json")}
+    val = {(t.amplitude, t.friction) for t in load_terrain_set(out / "validation_terrains" / "index.json")}
+    assert not held & val  # chosen without seeing a held-out terrain
+    done = {n: json.loads((out / "runs" / ".done" / f"{n}.json").read_text())["env_steps"]
+            for n in ("paper_s3", "paper_s1003", "staged-long-averaged-best-of-2_s3")}
+    paper, best = json.loads((out / "ablation.json").read_text())["rows"]
+    assert best["train_steps"]["per_seed"] == [sum(done.values())]
+    assert paper["seeds"] == [3] and paper["train_steps"]["per_seed"] == [done["paper_s3"]]  # no candidate row
+    assert best["first_stages"] == [choice]

@@ -176,3 +176,12 @@ def test_staged_long_averaged_late_is_the_same_runs_averaged_over_the_last_quart
     assert replace(late, average_from=0.5) == long  # the same runs: only the window differs
     assert averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)[:2] == [750, 775]
     assert len(averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)) == 11
+
+
+def test_staged_long_averaged_best_of_2_is_staged_long_averaged_choosing_between_two_first_stages():
+    from skatesim.train.recipes import RECIPES, candidate_seeds
+
+    long, best = recipe_config("staged-long-averaged"), recipe_config("staged-long-averaged-best-of-2")
+    assert best == long  # the same second stage: where its own first stage wins, the runs are shared
+    assert candidate_seeds(RECIPES["staged-long-averaged-best-of-2"], 3) == (3, 1003)
+    assert candidate_seeds(RECIPES["staged-long-averaged"], 3) == (3,)

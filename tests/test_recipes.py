@@ -53,3 +53,13 @@ def test_a_second_stage_recipe_needs_the_run_it_continues(tmp_path, capsys):
     cfg = read_config(out / "config.yaml")
     assert cfg.init_from == str(first) and checkpoint_path(cfg.init_from).is_file()
     assert cfg.ppo.entropy_coef == 0.0 and cfg.total_steps == 64
+
+
+def test_a_best_of_2_recipe_without_its_first_stage_names_both_candidate_seeds(tmp_path, capsys):
+    from skatesim.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["train", "--recipe", "staged-long-averaged-best-of-2", "--seed", "4", "--steps", "64",
+              "--num-envs", "4", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "best of 2 such runs (seeds 4, 1004)" in err and "skatesim ablation" in err

@@ -9,7 +9,10 @@ runs on the same terrains. Resumable like ``reproduce``: finished runs (``runs/.
 finished evaluation cells (``.cells``) are kept; training and evaluations are units on
 ``JobRunner`` (progress with ETA on stderr). A second-stage recipe (``Recipe.start_from``) trains
 after its first stage, from that run's final checkpoint, and its row counts both stages' steps
-and wall-clock. Writes ``ablation.json``, ``ablation.md`` and
+and wall-clock. One that chooses among first stages (``Recipe.first_stage_candidates``) has
+each candidate evaluated on validation terrains (terrain seed ``VALIDATION_TERRAIN_SEED``, the
+held-out distribution, never the held-out set), continues the best, and counts every
+candidate's cost; ``first_stages.json`` records each choice. Writes ``ablation.json``, ``ablation.md`` and
 ``ablation.png`` in the output directory.
 """
 from __future__ import annotations
@@ -23,9 +26,9 @@ import numpy as np
 from skatesim import validation as v
 from skatesim.train.evidence import NEAR_MISS_RADII, failure_breakdown, successes_by_bin
 from skatesim.train.jobs import JobRunner, Unit, unit_resources
-from skatesim.train.recipes import RECIPES, recipe_config
+from skatesim.train.recipes import RECIPES, candidate_seeds, recipe_config
 from skatesim.train.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
-                                      goal_env_config, heldout_terrain_set)
+                                      goal_env_config, goal_terrain_set, heldout_terrain_set)
 from skatesim.train.runner import atomic_write_bytes
 from skatesim.train.runs import _done_mark, train_runs
 from skatesim.train.sweep import Cell
@@ -33,6 +36,10 @@ from skatesim.train.sweep import Cell
 PAPER_GOAL_STEPS = ReproduceConfig().goal_steps  # the paper's skate-to-goal budget: a recipe's default
 AMPLITUDE_EDGES = (0.0, 0.05, 0.1, 0.15, 0.2)  # quartiles of the held-out amplitude range (m)
 SIZE_FIELDS = ("steps", "terrains", "num_envs", "episode_length")  # what a resumed ablation must keep
+# where a recipe chooses among first stages: the held-out distribution, another terrain seed (the
+# held-out set's is 10000) and another evaluation seed, so no choice has seen a held-out terrain
+VALIDATION_TERRAIN_SEED = 20000
+VALIDATION_EVAL_SEED = 20000
 
 
 def _csv(text: str, parse=str) -> tuple:
@@ -113,6 +120,61 @@ def _say(msg: str) -> None:
     print(f"[ablation] {msg}", file=sys.stderr, flush=True)
 
 
+def run_seeds(ac: AblationConfig, variant: str) -> tuple[int, ...]:
+    """The seeds ``variant``'s runs train with: the ablation's, then every first-stage candidate
+    a second stage of the ablation chooses among (``Recipe.first_stage_candidates``)."""
+    seeds = list(ac.seeds)
+    for x in ac.variants:
+        if RECIPES[x].start_from == variant:
+            seeds += [c for s in ac.seeds for c in candidate_seeds(RECIPES[x], s) if c not in seeds]
+    return tuple(seeds)
+
+
+def validation_cells(ac: AblationConfig, variant: str) -> list[Cell]:
+    """The evaluations second stage ``variant`` chooses its first stages by: each candidate's
+    final policy, sampled in the training engine, on the validation terrains."""
+    r = RECIPES[variant]
+    names = dict.fromkeys(run_name(r.start_from, c) for s in ac.seeds for c in candidate_seeds(r, s))
+    return [Cell("validation", n, ac.train_engine, f"runs/{n}", ac.train_engine, episodes=ac.terrains,
+                 seed=VALIDATION_EVAL_SEED, stochastic=True, terrains="validation") for n in names]
+
+
+def best_candidate(names: list[str], successes: list[int]) -> str:
+    """The first stage to continue: the most validation successes; a tie keeps the earlier
+    candidate (the seed's own run first)."""
+    return names[int(np.argmax(successes))]
+
+
+def choose_first_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> dict[str, list[dict]]:
+    """Per second stage that chooses among first stages, per seed: its candidates' validation
+    successes and the run it continues (the most successes; a tie keeps the seed's own run).
+    Written to ``first_stages.json``."""
+    from skatesim.terrain import load_terrain_set
+
+    choosers = [x for x in ac.variants if RECIPES[x].first_stage_candidates > 1]
+    if not choosers:
+        return {}
+    index = goal_terrain_set(out / "validation_terrains", ac.terrains, VALIDATION_TERRAIN_SEED)
+    terrains = load_terrain_set(index)[:ac.terrains]
+    choices = {}
+    for x in choosers:
+        cells = validation_cells(ac, x)
+        _say(f"'{x}': evaluating {len(cells)} first stages on {ac.terrains} validation terrains to choose among them")
+        found = {c.policy: r.metrics["successes"] for c, r in zip(cells, _cells_or_raise(
+            cells, runner, {"validation": terrains}, done_dir=out / ".cells", root=out))}
+        choices[x] = []
+        for s in ac.seeds:
+            names = [run_name(RECIPES[x].start_from, c) for c in candidate_seeds(RECIPES[x], s)]
+            counts = [found[n] for n in names]
+            choices[x].append({"seed": s, "candidates": names, "validation_successes": counts,
+                               "chosen": best_candidate(names, counts)})
+    atomic_write_bytes(out / "first_stages.json", json.dumps(
+        {"validation": {"terrain_seed": VALIDATION_TERRAIN_SEED, "eval_seed": VALIDATION_EVAL_SEED,
+                        "terrains": ac.terrains, "amplitude": [0.0, 0.2], "friction": [0.5, 1.0]},
+         "choices": choices}, indent=1).encode())
+    return choices
+
+
 def _check_sizes(out: Path, ac: AblationConfig) -> None:
     """Refuse to resume an ablation of other sizes or another training engine in the same
     directory (its rows would mix). The engines it evaluates in after the first may change:
@@ -151,20 +213,22 @@ def _spread(values: list[float]) -> dict:
 
 
 def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[Cell], records, gait: dict,
-                   amplitudes) -> dict:
+                   amplitudes, first_stages: dict[str, list[dict]] | None = None) -> dict:
     """The table (a JSON-ready dict): one row per variant from its runs' training summaries (by
     run name) and the records of its evaluation ``cells``, the gait's row (its evaluation
     summary), and how many of the paper recipe's seeds beat the gait; ``amplitudes`` are the
-    held-out terrains'."""
+    held-out terrains'; ``first_stages`` the choices of ``choose_first_stages``."""
+    first_stages = first_stages or {}
     goal_cfg = goal_env_config(ac.reproduce_config(), ac.train_engine)
     by = {(r.policy, r.evaluated_on, c.stochastic): r.metrics for c, r in zip(cells, records)}
     rows = []
     for variant in ac.variants:
         names = [run_name(variant, s) for s in ac.seeds]
-        start = RECIPES[variant].start_from  # a second stage costs its first stage too
+        start = RECIPES[variant].start_from  # a second stage costs its first stage too (every candidate)
 
         def spent(field: str, n: str, seed: int) -> float:
-            return float(summaries[n][field]) + (float(summaries[run_name(start, seed)][field]) if start else 0.0)
+            firsts = [run_name(start, c) for c in candidate_seeds(RECIPES[variant], seed)] if start else []
+            return float(summaries[n][field]) + sum(float(summaries[f][field]) for f in firsts)
         home = [by[(n, ac.train_engine, True)] for n in names]
         det = [by[(n, ac.train_engine, False)] for n in names]
         bins = [successes_by_bin(m["per_episode"], amplitudes, AMPLITUDE_EDGES) for m in home]
@@ -184,6 +248,7 @@ def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[C
             "train_steps": _spread([int(spent("env_steps", n, s)) for n, s in zip(names, ac.seeds)]),
             "train_wall_clock_s": _spread([spent("wall_clock_s", n, s) for n, s in zip(names, ac.seeds)]),
             "starts_from": start,
+            "first_stages": first_stages.get(variant),
             "seeds_beating_gait": sum(m["successes"] > gait["successes"] for m in home),
         })
     paper = next((r for r in rows if r["variant"] == "paper"), None)
@@ -234,6 +299,13 @@ def ablation_markdown(table: dict) -> str:
     if table["paper_seeds_beating_gait"] is not None:
         L.append(f"Seeds of the paper's recipe that beat the gait (sampled): {table['paper_seeds_beating_gait']} "
                  f"of {len(table['config']['seeds'])}.")
+    for r in rows:
+        if r.get("first_stages"):
+            L.append(f"`{r['variant']}` continued, per seed, the first stage with the most validation successes "
+                     "(sampled, terrain seed " f"{VALIDATION_TERRAIN_SEED}): " + "; ".join(
+                         f"seed {c['seed']}: {c['chosen']} ("
+                         + " vs ".join(f"{n} {k}" for n, k in zip(c["candidates"], c["validation_successes"])) + ")"
+                         for c in r["first_stages"]) + ".")
     L += ["", "Variants:", ""] + [f"- `{r['variant']}`: {r['description']}" for r in rows]
     return "\n".join(L) + "\n"
 
@@ -261,22 +333,29 @@ def ablation_figure(table: dict, out: Path) -> str:
     return _save(fig, plt, out, "ablation.png")
 
 
-def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> dict[str, dict]:
-    """Train every run (first stages, then the second stages from their final checkpoints);
-    their summaries by run name."""
+def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dict[str, dict], dict]:
+    """Train every run (first stages, then the second stages from their final checkpoints, or
+    from the candidates ``choose_first_stages`` chose); their summaries by run name, and the choices."""
     from skatesim.train.runner import checkpoint_path
 
     summaries = {}
-    for stage, variants in enumerate(([x for x in ac.variants if RECIPES[x].start_from is None],
-                                      [x for x in ac.variants if RECIPES[x].start_from is not None])):
-        jobs = [(out / "runs" / run_name(var, s), ac.train_config(var, s, init_from=None if stage == 0 else str(
-            checkpoint_path(out / "runs" / run_name(RECIPES[var].start_from, s))))) for var in variants for s in ac.seeds]
+
+    def train(jobs, what):
         if jobs:
             todo = sum(not _done_mark(d).is_file() for d, _ in jobs)
-            _say(f"training {todo} of {len(jobs)} runs ({len(variants)} variants x {len(ac.seeds)} seeds; the rest "
-                 f"finished) in {ac.train_engine}" + (", each from its first stage's final policy" if stage else ""))
+            _say(f"training {todo} of {len(jobs)} runs ({what}; the rest finished) in {ac.train_engine}")
             summaries.update({Path(d).name: s for (d, _), s in zip(jobs, train_runs(jobs, runner))})
-    return summaries
+
+    firsts = [x for x in ac.variants if RECIPES[x].start_from is None]
+    train([(out / "runs" / run_name(x, s), ac.train_config(x, s)) for x in firsts for s in run_seeds(ac, x)],
+          f"{len(firsts)} variants x their seeds")
+    choices = choose_first_stages(out, ac, runner)
+    start = {(x, c["seed"]): c["chosen"] for x, cs in choices.items() for c in cs}
+    seconds = [x for x in ac.variants if RECIPES[x].start_from is not None]
+    train([(out / "runs" / run_name(x, s), ac.train_config(x, s, init_from=str(checkpoint_path(
+        out / "runs" / start.get((x, s), run_name(RECIPES[x].start_from, s)))))) for x in seconds for s in ac.seeds],
+          f"{len(seconds)} variants x {len(ac.seeds)} seeds, each from its first stage's final policy")
+    return summaries, choices
 
 
 def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
@@ -291,7 +370,7 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
     with hold_run_dir(out, "ablation directory"), JobRunner(
             address=address, num_cpus=ac.jobs, in_process=ac.jobs == 1 and not address, what="runs") as runner:
         _check_sizes(out, ac)
-        summaries = _train_stages(out, ac, runner)
+        summaries, first_stages = _train_stages(out, ac, runner)
         index = heldout_terrain_set(out / "terrains", ac.reproduce_config())
         terrains = load_terrain_set(index)[:ac.terrains]
         gait_path = out / "gait.json"
@@ -306,7 +385,7 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
         cells = eval_cells(ac)
         _say(f"evaluating {len(cells)} cells on {ac.terrains} held-out terrains ({', '.join(ac.backends)})")
         records = _cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells", root=out)
-    table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains])
+    table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains], first_stages)
     atomic_write_bytes(out / "ablation.json", json.dumps(table, indent=1).encode())
     ablation_figure(table, out)
     path = out / "ablation.md"

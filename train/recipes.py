@@ -16,7 +16,9 @@ weights saved over the second stage's second half (``staged-long-averaged`` and
 stage's last quarter), and ``robust`` combines what is
 expected to help a blind policy. A recipe with ``start_from`` is a second stage: it continues
 the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
-is both stages' steps. ``skatesim ablation`` (``train/ablation.py``) compares them.
+is both stages' steps. With ``first_stage_candidates`` n > 1 it continues the best of n first
+stages (seeds s, s + CANDIDATE_SEED_STRIDE, ...), judged on validation terrains that are not the
+held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages. ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
 
@@ -36,6 +38,16 @@ class Recipe:
     total_steps: int | None = None  # None: the command's --steps
     start_from: str | None = None  # the recipe whose final policy (same seed) this one continues
     average_from: float | None = None  # TrainConfig.average_from: the final policy averages the saved weights
+    first_stage_candidates: int = 1  # start_from's runs per seed; the second stage continues the best on validation
+
+
+# candidate k of seed s trains start_from with seed s + k * CANDIDATE_SEED_STRIDE (k = 0 is the seed's own run)
+CANDIDATE_SEED_STRIDE = 1000
+
+
+def candidate_seeds(recipe: Recipe, seed: int) -> tuple[int, ...]:
+    """The seeds of the first-stage runs ``recipe`` chooses among for training seed ``seed``."""
+    return tuple(seed + k * CANDIDATE_SEED_STRIDE for k in range(recipe.first_stage_candidates))
 
 
 # env fields shared by the variants that use them: the held-out range, the curriculum, the randomisation
@@ -120,6 +132,12 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "budget), averaged over its second half (1.5-3 M: 30 checkpoints): on set 3 the 2 M stage averaged beat the 1 M "
            "one by 2 points and its own end point by 4, so does a still longer stage keep paying",
            ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=3_000_000, start_from="paper", average_from=0.5),
+    Recipe("staged-long-averaged-best-of-2", "'staged-long-averaged' continuing the better of two of the paper's "
+           "first stages (seeds s and s + 1000), the one with more successes on 100 validation terrains (seed "
+           "20000, never the held-out ones): one first stage in three ends weak (set 4's seed 3: 31 held-out) and "
+           "no second stage so far rescued one, so pay a second first stage (2 M steps) to skip it",
+           ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=2_000_000, start_from="paper", average_from=0.5,
+           first_stage_candidates=2),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
@@ -130,6 +148,9 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
 for _r in RECIPES.values():  # a second stage continues a first stage: one that starts from scratch
     if _r.start_from is not None and RECIPES[_r.start_from].start_from is not None:
         raise ValueError(f"recipe '{_r.name}' continues '{_r.start_from}', itself a second stage")
+    if _r.first_stage_candidates != 1 and (_r.start_from is None or _r.first_stage_candidates < 1):
+        raise ValueError(f"recipe '{_r.name}': first_stage_candidates {_r.first_stage_candidates} needs a start_from "
+                         "and at least one candidate")
 
 
 def apply_recipe(cfg: TrainConfig, name: str, steps_given: bool = False) -> TrainConfig:

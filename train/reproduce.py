@@ -218,12 +218,17 @@ def goal_env_config(rc: ReproduceConfig, backend: str) -> EnvConfig:
 def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
     """Part 3's evaluation terrains (amplitude [0, 0.2] m, mu [0.5, 1], seeds unused in
     training), made in ``directory`` unless already there; returns its index.json."""
+    return goal_terrain_set(directory, rc.goal_terrains, rc.goal_terrain_seed)
+
+
+def goal_terrain_set(directory: Path, count: int, seed: int) -> Path:
+    """``count`` terrains of the held-out distribution (amplitude [0, 0.2] m, mu [0.5, 1]) drawn
+    with terrain seed ``seed``, made in ``directory`` unless already there; returns its index.json."""
     from skatesim.terrain import generate_terrain_set, read_index
 
     index = Path(directory) / "index.json"
     if not index.is_file() or not read_index(index).get("complete", True):  # none, or a kill cut it short
-        generate_terrain_set(index.parent, rc.goal_terrains, rc.goal_terrain_seed, amplitude=(0.0, 0.2),
-                             friction=(0.5, 1.0))
+        generate_terrain_set(index.parent, count, seed, amplitude=(0.0, 0.2), friction=(0.5, 1.0))
     return index
 
 
