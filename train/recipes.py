@@ -134,8 +134,8 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=3_000_000, start_from="paper", average_from=0.5),
     Recipe("staged-long-averaged-best-of-2", "'staged-long-averaged' continuing the better of two of the paper's "
            "first stages (seeds s and s + 1000), the one with more successes on 100 validation terrains (seed "
-           "20000, never the held-out ones): one first stage in three ends weak (set 4's seed 3: 31 held-out) and "
-           "no second stage so far rescued one, so pay a second first stage (2 M steps) to skip it",
+           "20000, never the held-out ones): one first stage in three ends weak, and set 4's (31 held-out) stayed weak "
+           "through 'staged-long-averaged' (43), so pay a second first stage (2 M steps) to skip such a one",
            ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=2_000_000, start_from="paper", average_from=0.5,
            first_stage_candidates=2),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
