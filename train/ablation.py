@@ -326,7 +326,10 @@ def ablation_figure(table: dict, out: Path) -> str:
         for xi, r in zip(x, rows):
             ax.plot([xi] * len(get(r)["per_seed"]), get(r)["per_seed"], "k.", ms=4)
     ax.axhline(table["gait"]["successes"], color="grey", ls="--", label="open-loop gait")
-    ax.set_xticks(np.arange(len(rows)), [r["variant"] for r in rows])
+    names = [r["variant"] for r in rows]
+    slanted = max(map(len, names)) * len(rows) > 60  # long names side by side would overlap
+    ax.set_xticks(np.arange(len(rows)), names, rotation=15 if slanted else 0, ha="right" if slanted else "center",
+                  fontsize=8 if slanted else None)
     ax.set_ylabel(f"successes / {table['terrains']} held-out terrains")
     ax.set_ylim(0, table["terrains"] * 1.05)
     ax.legend(fontsize=7)
