@@ -12,8 +12,8 @@ after its first stage, from that run's final checkpoint, and its row counts both
 and wall-clock. One that chooses among first stages (``Recipe.first_stage_candidates``) has
 each candidate evaluated on validation terrains (terrain seed ``VALIDATION_TERRAIN_SEED``, the
 held-out distribution, never the held-out set), continues the best, and counts every
-candidate's cost; ``first_stages.json`` records each choice. Writes ``ablation.json``, ``ablation.md`` and
-``ablation.png`` in the output directory.
+candidate's cost; ``first_stages.json`` records each choice. Writes ``ablation.json``,
+``ablation.md`` and ``ablation.png`` in the output directory.
 """
 from __future__ import annotations
 
@@ -130,11 +130,17 @@ def run_seeds(ac: AblationConfig, variant: str) -> tuple[int, ...]:
     return tuple(seeds)
 
 
+def candidate_runs(variant: str, seed: int) -> list[str]:
+    """The first-stage runs second stage ``variant`` of training seed ``seed`` chooses among
+    (one, the seed's own, unless it has ``first_stage_candidates``)."""
+    r = RECIPES[variant]
+    return [run_name(r.start_from, c) for c in candidate_seeds(r, seed)]
+
+
 def validation_cells(ac: AblationConfig, variant: str) -> list[Cell]:
     """The evaluations second stage ``variant`` chooses its first stages by: each candidate's
     final policy, sampled in the training engine, on the validation terrains."""
-    r = RECIPES[variant]
-    names = dict.fromkeys(run_name(r.start_from, c) for s in ac.seeds for c in candidate_seeds(r, s))
+    names = dict.fromkeys(n for s in ac.seeds for n in candidate_runs(variant, s))
     return [Cell("validation", n, ac.train_engine, f"runs/{n}", ac.train_engine, episodes=ac.terrains,
                  seed=VALIDATION_EVAL_SEED, stochastic=True, terrains="validation") for n in names]
 
@@ -164,7 +170,7 @@ def choose_first_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> dic
             cells, runner, {"validation": terrains}, done_dir=out / ".cells", root=out))}
         choices[x] = []
         for s in ac.seeds:
-            names = [run_name(RECIPES[x].start_from, c) for c in candidate_seeds(RECIPES[x], s)]
+            names = candidate_runs(x, s)
             counts = [found[n] for n in names]
             choices[x].append({"seed": s, "candidates": names, "validation_successes": counts,
                                "chosen": best_candidate(names, counts)})
@@ -227,7 +233,7 @@ def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[C
         start = RECIPES[variant].start_from  # a second stage costs its first stage too (every candidate)
 
         def spent(field: str, n: str, seed: int) -> float:
-            firsts = [run_name(start, c) for c in candidate_seeds(RECIPES[variant], seed)] if start else []
+            firsts = candidate_runs(variant, seed) if start else []
             return float(summaries[n][field]) + sum(float(summaries[f][field]) for f in firsts)
         home = [by[(n, ac.train_engine, True)] for n in names]
         det = [by[(n, ac.train_engine, False)] for n in names]
@@ -302,7 +308,7 @@ def ablation_markdown(table: dict) -> str:
     for r in rows:
         if r.get("first_stages"):
             L.append(f"`{r['variant']}` continued, per seed, the first stage with the most validation successes "
-                     "(sampled, terrain seed " f"{VALIDATION_TERRAIN_SEED}): " + "; ".join(
+                     f"(sampled, terrain seed {VALIDATION_TERRAIN_SEED}): " + "; ".join(
                          f"seed {c['seed']}: {c['chosen']} ("
                          + " vs ".join(f"{n} {k}" for n, k in zip(c["candidates"], c["validation_successes"])) + ")"
                          for c in r["first_stages"]) + ".")

@@ -18,7 +18,8 @@ expected to help a blind policy. A recipe with ``start_from`` is a second stage:
 the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
 is both stages' steps. With ``first_stage_candidates`` n > 1 it continues the best of n first
 stages (seeds s, s + CANDIDATE_SEED_STRIDE, ...), judged on validation terrains that are not the
-held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages. ``skatesim ablation`` (``train/ablation.py``) compares them.
+held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages.
+``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
 
@@ -148,7 +149,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
 for _r in RECIPES.values():  # a second stage continues a first stage: one that starts from scratch
     if _r.start_from is not None and RECIPES[_r.start_from].start_from is not None:
         raise ValueError(f"recipe '{_r.name}' continues '{_r.start_from}', itself a second stage")
-    if _r.first_stage_candidates != 1 and (_r.start_from is None or _r.first_stage_candidates < 1):
+    if _r.first_stage_candidates < 1 or (_r.first_stage_candidates > 1 and _r.start_from is None):
         raise ValueError(f"recipe '{_r.name}': first_stage_candidates {_r.first_stage_candidates} needs a start_from "
                          "and at least one candidate")
 
