@@ -185,3 +185,12 @@ def test_staged_long_averaged_best_of_2_is_staged_long_averaged_choosing_between
     assert best == long  # the same second stage: where its own first stage wins, the runs are shared
     assert candidate_seeds(RECIPES["staged-long-averaged-best-of-2"], 3) == (3, 1003)
     assert candidate_seeds(RECIPES["staged-long-averaged"], 3) == (3,)
+
+
+def test_wide_staged_long_averaged_is_staged_long_averaged_on_a_wide_first_stages_networks():
+    from skatesim.train.recipes import RECIPES
+
+    long, wide = recipe_config("staged-long-averaged"), recipe_config("wide-staged-long-averaged")
+    assert wide.ppo.hidden_dims == recipe_config("wide").ppo.hidden_dims == (256, 256)
+    assert replace(wide, ppo=replace(wide.ppo, hidden_dims=long.ppo.hidden_dims)) == long
+    assert RECIPES["wide-staged-long-averaged"].start_from == "wide"

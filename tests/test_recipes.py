@@ -63,3 +63,22 @@ def test_a_best_of_2_recipe_without_its_first_stage_names_both_candidate_seeds(t
               "--num-envs", "4", "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err
     assert e.value.code == 2 and "best of 2 such runs (seeds 4, 1004)" in err and "skatesim ablation" in err
+
+
+def test_a_wide_first_stage_continues_only_into_a_run_with_its_networks(tmp_path, capsys):
+    from skatesim.cli import main
+    from skatesim.train.runner import read_config
+
+    first = tmp_path / "wide"
+    assert main(["train", "--recipe", "wide", "--steps", "64", "--num-envs", "4", "--quiet", "--out", str(first)]) == 0
+    with pytest.raises(SystemExit) as e:  # 'staged' keeps the paper's 2 x 64
+        main(["train", "--recipe", "staged", "--steps", "64", "--num-envs", "4", "--init-from", str(first),
+              "--quiet", "--out", str(tmp_path / "staged")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "hidden layers [256, 256], but this run's have [64, 64]" in err
+    assert "--set ppo.hidden_dims=[256, 256]" in err and not (tmp_path / "staged" / "config.yaml").exists()
+    out = tmp_path / "wide-staged"
+    assert main(["train", "--recipe", "wide-staged-long-averaged", "--steps", "64", "--num-envs", "4",
+                 "--init-from", str(first), "--quiet", "--out", str(out)]) == 0
+    cfg = read_config(out / "config.yaml")
+    assert cfg.ppo.hidden_dims == (256, 256) and cfg.init_from == str(first) and cfg.average_from == 0.5

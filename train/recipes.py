@@ -19,6 +19,8 @@ the final policy of that recipe's run of the same seed (``TrainConfig.init_from`
 is both stages' steps. With ``first_stage_candidates`` n > 1 it continues the best of n first
 stages (seeds s, s + CANDIDATE_SEED_STRIDE, ...), judged on validation terrains that are not the
 held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages.
+``wide-staged-long-averaged`` is ``staged-long-averaged``'s second stage on ``wide``'s networks,
+continuing a ``wide`` run.
 ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
@@ -139,6 +141,11 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "through 'staged-long-averaged' (43), so pay a second first stage (2 M steps) to skip such a one",
            ppo={"entropy_coef": 0.0}, env=HELDOUT_RANGE, total_steps=2_000_000, start_from="paper", average_from=0.5,
            first_stage_candidates=2),
+    Recipe("wide-staged-long-averaged", "'staged-long-averaged' with 2 x 256 networks in both stages: its 2 M "
+           "second stage (held-out amplitude range, no entropy bonus, the mean of the weights saved over its second "
+           "half) continues a 'wide' first stage instead of a 'paper' one: does the wider network, the issue's "
+           "variant, make the better start (fixed while the 'wide' runs were training, before any was evaluated)", ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)},
+           env=HELDOUT_RANGE, total_steps=2_000_000, start_from="wide", average_from=0.5),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},

@@ -150,6 +150,16 @@ def check_compatible(meta: dict, num_obs: int, num_actions: int, what: str = "th
             f"action shape ({num_actions},)")
 
 
+def check_same_networks(meta: dict, hidden_dims) -> None:
+    """Refuse to start a run from a checkpoint whose networks have other hidden layers (a
+    ``wide`` run's 2 x 256 into a 2 x 64 run): said before anything is written, with the fix."""
+    theirs = (meta["config"].get("ppo") or {}).get("hidden_dims")
+    if theirs is not None and tuple(theirs) != tuple(hidden_dims):
+        raise CheckpointError(
+            f"checkpoint's networks have hidden layers {list(theirs)}, but this run's have {list(hidden_dims)}: "
+            f"pass --set ppo.hidden_dims={list(theirs)} (or a recipe with those networks) to continue it")
+
+
 def checkpoint_path(path) -> Path:
     """A checkpoint file, a run directory or its ``checkpoints/`` folder (the latest
     checkpoint), or ``pretrained:NAME`` (a policy shipped in the package)."""
@@ -630,6 +640,7 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
         if cfg.init_from:  # checked before anything is written: a failed init leaves no run behind
             init = load_checkpoint(checkpoint_path(cfg.init_from))
             init_meta = checkpoint_meta(init)
+            check_same_networks(init_meta, cfg.ppo.hidden_dims)
         write_config(cfg, run_dir / "config.yaml")
     record_environment(run_dir)  # beside the config: what a same-seed rerun elsewhere must match
     seed_everything(cfg.seed)
