@@ -144,8 +144,9 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("wide-staged-long-averaged", "'staged-long-averaged' with 2 x 256 networks in both stages: its 2 M "
            "second stage (held-out amplitude range, no entropy bonus, the mean of the weights saved over its second "
            "half) continues a 'wide' first stage instead of a 'paper' one: does the wider network, the issue's "
-           "variant, make the better start (fixed while the 'wide' runs were training, before any was evaluated)", ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)},
-           env=HELDOUT_RANGE, total_steps=2_000_000, start_from="wide", average_from=0.5),
+           "variant, make the better start (fixed while the 'wide' runs were training, before any was evaluated)",
+           ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
+           total_steps=2_000_000, start_from="wide", average_from=0.5),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
