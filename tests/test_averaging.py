@@ -178,13 +178,15 @@ def test_staged_long_averaged_late_is_the_same_runs_averaged_over_the_last_quart
     assert len(averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)) == 11
 
 
-def test_staged_long_averaged_best_of_2_is_staged_long_averaged_choosing_between_two_first_stages():
+@pytest.mark.parametrize("single", ["staged-long-averaged", "wide-staged-long-averaged"])
+def test_a_best_of_2_recipe_is_its_single_first_stage_recipe_choosing_between_two_first_stages(single):
     from skatesim.train.recipes import RECIPES, candidate_seeds
 
-    long, best = recipe_config("staged-long-averaged"), recipe_config("staged-long-averaged-best-of-2")
-    assert best == long  # the same second stage: where its own first stage wins, the runs are shared
-    assert candidate_seeds(RECIPES["staged-long-averaged-best-of-2"], 3) == (3, 1003)
-    assert candidate_seeds(RECIPES["staged-long-averaged"], 3) == (3,)
+    one, best = recipe_config(single), recipe_config(f"{single}-best-of-2")
+    assert best == one  # the same second stage: where its own first stage wins, the runs are shared
+    assert RECIPES[f"{single}-best-of-2"].start_from == RECIPES[single].start_from
+    assert candidate_seeds(RECIPES[f"{single}-best-of-2"], 3) == (3, 1003)
+    assert candidate_seeds(RECIPES[single], 3) == (3,)
 
 
 def test_wide_staged_long_averaged_is_staged_long_averaged_on_a_wide_first_stages_networks():
