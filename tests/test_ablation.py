@@ -136,9 +136,26 @@ def test_a_second_stage_trains_from_its_first_stages_final_policy_and_counts_bot
         done["paper_s3"]["wall_clock_s"] + done["staged_s3"]["wall_clock_s"])
 
 
+def test_a_second_stage_named_alone_trains_its_first_stage_but_gives_it_no_row(tmp_path):
+    """``--variants staged`` trains ``paper``'s run too (staged continues it), but evaluates and
+    tabulates only ``staged``: one row, whose cost still counts both stages."""
+    from skatesim.train.runner import checkpoint_path, read_config
+
+    out = tmp_path / "alone"
+    assert main(["ablation", "--variants", "staged", "--seeds", "3", "--steps", "64", "--terrains", "1",
+                 "--num-envs", "4", "--episode-length", "20", "--backends", "mujoco", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    assert read_config(out / "runs" / "staged_s3" / "config.yaml").init_from == str(
+        checkpoint_path(out / "runs" / "paper_s3"))
+    [row] = json.loads((out / "ablation.json").read_text())["rows"]
+    done = {n: json.loads((out / "runs" / ".done" / f"{n}.json").read_text())["env_steps"]
+            for n in ("paper_s3", "staged_s3")}
+    assert row["variant"] == "staged" and row["train_steps"]["per_seed"] == [sum(done.values())]
+    assert sorted(json.loads(p.read_text())["policy"] for p in (out / ".cells").iterdir()) == ["staged_s3"] * 2
+
+
 def test_bad_variants_and_seeds_are_one_line_errors_naming_them(tmp_path, capsys):
-    for flag, value, says in (("--variants", "staged", "'staged' continues the runs of 'paper': name 'paper' too"),
-                              ("--variants", "paper,nope", "'variants' = 'nope' must be one of"),
+    for flag, value, says in (("--variants", "paper,nope", "'variants' = 'nope' must be one of"),
                               ("--seeds", "0,x", "'seeds' = '0,x' must be comma-separated integers"),
                               ("--backends", "mujoco,mujoco", "must name at least one, each once")):
         with pytest.raises(SystemExit) as e:

@@ -9,7 +9,7 @@ runs on the same terrains. Resumable like ``reproduce``: finished runs (``runs/.
 finished evaluation cells (``.cells``) are kept; training and evaluations are units on
 ``JobRunner`` (progress with ETA on stderr). A second-stage recipe (``Recipe.start_from``) trains
 after its first stage, from that run's final checkpoint, and its row counts both stages' steps
-and wall-clock. One that chooses among first stages (``Recipe.first_stage_candidates``) has
+and wall-clock; a first stage not named in ``variants`` is trained for it but gets no row. One that chooses among first stages (``Recipe.first_stage_candidates``) has
 each candidate evaluated on validation terrains (terrain seed ``VALIDATION_TERRAIN_SEED``, the
 held-out distribution, never the held-out set), continues the best, and counts every
 candidate's cost; ``first_stages.json`` records each choice. Writes ``ablation.json``,
@@ -69,10 +69,6 @@ class AblationConfig:
                 v.fail(where, name, values, "must name at least one, each once")
             for x in values:
                 v.choice(where, name, x, options)
-        for x in self.variants:
-            start = RECIPES[x].start_from
-            if start is not None and start not in self.variants:
-                v.fail(where, "variants", self.variants, f"'{x}' continues the runs of '{start}': name '{start}' too")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             v.fail(where, "seeds", self.seeds, "must name at least one seed, each once")
         object.__setattr__(self, "seeds", tuple(v.integer(where, "seeds", s, minimum=0) for s in self.seeds))
@@ -128,6 +124,13 @@ def run_seeds(ac: AblationConfig, variant: str) -> tuple[int, ...]:
         if RECIPES[x].start_from == variant:
             seeds += [c for s in ac.seeds for c in candidate_seeds(RECIPES[x], s) if c not in seeds]
     return tuple(seeds)
+
+
+def first_stage_recipes(ac: AblationConfig) -> list[str]:
+    """The recipes trained from scratch: the named first stages, then those a named second stage
+    continues without naming them (trained for it, but given no row or held-out evaluation)."""
+    named = [x for x in ac.variants if RECIPES[x].start_from is None]
+    return list(dict.fromkeys(named + [RECIPES[x].start_from for x in ac.variants if RECIPES[x].start_from]))
 
 
 def candidate_runs(variant: str, seed: int) -> list[str]:
@@ -355,7 +358,7 @@ def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dic
             _say(f"training {todo} of {len(jobs)} runs ({what}; the rest finished) in {ac.train_engine}")
             summaries.update({Path(d).name: s for (d, _), s in zip(jobs, train_runs(jobs, runner))})
 
-    firsts = [x for x in ac.variants if RECIPES[x].start_from is None]
+    firsts = first_stage_recipes(ac)
     train([(out / "runs" / run_name(x, s), ac.train_config(x, s)) for x in firsts for s in run_seeds(ac, x)],
           f"{len(firsts)} variants x their seeds")
     choices = choose_first_stages(out, ac, runner)
