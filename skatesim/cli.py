@@ -446,9 +446,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--backend", choices=BACKENDS, default="mujoco")
     t.add_argument("--steps", type=_positive_int, default=100_000,
                    help="env steps in total (rounded up to whole iterations; with --resume: extend the run to this; with --recipe: the recipe's budget unless given)")
+    from skatesim.train.recipes import RECIPES  # the help lists every recipe, not a copy that goes stale
+
     t.add_argument("--recipe", default=None, help="a named variant of the paper's recipe (train/recipes.py): "
-                   "paper, no-obs-norm, wide, long, wide-long, amplitude-range, curriculum, randomised, "
-                   "perceptive, robust")
+                   + ", ".join(RECIPES))
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--num-envs", type=_positive_int, default=64)
     t.add_argument("--ik", choices=IK_MODES, default="table", help="IK mode (fs-cs)")

@@ -130,6 +130,14 @@ def test_every_subcommand_help_has_a_description_and_defaults(capsys):
     assert res.returncode == 0 and res.stdout.startswith("skatesim ")
 
 
+def test_train_help_names_every_recipe():
+    from skatesim.train.recipes import RECIPES
+
+    sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    [recipe] = [a for a in sub.choices["train"]._actions if a.dest == "recipe"]
+    assert recipe.help.split(": ", 1)[1].split(", ") == list(RECIPES)
+
+
 def test_view_without_a_display_exits_with_one_line(run_dir):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     res = subprocess.run([sys.executable, "-m", "skatesim", "view", "--checkpoint", str(run_dir)],
