@@ -9,8 +9,9 @@ runs on the same terrains. Resumable like ``reproduce``: finished runs (``runs/.
 finished evaluation cells (``.cells``) are kept; training and evaluations are units on
 ``JobRunner`` (progress with ETA on stderr). A second-stage recipe (``Recipe.start_from``) trains
 after its first stage, from that run's final checkpoint, and its row counts both stages' steps
-and wall-clock; a first stage not named in ``variants`` is trained for it but gets no row. One that chooses among first stages (``Recipe.first_stage_candidates``) has
-each candidate evaluated on validation terrains (terrain seed ``VALIDATION_TERRAIN_SEED``, the
+and wall-clock; a first stage not named in ``variants`` is trained for it but gets no row. One
+that chooses among first stages (``Recipe.first_stage_candidates``) has each candidate
+evaluated on validation terrains (terrain seed ``VALIDATION_TERRAIN_SEED``, the
 held-out distribution, never the held-out set), continues the best, and counts every
 candidate's cost; ``first_stages.json`` records each choice. Writes ``ablation.json``,
 ``ablation.md`` and ``ablation.png`` in the output directory.

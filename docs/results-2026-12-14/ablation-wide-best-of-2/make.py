@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from skatesim.envs.config import EnvConfig
-from skatesim.train.ablation import AMPLITUDE_EDGES
+from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate
 from skatesim.train.evidence import failure_breakdown, successes_by_bin
 from skatesim.terrain import load_terrain_set
+from skatesim.train.reproduce import ReproduceConfig, goal_env_config
 
 here, src = Path(__file__).parent, Path(sys.argv[1])
 V = "wide-staged-long-averaged-best-of-2"
@@ -21,13 +21,12 @@ val = {r: count(f"val_{r}")["successes"] for r in
 choices = []
 for s in (0, 1, 2):
     names = [f"wide_s{s}", f"wide_s{s + 1000}"]
-    k = int(np.argmax([val[n] for n in names]))  # a tie keeps the seed's own run, as the ablation does
     choices.append({"seed": s, "candidates": names, "validation_successes": [val[n] for n in names],
-                    "chosen": names[k]})
+                    "chosen": best_candidate(names, [val[n] for n in names])})
 prev = {r["variant"]: r for r in json.loads((here.parent / "ablation-variants" / "engines" / "ablation.json")
                                             .read_text())["rows"]}["wide-staged-long-averaged"]
 amps = [t.amplitude for t in load_terrain_set(src / "heldout" / "index.json")]
-goal = EnvConfig.for_task("skate-to-goal", system="fs-cs", ik_mode="table", episode_length=1000)
+goal = goal_env_config(ReproduceConfig(goal_terrains=100, num_envs=64, episode_length=1000), "mujoco")
 seeds = []
 for c in choices:
     s = c["seed"]
