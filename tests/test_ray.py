@@ -202,6 +202,43 @@ def test_terrain_set_cells_are_the_same_however_the_set_is_sliced(checkpoints, t
     assert whole[0].metrics != whole[1].metrics
 
 
+def test_a_killed_sweep_keeps_its_finished_shards_and_evaluates_only_the_rest(checkpoints, tmp_path, monkeypatch):
+    """A sweep killed in the middle of a cell (here: while its second shard runs) keeps the
+    shard it finished; run again with the same done_dir it evaluates only the other shards,
+    gives the rows of a sweep never killed, and leaves no shard file once the cell's file is written."""
+    from skatesim.terrain import generate_terrain_set, load_terrain_set
+    from skatesim.train import sweep as sweep_module
+
+    generate_terrain_set(tmp_path / "t", 3, 7, amplitude=(0.05, 0.15), friction=(0.6, 1.0))
+    terrains = {"t": load_terrain_set(tmp_path / "t" / "index.json")}
+    cells = grid([("p0", "mujoco", checkpoints[0])], ["mujoco"], episodes=3, terrains="t", keep_episodes=True)
+    inputs, runner, done = {checkpoints[0]: checkpoints[0]}, JobRunner(in_process=True), tmp_path / "done"
+    real, evaluated = sweep_module.evaluate_shard, []
+
+    def killed_on_the_second_shard(cell, checkpoint, terrain_slice, first, threads):
+        if evaluated:
+            raise KeyboardInterrupt  # what a killed driver sees: not an Exception, so not a row's error
+        evaluated.append(first)
+        return real(cell, checkpoint, terrain_slice, first, threads)
+
+    monkeypatch.setattr(sweep_module, "evaluate_shard", killed_on_the_second_shard)
+    with pytest.raises(KeyboardInterrupt):
+        run_cells(cells, inputs, runner, terrains, shard_size=1, done_dir=done)
+    assert len(list((done / "shards").glob("*.json"))) == 1 and not list(done.glob("*.json"))
+
+    def counted(cell, checkpoint, terrain_slice, first, threads):
+        evaluated.append(first)
+        return real(cell, checkpoint, terrain_slice, first, threads)
+
+    evaluated.clear()
+    monkeypatch.setattr(sweep_module, "evaluate_shard", counted)
+    resumed = run_cells(cells, inputs, runner, terrains, shard_size=1, done_dir=done)
+    assert evaluated == [1, 2], "the kept shard (terrain 0) was evaluated again"
+    assert not list((done / "shards").glob("*.json")) and len(list(done.glob("*.json"))) == 1
+    never_killed = run_cells(cells, inputs, runner, terrains, shard_size=1)
+    assert resumed == never_killed and resumed[0].metrics["episodes"] == 3
+
+
 def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_path):
     from skatesim.train.jobs import ENGINE_STEP_COST, Unit, submission_order
     from skatesim.train.sweep import _plan

@@ -4,7 +4,8 @@ one row per cell, each cell a fixed number of seeded episodes.
 A cell is evaluated by one or more units (``jobs.py``): a cell on a terrain set is cut
 into slices of ``shard_size`` terrains, each slice a unit; terrain k always gets seed
 ``seed + k``, so the table is the same whatever the slicing, the number of machines
-or the order in which units finish. Checkpoints and terrain sets go to the units
+or the order in which units finish; a killed sweep keeps its finished cells and shards
+(``run_cells``'s ``done_dir``) and evaluates only the rest. Checkpoints and terrain sets go to the units
 through the object store (one ``put`` each). A cell whose unit keeps failing (an
 unreadable checkpoint, say) is a row with its ``error``; the other cells complete.
 
@@ -139,12 +140,17 @@ def _slices(cell: Cell, num_terrains: int | None, shard_size: int) -> list[tuple
     return [(a, min(a + shard_size, n)) for a in range(0, n, shard_size)]
 
 
+def _shard_file(done_dir: Path, cell: Cell, a: int, b: int) -> Path:
+    return done_dir / "shards" / f"{cell.key()}_{a}-{b}.json"
+
+
 def _plan(cells, checkpoints, runner, terrain_sets, shard_size, done_dir):
-    """Records already known (kept cells, unreadable checkpoints) and the units for the rest;
-    owner[i] is unit i's (cell, shard)."""
+    """Records already known (kept cells, unreadable checkpoints), the units for the rest,
+    and the shards a killed sweep kept (kept[c][k]: shard k's summary); owner[i] is unit
+    i's (cell, shard, its shard file or None)."""
     records: list[Record | None] = [None] * len(cells)
     refs: dict = {}  # checkpoint bytes and terrain slices, each put in the object store once
-    units, owner = [], []
+    units, owner, kept = [], [], {}
     threads = None if runner.in_process else 1  # in process: leave the threads as they are
     for c, cell in enumerate(cells):
         mark = done_dir / f"{cell.key()}.json" if done_dir else None
@@ -158,49 +164,66 @@ def _plan(cells, checkpoints, runner, terrain_sets, shard_size, done_dir):
             records[c] = _record(cell, error=refs[cell.checkpoint])
             continue
         terrains = terrain_sets[cell.terrains] if cell.terrains else None
-        for k, (a, b) in enumerate(_slices(cell, None if terrains is None else len(terrains), shard_size)):
+        slices = _slices(cell, None if terrains is None else len(terrains), shard_size)
+        kept[c] = [None] * len(slices)
+        for k, (a, b) in enumerate(slices):
+            shard = _shard_file(done_dir, cell, a, b) if done_dir is not None and len(slices) > 1 else None
+            if shard is not None and shard.is_file():  # finished before the sweep was killed
+                kept[c][k] = json.loads(shard.read_text())
+                continue
             if terrains is not None and (cell.terrains, a, b) not in refs:
                 refs[(cell.terrains, a, b)] = runner.put(terrains[a:b])
             chunk = None if terrains is None else refs[(cell.terrains, a, b)]
             units.append(Unit(f"{cell.policy} on {cell.engine} {cell.knob or ''}={cell.value} [{a}:{b}]",
                               evaluate_shard, (cell, refs[cell.checkpoint], chunk, a, threads),
                               cost=(b - a) * ENGINE_STEP_COST.get(cell.engine, 1.0), **unit_resources(cell.engine)))
-            owner.append((c, k))
-    return records, units, owner
+            owner.append((c, k, shard))
+    return records, units, owner, kept
 
 
 def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner, terrain_sets: dict | None = None,
               shard_size: int = 16, done_dir=None, on_record=None) -> list[Record]:
     """One record per cell, in the cells' order (errors as rows with ``metrics['error']``).
     ``checkpoints`` maps a cell's key to a checkpoint file; ``terrain_sets`` to lists of
-    Terrain. With ``done_dir``, finished cells are kept there and not run again.
+    Terrain. With ``done_dir``, finished cells are kept there and not run again, and so
+    are the finished shards of a cell the sweep was killed in (``done_dir/shards``, removed
+    once their cell's file is written): a killed evaluation resumes where it stopped.
     ``on_record(c, record)`` sees each cell's record as it completes."""
     done_dir = Path(done_dir) if done_dir else None
-    records, units, owner = _plan(cells, checkpoints, runner, terrain_sets or {}, shard_size, done_dir)
-    pending: dict[int, int] = {}
-    for c, _ in owner:
-        pending[c] = pending.get(c, 0) + 1
-    parts: dict[int, list] = {c: [None] * n for c, n in pending.items()}
-    seen = {c: 0 for c in pending}
+    records, units, owner, parts = _plan(cells, checkpoints, runner, terrain_sets or {}, shard_size, done_dir)
+    from skatesim.train.runner import atomic_write_bytes  # here: importing sweep stays light for the workers
+
+    left = {c: 0 for c in parts}  # a cell's units still out
+    for c, _, _ in owner:
+        left[c] += 1
     errors: dict[int, str] = {}
 
+    def complete(c: int) -> None:
+        rec = _record(cells[c], error=errors.get(c), summary=None if c in errors else merge_shards(cells[c], parts[c]))
+        records[c] = rec
+        if on_record is not None:
+            on_record(c, rec)
+        if done_dir is not None:
+            done_dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(done_dir / f"{cells[c].key()}.json", json.dumps(rec.to_dict()).encode())
+            for f in (done_dir / "shards").glob(f"{cells[c].key()}_*.json"):  # the cell's file holds them now
+                f.unlink()
+
     def arrived(i: int, outcome: Outcome) -> None:
-        c, k = owner[i]
+        c, k, shard = owner[i]
         parts[c][k] = outcome.value
         if outcome.error is not None:
             errors.setdefault(c, outcome.error)
-        seen[c] += 1
-        if seen[c] == pending[c]:
-            rec = _record(cells[c], error=errors.get(c), summary=None if c in errors else merge_shards(cells[c],
-                                                                                                    parts[c]))
-            records[c] = rec
-            if on_record is not None:
-                on_record(c, rec)
-            if done_dir is not None:
-                from skatesim.train.runner import atomic_write_bytes
+        elif shard is not None:  # kept, so that a killed sweep does not evaluate this shard again
+            shard.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(shard, json.dumps(outcome.value).encode())
+        left[c] -= 1
+        if left[c] == 0:
+            complete(c)
 
-                done_dir.mkdir(parents=True, exist_ok=True)
-                atomic_write_bytes(done_dir / f"{cells[c].key()}.json", json.dumps(rec.to_dict()).encode())
+    for c, n in left.items():
+        if n == 0:  # every shard kept: killed after its last shard, before its cell's file
+            complete(c)
 
     def progress(done_units: int, eta: float) -> str:
         from skatesim.train.jobs import _fmt_eta
@@ -208,7 +231,7 @@ def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner,
         finished = sum(r is not None for r in records)
         failed = sum(1 for r in records if r is not None and "error" in r.metrics)
         return (f"{finished}/{len(cells)} cells done" + (f" ({failed} failed)" if failed else "")
-                + f", ETA {_fmt_eta(eta)}")
+                + f" ({done_units}/{len(units)} shards), ETA {_fmt_eta(eta)}")
 
     if units:
         runner.run(units, on_result=arrived, raise_errors=False, progress=progress)
