@@ -249,7 +249,7 @@ def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_pa
     cells = grid([("p", "mujoco", "ck")], ["mujoco", "pybullet"], episodes=4)
     ck = tmp_path / "ck.pt"
     ck.write_bytes(b"weights")
-    _, planned, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {}, 16, None)
+    _, planned, _, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {}, 16, None)
     assert [u.cost for u in planned] == [4 * ENGINE_STEP_COST["mujoco"], 4 * ENGINE_STEP_COST["pybullet"]]
     assert [planned[i].label.split(" on ")[1].split()[0] for i in submission_order(planned)] == ["pybullet", "mujoco"]
 
