@@ -2,6 +2,7 @@
 nodes of one CPU each): sweeps give the same table on one node and on two, survive a
 node removed mid-sweep, report an unreadable checkpoint as a row, and the smoke
 reproduction on Ray gives the numbers it gives in process."""
+import itertools
 import json
 import signal
 import subprocess
@@ -252,6 +253,28 @@ def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_pa
     _, planned, _, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {}, 16, None)
     assert [u.cost for u in planned] == [4 * ENGINE_STEP_COST["mujoco"], 4 * ENGINE_STEP_COST["pybullet"]]
     assert [planned[i].label.split(" on ")[1].split()[0] for i in submission_order(planned)] == ["pybullet", "mujoco"]
+
+
+def test_a_sweeps_cells_complete_one_after_another_in_one_engine(tmp_path):
+    """Shards of one cell differ in size by one at most and are priced alike, so Ray gets
+    them cell by cell (costliest engine first): the first cell is done after its own shards,
+    not after every cell's."""
+    from skatesim.train.jobs import submission_order
+    from skatesim.train.sweep import _plan
+
+    ck = tmp_path / "ck.pt"
+    ck.write_bytes(b"weights")
+    cells = grid([("p", "mujoco", "ck")], ["mujoco", "pybullet"], {"amplitude": [0.05, 0.1]}, episodes=10,
+                 terrains="t")
+    _, planned, owner, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {"t": list(range(10))}, 4,
+                                 None)
+    sizes = [len(u.args[2]) for u in planned]  # each unit's terrain slice
+    assert sorted(set(sizes)) == [3, 4] and sum(sizes) == 10 * len(cells)
+    order = [owner[i][0] for i in submission_order(planned)]
+    engines = [cells[c].engine for c in order]
+    assert engines == sorted(engines, key=lambda e: e != "pybullet")  # the costlier engine's cells first
+    assert order == sorted(order, key=lambda c: (cells[c].engine != "pybullet", c)), order
+    assert [len(list(g)) for _, g in itertools.groupby(order)] == [3] * len(cells)  # each cell's shards together
 
 
 def _interrupt(*_):

@@ -137,7 +137,8 @@ def _slices(cell: Cell, num_terrains: int | None, shard_size: int) -> list[tuple
     if cell.terrains is None:
         return [(0, cell.episodes)]
     n = min(cell.episodes, num_terrains)
-    return [(a, min(a + shard_size, n)) for a in range(0, n, shard_size)]
+    k = -(-n // shard_size)  # as few shards as shard_size allows, their sizes within one of each other
+    return [(n * i // k, n * (i + 1) // k) for i in range(k)]
 
 
 def _shard_file(done_dir: Path, cell: Cell, a: int, b: int) -> Path:
@@ -166,6 +167,11 @@ def _plan(cells, checkpoints, runner, terrain_sets, shard_size, done_dir):
         terrains = terrain_sets[cell.terrains] if cell.terrains else None
         slices = _slices(cell, None if terrains is None else len(terrains), shard_size)
         kept[c] = [None] * len(slices)
+        # every shard of a cell is priced at the cell's mean shard: the stable costliest-first
+        # order then keeps a cell's shards together, so cells complete one after another (a
+        # small last shard priced by its size waited behind every other cell's, and no cell
+        # was done until the very end)
+        shard_cost = sum(b - a for a, b in slices) / max(len(slices), 1) * ENGINE_STEP_COST.get(cell.engine, 1.0)
         for k, (a, b) in enumerate(slices):
             shard = _shard_file(done_dir, cell, a, b) if done_dir is not None and len(slices) > 1 else None
             if shard is not None and shard.is_file():  # finished before the sweep was killed
@@ -176,7 +182,7 @@ def _plan(cells, checkpoints, runner, terrain_sets, shard_size, done_dir):
             chunk = None if terrains is None else refs[(cell.terrains, a, b)]
             units.append(Unit(f"{cell.policy} on {cell.engine} {cell.knob or ''}={cell.value} [{a}:{b}]",
                               evaluate_shard, (cell, refs[cell.checkpoint], chunk, a, threads),
-                              cost=(b - a) * ENGINE_STEP_COST.get(cell.engine, 1.0), **unit_resources(cell.engine)))
+                              cost=shard_cost, **unit_resources(cell.engine)))
             owner.append((c, k, shard))
     return records, units, owner, kept
 
