@@ -255,7 +255,7 @@ def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_pa
     assert [planned[i].label.split(" on ")[1].split()[0] for i in submission_order(planned)] == ["pybullet", "mujoco"]
 
 
-def test_a_sweeps_cells_complete_one_after_another_in_one_engine(tmp_path):
+def test_a_sweeps_cells_complete_one_after_another_within_an_engine(tmp_path):
     """Shards of one cell differ in size by one at most and are priced alike, so Ray gets
     them cell by cell (costliest engine first): the first cell is done after its own shards,
     not after every cell's."""
@@ -271,8 +271,7 @@ def test_a_sweeps_cells_complete_one_after_another_in_one_engine(tmp_path):
     sizes = [len(u.args[2]) for u in planned]  # each unit's terrain slice
     assert sorted(set(sizes)) == [3, 4] and sum(sizes) == 10 * len(cells)
     order = [owner[i][0] for i in submission_order(planned)]
-    engines = [cells[c].engine for c in order]
-    assert engines == sorted(engines, key=lambda e: e != "pybullet")  # the costlier engine's cells first
+    # the costlier engine's cells first, each engine's in the order given
     assert order == sorted(order, key=lambda c: (cells[c].engine != "pybullet", c)), order
     assert [len(list(g)) for _, g in itertools.groupby(order)] == [3] * len(cells)  # each cell's shards together
 
