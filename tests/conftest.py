@@ -1,5 +1,6 @@
-"""Shared fixtures: the engines every contract test runs on, and the probe scenes
-(sinusoid terrain, free ball) the backend and terrain tests build on."""
+"""Shared fixtures: the engines every contract test runs on, the probe scenes
+(sinusoid terrain, free ball) the backend and terrain tests build on, and the one
+uninterrupted smoke reproduction the reproduction tests compare with."""
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -48,6 +49,19 @@ def probe_xy():
             pts = np.vstack([pts, cand[keep]])
         return pts[:n]
     return draw
+
+
+@pytest.fixture(scope="session")
+def smoke_reproduction(tmp_path_factory):
+    """`skatesim reproduce --smoke` run once, uninterrupted, in this process, one unit after
+    another (both CPU engines): its folder. The tests that read it must not change it (copy
+    it first); the reproduction's parts name their runs by absolute path, so a copy's
+    finished parts still read the runs here."""
+    from skatesim.train.reproduce import reproduce
+
+    out = tmp_path_factory.mktemp("smoke_reproduction") / "smoke"
+    reproduce(out, "smoke", jobs=1)
+    return out
 
 
 # Figures the physics tests measure (errors against the analytic answers and between

@@ -43,7 +43,7 @@ def test_cross_engine_matrix_pairs_each_policy_on_the_same_terrains():
 def tiny_shipped(tmp_path_factory):
     """Six tiny policies of the shipped names and kinds, exported into a folder of their own."""
     from skatesim.envs.config import EnvConfig
-    from skatesim.train.config import TrainConfig
+    from skatesim.train.config import PPOConfig, TrainConfig
     from skatesim.train.pretrained_export import export_pretrained
     from skatesim.train.runner import latest_checkpoint, train
 
@@ -61,7 +61,11 @@ def tiny_shipped(tmp_path_factory):
                             (Q.GOAL_PYBULLET, EnvConfig.for_task("skate-to-goal", system="fs-cs", backend="pybullet",
                                                                  **base), None)):
         init_from = str(latest_checkpoint(runs / Q.SS)) if init else None
-        train(TrainConfig(env=env, total_steps=64, save_interval=1, init_from=init_from), runs / name, quiet=True)
+        # one update each; the quick pipeline trains ss again with the shipped ss's PPO settings
+        # (2048 per update), the others' 128 (32 steps per env) complete 20-step episodes too
+        ppo = PPOConfig() if name == Q.SS else PPOConfig(steps_per_update=128)
+        train(TrainConfig(env=env, ppo=ppo, total_steps=64, save_interval=1, init_from=init_from), runs / name,
+              quiet=True)
         export_pretrained(runs / name, name, commit="0" * 40)
     yield root
     mp.undo()

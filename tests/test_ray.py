@@ -130,14 +130,13 @@ def test_training_units_come_back_in_order_and_are_not_trained_again(cluster, tm
 
 
 @pytest.mark.slow
-def test_smoke_reproduction_on_ray_gives_the_numbers_it_gives_in_process(cluster, tmp_path):
+def test_smoke_reproduction_on_ray_gives_the_numbers_it_gives_in_process(cluster, smoke_reproduction, tmp_path):
     from skatesim.train.reproduce import reproduce
     from skatesim.train.results import Results
 
     _two_nodes(cluster)
-    reproduce(tmp_path / "here", "smoke", jobs=1)
     reproduce(tmp_path / "ray", "smoke")
-    here, there = Results.load(tmp_path / "here"), Results.load(tmp_path / "ray")
+    here, there = Results.load(smoke_reproduction), Results.load(tmp_path / "ray")
 
     def numbers(rec):  # what was measured, less wall-clock and where files are
         skip = {"wall_clock_s", "session_wall_s", "run_dir", "source", "terrains", "checkpoint", "train_wall_clock_s"}

@@ -1,9 +1,9 @@
-"""The reproduction pipeline end to end at smoke size, killed and restarted."""
+"""The reproduction pipeline end to end at smoke size: its report, a resume, a report of
+the parts finished so far (killed at random points: test_fault_injection.py)."""
 import json
-import signal
+import shutil
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -11,23 +11,31 @@ from skatesim.cli import main
 from skatesim.train.results import Results
 
 
-@pytest.mark.slow
-def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
+def test_smoke_reproduction_resumes_without_redoing_finished_parts(smoke_reproduction, tmp_path):
+    """A reproduction whose last part is missing (what a kill during it leaves: the fault
+    injection tests kill at random points) runs only that part again."""
     out = tmp_path / "smoke"
-    cmd = [sys.executable, "-m", "skatesim.cli", "reproduce", "--smoke", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    marker = out / "parts" / "straight.json"
-    deadline = time.time() + 300
-    while time.time() < deadline and not marker.is_file() and proc.poll() is None:
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert marker.is_file(), "the first part did not finish before the kill"
-    stamp = {p: p.stat().st_mtime_ns for p in (out / "straight").rglob("progress.csv")}
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    shutil.copytree(smoke_reproduction, out)
+    (out / "parts" / "amplitude.json").unlink()
+    (out / "report.md").unlink()
+    stamp = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "amplitude" not in p.name}
+    res = subprocess.run([sys.executable, "-m", "skatesim.cli", "reproduce", "--smoke", "--out", str(out)],
+                         capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "straight: already done, skipped" in res.stdout
-    assert {p: p.stat().st_mtime_ns for p in stamp} == stamp, "finished runs were recomputed"
+    for part in ("straight", "transfer", "goal", "skates", "engines"):
+        assert f"{part}: already done, skipped" in res.stdout
+    assert "amplitude: already done" not in res.stdout
+    runs = [p for p in stamp if p.name in ("progress.csv", "latest.json") or p.suffix == ".pt"]
+    assert len(runs) > 20 and {p: p.stat().st_mtime_ns for p in runs} == {p: stamp[p] for p in runs}, \
+        "finished runs were recomputed"
+    again, first = (json.loads((d / "parts" / "amplitude.json").read_text()) for d in (out, smoke_reproduction))
+    assert again == first  # the same seeds: the same speeds
+    report = (out / "report.md").read_text()
+    assert "](amplitude_sweep.png)" in report and "| ss policy stalls on steep terrain" in report
+
+
+def test_smoke_reproduction_report_has_every_part_figure_and_claim(smoke_reproduction):
+    out = smoke_reproduction
     report = (out / "report.md").read_text()
     for fig in ("straight_return_vs_steps.png", "straight_length_vs_steps.png", "straight_return_vs_wallclock.png",
                 "goal_end_positions.png", "skates_policy_vs_gait.png", "crossengine_matrix.png",
@@ -58,7 +66,11 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(tmp_path):
     goal_row = next(r for r in report.splitlines() if r.startswith("| policy reaches the goal in >= 85"))
     det = json.loads((out / "parts" / "goal.json").read_text())["policy_deterministic"]["successes"]
     assert f"(deterministic {det})" in goal_row
-    # a report of the parts finished so far, running nothing
+
+
+def test_report_only_reports_the_parts_finished_so_far_and_runs_nothing(smoke_reproduction, tmp_path):
+    out = tmp_path / "smoke"
+    shutil.copytree(smoke_reproduction, out)
     (out / "parts" / "engines.json").unlink()
     assert main(["reproduce", "--smoke", "--out", str(out), "--report-only"]) == 0
     partial = (out / "report.md").read_text()

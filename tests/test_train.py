@@ -1,11 +1,9 @@
-"""Training with rsl_rl PPO end to end on CPU: run directory, checkpoints,
-resume after a kill, transfer, evaluation, ONNX export and video."""
+"""Training with rsl_rl PPO end to end on CPU: run directory, checkpoints, resume,
+transfer, evaluation, ONNX export and video (killed and resumed: test_fault_injection.py)."""
 import csv
 import json
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -46,39 +44,6 @@ def test_stored_actions_are_exactly_ternary():
     acts = runner.alg.storage.actions
     assert acts.numel() > 0
     assert set(torch.unique(acts).tolist()) <= {-1.0, 0.0, 1.0}
-
-
-@pytest.mark.slow
-def test_killed_run_resumes_and_leaves_no_truncated_checkpoint(tmp_path):
-    out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "skatesim.cli", "train", "--steps", "40960", "--num-envs", "16",
-           "--save-interval", "1", "--quiet", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    pointer = out / "checkpoints" / "latest.json"
-    deadline = time.time() + 120
-    while time.time() < deadline and not pointer.is_file():
-        time.sleep(0.2)
-    time.sleep(0.5)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert pointer.is_file(), "no checkpoint before the kill"
-    killed_at = json.loads(pointer.read_text())["iteration"]
-    for ck in (out / "checkpoints").glob("model_*.pt"):
-        load_checkpoint(ck)  # every file complete
-    rows_before = list(csv.DictReader(open(out / "progress.csv")))
-    assert killed_at < 19, "the run finished before it was killed"
-    res = subprocess.run([sys.executable, "-m", "skatesim.cli", "train", "--resume", "--quiet", "--out", str(out)],
-                         capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr
-    rows = list(csv.DictReader(open(out / "progress.csv")))
-    its = [int(r["iteration"]) for r in rows]
-    assert its == list(range(len(its))), "iterations must continue without a gap or repeat"
-    steps = [int(r["env_steps"]) for r in rows]
-    assert steps == sorted(steps) and steps[-1] == 40960
-    assert len(rows) >= len(rows_before)
-    for ck in (out / "checkpoints").glob("model_*.pt"):
-        load_checkpoint(ck)
-    assert not list((out / "checkpoints").glob(".*tmp*"))
 
 
 def test_train_config_repeats_a_run_exactly(ss_run, tmp_path):

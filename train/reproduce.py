@@ -72,6 +72,9 @@ class ReproduceConfig:
     warp_num_envs: int | None = None
     warp_steps_per_update: int | None = None
     warp_num_mini_batches: int | None = None
+    # PPO transitions per update of the CPU engines' runs (None: the paper's 2048); only
+    # "smoke" sets it, to run its one-iteration trainings in a quarter of the time
+    steps_per_update: int | None = None
     # CPUs of the local Ray instance that runs every unit (a training run, an evaluation
     # shard), one CPU each (None: every core); 1: no Ray, one unit after another in
     # this process, each using every core for physics
@@ -96,10 +99,11 @@ class ReproduceConfig:
 
     def ppo(self, backend: str) -> PPOConfig:
         """The PPO settings of a run on ``backend``: the paper's, but for the batch sizes of
-        a Warp run where the preset sets them (see :meth:`preset`, "gpu")."""
-        if backend != "warp":
-            return PPOConfig()
+        a Warp run where the preset sets them (see :meth:`preset`, "gpu") and the CPU
+        engines' ``steps_per_update`` where it is set ("smoke")."""
         base = PPOConfig()
+        if backend != "warp":
+            return replace(base, steps_per_update=self.steps_per_update or base.steps_per_update)
         return replace(base, steps_per_update=self.warp_steps_per_update or base.steps_per_update,
                        num_mini_batches=self.warp_num_mini_batches or base.num_mini_batches)
 
@@ -133,7 +137,8 @@ class ReproduceConfig:
             return cls(name="smoke", seeds=(0,), goal_seeds=(0, 1), straight_steps=1024, ik_mode_steps=512, transfer_steps=512,
                        goal_steps=1024, goal_terrains=2, engine_straight_steps=512, engine_goal_steps=512,
                        engine_eval_episodes=1, sweep_frictions=(0.5, 1.0), sweep_amplitudes=(0.0, 0.2),
-                       sweep_episodes=1, num_envs=8, episode_length=50)
+                       sweep_episodes=1, num_envs=8, episode_length=50,
+                       steps_per_update=512)  # 64 steps per env: one 50-step episode each per update
         if name == "gpu":
             return cls(name="gpu", train_backend="warp", device="cuda:0", backends=("warp", "mujoco", "pybullet"),
                        warp_num_envs=4096, warp_steps_per_update=32_768, warp_num_mini_batches=64)
