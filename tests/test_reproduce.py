@@ -11,6 +11,7 @@ from skatesim.cli import main
 from skatesim.train.results import Results
 
 
+@pytest.mark.slow  # the shared smoke reproduction: about a minute
 def test_smoke_reproduction_resumes_without_redoing_finished_parts(smoke_reproduction, tmp_path):
     """A reproduction whose last part is missing (what a kill during it leaves: the fault
     injection tests kill at random points) runs only that part again."""
@@ -34,6 +35,7 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(smoke_reprodu
     assert "](amplitude_sweep.png)" in report and "| ss policy stalls on steep terrain" in report
 
 
+@pytest.mark.slow  # the shared smoke reproduction: about a minute
 def test_smoke_reproduction_report_has_every_part_figure_and_claim(smoke_reproduction):
     out = smoke_reproduction
     report = (out / "report.md").read_text()
@@ -68,6 +70,7 @@ def test_smoke_reproduction_report_has_every_part_figure_and_claim(smoke_reprodu
     assert f"(deterministic {det})" in goal_row
 
 
+@pytest.mark.slow  # the shared smoke reproduction: about a minute
 def test_report_only_reports_the_parts_finished_so_far_and_runs_nothing(smoke_reproduction, tmp_path):
     out = tmp_path / "smoke"
     shutil.copytree(smoke_reproduction, out)

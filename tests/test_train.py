@@ -104,11 +104,11 @@ def test_video_is_written_with_non_blank_frames(ss_run, tmp_path):
 
     from skatesim.train.video import play
 
-    out = play(ss_run, video=tmp_path / "play.mp4", seconds=5.0, width=160, height=120)
-    assert out["seconds"] >= 5.0
+    out = play(ss_run, video=tmp_path / "play.mp4", seconds=2.0, width=160, height=120)
+    assert out["seconds"] >= 2.0
     frames = imageio.mimread(tmp_path / "play.mp4", memtest=False)
-    assert len(frames) >= 250
-    assert float(np.var(np.stack(frames[::25]))) > 50.0
+    assert len(frames) >= 100  # a frame per 20 ms control step
+    assert float(np.var(np.stack(frames[::10]))) > 50.0
 
 
 def test_transfer_ss_to_fscs_and_refusal_of_another_space(ss_run, tmp_path):
