@@ -19,16 +19,15 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(smoke_reprodu
     shutil.copytree(smoke_reproduction, out)
     (out / "parts" / "amplitude.json").unlink()
     (out / "report.md").unlink()
-    stamp = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and "amplitude" not in p.name}
+    runs = [p for p in out.rglob("*") if p.name in ("progress.csv", "latest.json") or p.suffix == ".pt"]
+    stamp = {p: p.stat().st_mtime_ns for p in runs}
     res = subprocess.run([sys.executable, "-m", "skatesim.cli", "reproduce", "--smoke", "--out", str(out)],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     for part in ("straight", "transfer", "goal", "skates", "engines"):
         assert f"{part}: already done, skipped" in res.stdout
     assert "amplitude: already done" not in res.stdout
-    runs = [p for p in stamp if p.name in ("progress.csv", "latest.json") or p.suffix == ".pt"]
-    assert len(runs) > 20 and {p: p.stat().st_mtime_ns for p in runs} == {p: stamp[p] for p in runs}, \
-        "finished runs were recomputed"
+    assert len(runs) > 20 and {p: p.stat().st_mtime_ns for p in runs} == stamp, "finished runs were recomputed"
     again, first = (json.loads((d / "parts" / "amplitude.json").read_text()) for d in (out, smoke_reproduction))
     assert again == first  # the same seeds: the same speeds
     report = (out / "report.md").read_text()
