@@ -20,7 +20,7 @@ is both stages' steps. With ``first_stage_candidates`` n > 1 it continues the be
 stages (seeds s, s + CANDIDATE_SEED_STRIDE, ...), judged on validation terrains that are not the
 held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages.
 ``wide-staged-long-averaged`` is ``staged-long-averaged``'s second stage on ``wide``'s networks,
-continuing a ``wide`` run (``-best-of-2``: the better of two).
+continuing a ``wide`` run (``-best-of-2``: the better of two; ``-best-of-3``: the best of three).
 ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
@@ -153,6 +153,13 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "stayed the weakest (86), as 'paper''s did before 'staged-long-averaged-best-of-2'",
            ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
            total_steps=2_000_000, start_from="wide", average_from=0.5, first_stage_candidates=2),
+    Recipe("wide-staged-long-averaged-best-of-3", "'wide-staged-long-averaged' continuing the best of three 'wide' "
+           "first stages (seeds s, s + 1000 and s + 2000) on the 100 validation terrains: with two candidates the "
+           "second stage still kept the order of its starts (90 held-out from a first stage of 81 on validation, "
+           "against 97 from 97), and two 'wide' first stages in six scored under 60, so does a third candidate "
+           "lift the weakest seed (fixed while the s + 2000 runs were training, before any was evaluated)",
+           ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
+           total_steps=2_000_000, start_from="wide", average_from=0.5, first_stage_candidates=3),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
