@@ -207,6 +207,30 @@ def test_results_file_round_trips_records_and_config(tmp_path):
     assert back.one("training").metrics["curve"]["env_steps"][0] == 512.0
 
 
+@pytest.mark.parametrize("field, value", [
+    ("steps_per_update", 0), ("warp_steps_per_update", 0), ("warp_num_envs", -4096), ("jobs", True),
+    ("goal_steps", 0), ("num_envs", 2.5), ("seeds", ()), ("goal_seeds", (1, 1)), ("goal_terrain_seed", -1),
+    ("backends", ("mujoco", "bullet")), ("train_backend", "ode"), ("sweep_frictions", (0.0,)),
+    ("sweep_amplitudes", (-0.1,)), ("name", ""), ("device", 0)])
+def test_reproduce_config_refuses_a_bad_field_and_names_it(field, value):
+    """A bad size fails when the config is made, naming the field: 0 is not "the default"."""
+    from dataclasses import replace
+
+    from skatesim.train.reproduce import ReproduceConfig
+
+    with pytest.raises(ValueError, match=f"ReproduceConfig: field '{field}' = "):
+        replace(ReproduceConfig.preset("smoke"), **{field: value})
+
+
+def test_reproduce_config_presets_are_valid_and_sequences_become_tuples():
+    from skatesim.train.reproduce import ReproduceConfig
+
+    for name in ("smoke", "quick", "full", "gpu"):
+        assert ReproduceConfig.preset(name).name == name
+    rc = ReproduceConfig(seeds=[0, 1], backends=["mujoco", "warp"], sweep_frictions=[1])
+    assert (rc.seeds, rc.backends, rc.sweep_frictions) == ((0, 1), ("mujoco", "warp"), (1.0,))
+
+
 def test_gpu_preset_builds_valid_full_size_warp_configs(tmp_path):
     """--preset gpu: the paper's sizes and settings, parts 1-4 on Warp (cuda:0) with 4096 envs
     and the PPO batch grown with them (8 steps per env, mini-batches of the paper's 512);

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim import validation as v
 from skatesim.envs.config import EnvConfig
 from skatesim.train.config import PPOConfig, TrainConfig
 from skatesim.train.rundir import every, hold_run_dir
@@ -79,6 +80,42 @@ class ReproduceConfig:
     # shard), one CPU each (None: every core); 1: no Ray, one unit after another in
     # this process, each using every core for physics
     jobs: int | None = None
+
+    def __post_init__(self):
+        # every field is checked here, so a preset edited by hand or a replace() with a bad
+        # value fails at once, naming the field, instead of a 0 silently meaning "the default"
+        from skatesim.backends.base import BACKENDS
+
+        where = "ReproduceConfig"
+        if not isinstance(self.name, str) or not self.name:
+            v.fail(where, "name", self.name, "must be a non-empty string")
+        for name in ("seeds", "goal_seeds"):
+            seeds = getattr(self, name)
+            if isinstance(seeds, (str, bytes)) or not seeds or len(set(seeds)) != len(seeds):
+                v.fail(where, name, seeds, "must name at least one seed, each once")
+            object.__setattr__(self, name, tuple(v.integer(where, name, x, minimum=0) for x in seeds))
+        for name in ("straight_steps", "ik_mode_steps", "transfer_steps", "goal_steps", "goal_terrains",
+                     "engine_straight_steps", "engine_goal_steps", "engine_eval_episodes", "sweep_episodes",
+                     "num_envs", "episode_length"):
+            object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
+        object.__setattr__(self, "goal_terrain_seed", v.integer(where, "goal_terrain_seed", self.goal_terrain_seed,
+                                                                minimum=0))
+        for name, minimum, open_min in (("sweep_frictions", 0.0, True), ("sweep_amplitudes", 0.0, False)):
+            values = getattr(self, name)
+            if isinstance(values, (str, bytes)) or not values:
+                v.fail(where, name, values, "must name at least one value")
+            object.__setattr__(self, name, tuple(v.number(where, name, x, minimum=minimum, open_min=open_min)
+                                                 for x in values))
+        if isinstance(self.backends, (str, bytes)) or not self.backends or len(set(self.backends)) != len(self.backends):
+            v.fail(where, "backends", self.backends, "must name at least one engine, each once")
+        object.__setattr__(self, "backends", tuple(v.choice(where, "backends", b, BACKENDS) for b in self.backends))
+        v.choice(where, "train_backend", self.train_backend, BACKENDS)
+        if self.device is not None and (not isinstance(self.device, str) or not self.device):
+            v.fail(where, "device", self.device, "must be None or a Warp device name such as 'cuda:0' or 'cpu'")
+        for name in ("pybullet_workers", "warp_num_envs", "warp_steps_per_update", "warp_num_mini_batches",
+                     "steps_per_update", "jobs"):  # None means "the default"; 0 is an error, not a default
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
 
     @property
     def processes(self) -> int:
@@ -269,8 +306,6 @@ def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
     The first seed's figures are the top-level keys; ``other_seeds`` holds the rest, one dict per seed."""
     from skatesim.terrain import load_terrain_set
 
-    if not rc.goal_seeds:
-        raise ValueError("ReproduceConfig.goal_seeds must name at least one seed")
     _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps, seeds {list(rc.goal_seeds)}")
     eng = rc.train_backend
     runs = [goal_run_dir(out, rc, seed) for seed in rc.goal_seeds]
@@ -459,9 +494,7 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
     if backends:
         rc = replace(rc, backends=tuple(backends))
     if jobs is not None:
-        if not (isinstance(jobs, int) and jobs >= 1):
-            raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
-        rc = replace(rc, jobs=jobs)
+        rc = replace(rc, jobs=jobs)  # ReproduceConfig checks it
     out = Path(out)
     with hold_run_dir(out, "reproduction directory"):
         if preset == "quick":  # its own pipeline: live ss training and the shipped policies evaluated now
