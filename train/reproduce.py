@@ -36,6 +36,11 @@ from skatesim.train.runs import train_runs
 from skatesim.train.sweep import METRICS, Cell, grid, run_cells
 
 
+def _or(value, default):
+    """An optional field's value, ``default`` where it is None (a checked field is never 0)."""
+    return default if value is None else value
+
+
 @dataclass(frozen=True)
 class ReproduceConfig:
     """Sizes of every part; the presets are ``smoke``, ``quick``, ``full`` and ``gpu``.
@@ -132,7 +137,7 @@ class ReproduceConfig:
         of environments, the Warp device."""
         if backend != "warp":
             return {"backend": backend, "num_envs": self.num_envs}
-        return {"backend": backend, "num_envs": self.warp_num_envs or self.num_envs, "device": self.device}
+        return {"backend": backend, "num_envs": _or(self.warp_num_envs, self.num_envs), "device": self.device}
 
     def ppo(self, backend: str) -> PPOConfig:
         """The PPO settings of a run on ``backend``: the paper's, but for the batch sizes of
@@ -140,9 +145,9 @@ class ReproduceConfig:
         engines' ``steps_per_update`` where it is set ("smoke")."""
         base = PPOConfig()
         if backend != "warp":
-            return replace(base, steps_per_update=self.steps_per_update or base.steps_per_update)
-        return replace(base, steps_per_update=self.warp_steps_per_update or base.steps_per_update,
-                       num_mini_batches=self.warp_num_mini_batches or base.num_mini_batches)
+            return replace(base, steps_per_update=_or(self.steps_per_update, base.steps_per_update))
+        return replace(base, steps_per_update=_or(self.warp_steps_per_update, base.steps_per_update),
+                       num_mini_batches=_or(self.warp_num_mini_batches, base.num_mini_batches))
 
     @classmethod
     def preset(cls, name: str) -> "ReproduceConfig":
