@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # skate-to-goal policies trained in MuJoCo and in PyBullet, and the best variants of issue 18's ablation
 PAPER_POLICIES = ("straight_ss_mujoco_paper", "straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper",
                   "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper", "goal_fs-cs_pybullet_paper",
-                  "goal_fs-cs_mujoco_staged", "goal_fs-cs_mujoco_staged-long-averaged")
+                  "goal_fs-cs_mujoco_staged", "goal_fs-cs_mujoco_staged-long-averaged",
+                  "goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3")
 SIZE_LIMIT_BYTES = 5_000_000
 
 
