@@ -201,3 +201,16 @@ def test_a_best_of_2_second_stage_trains_both_first_stages_and_continues_the_one
     assert best["train_steps"]["per_seed"] == [sum(done.values())]
     assert paper["seeds"] == [3] and paper["train_steps"]["per_seed"] == [done["paper_s3"]]  # no candidate row
     assert best["first_stages"] == [choice]
+
+
+def test_seed_engine_figure_draws_every_seed_and_refuses_a_row_missing_an_engine(tmp_path):
+    """The best-of-n results directories' figure: one PNG from per-seed rows; a row without
+    one of the four columns is an error naming it, not a missing bar."""
+    from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
+
+    rows = [{"seed": s, "from": f"wide_s{s}", **{c: 90 + s for c, _ in SEED_ENGINE_COLUMNS}} for s in (0, 1)]
+    assert fig_seed_engines(rows, "t", tmp_path) == "results.png"
+    assert (tmp_path / "results.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    del rows[1]["warp"]
+    with pytest.raises(KeyError, match="warp"):
+        fig_seed_engines(rows, "t", tmp_path, fname="bad.png")

@@ -109,6 +109,28 @@ def fig_goal_seeds(seed_rows: list[tuple[int, dict, dict | None]], gait: dict, o
     return _save(fig, plt, out, "goal_seeds.png")
 
 
+# an issue-18 results directory's columns per seed: key in its results.json rows, and legend label
+SEED_ENGINE_COLUMNS = (("mujoco", "MuJoCo (sampled)"), ("deterministic", "MuJoCo (deterministic)"),
+                       ("pybullet", "PyBullet"), ("warp", "Warp (CPU device)"))
+
+
+def fig_seed_engines(seeds: list[dict], title: str, out: Path, fname: str = "results.png", bar: int = 95) -> str:
+    """Held-out successes per training seed in each engine (rows with ``seed``, ``from`` and the
+    ``SEED_ENGINE_COLUMNS`` keys, as the best-of-n results directories write them), beside the issue's bar."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.3))
+    w = 0.2
+    for k, (col, label) in enumerate(SEED_ENGINE_COLUMNS):
+        ax.bar(np.arange(len(seeds)) + (k - 1.5) * w, [r[col] for r in seeds], w, label=label)
+    ax.axhline(bar, color="k", ls="--", lw=1, label=f"issue's bar ({bar})")
+    ax.set_xticks(range(len(seeds)), [f"seed {r['seed']}\n({r['from']})" for r in seeds])
+    ax.set_ylim(40, 101)
+    ax.set_ylabel("successes / 100 held-out terrains")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)  # below: the bars reach the top
+    return _save(fig, plt, out, fname)
+
+
 def fig_skates(sk: dict, out: Path) -> str:
     """Part 4's skate y and phi over time, learned policy beside the gait."""
     plt = _plt()

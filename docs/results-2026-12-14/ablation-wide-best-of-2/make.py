@@ -10,6 +10,7 @@ import numpy as np
 
 from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate
 from skatesim.train.evidence import failure_breakdown, successes_by_bin
+from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
 from skatesim.terrain import load_terrain_set
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config
 
@@ -50,7 +51,7 @@ out = {"recipe": V, "validation": {"terrain_seed": 20000, "eval_seed": 20000, "t
        "choices": choices, "first_stages_heldout_reproduced": firsts, "seeds": seeds}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
-cols = ("mujoco", "deterministic", "pybullet", "warp")
+cols = [c for c, _ in SEED_ENGINE_COLUMNS]
 L = [f"# `{V}`: held-out successes per seed (100 terrains, seed 10000)", "",
      "| seed | first stage (validation: own vs candidate) | second stage | MuJoCo | deterministic | PyBullet | Warp (CPU) |",
      "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -62,21 +63,4 @@ L += ["", "The retrained `wide` first stages give " + " / ".join(map(str, firsts
       + " on the held-out terrains (MuJoCo, sampled), the same as session 19's."]
 (here / "results.md").write_text("\n".join(L) + "\n")
 
-import matplotlib
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-
-fig, ax = plt.subplots(figsize=(6, 3.6))
-w = 0.2
-for k, col in enumerate(cols):
-    label = {"mujoco": "MuJoCo (sampled)", "deterministic": "MuJoCo (deterministic)", "pybullet": "PyBullet",
-             "warp": "Warp (CPU device)"}[col]
-    ax.bar(np.arange(3) + (k - 1.5) * w, [r[col] for r in seeds], w, label=label)
-ax.axhline(95, color="k", ls="--", lw=1, label="issue's bar (95)")
-ax.set_xticks(range(3), [f"seed {r['seed']}\n({r['from']})" for r in seeds])
-ax.set_ylim(40, 101)
-ax.set_ylabel("successes / 100 held-out terrains")
-ax.set_title(V, fontsize=9)
-ax.legend(fontsize=7, loc="lower center", ncol=3)
-fig.tight_layout()
-fig.savefig(here / "results.png", dpi=120)
+fig_seed_engines(seeds, V, here)  # train/figures.py (session 24; the figure was drawn inline before)

@@ -16,6 +16,7 @@ import numpy as np
 from skatesim.terrain import load_terrain_set
 from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate
 from skatesim.train.evidence import failure_breakdown, successes_by_bin
+from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config
 
 here, src = Path(__file__).parent, Path(sys.argv[1])
@@ -48,7 +49,7 @@ out = {"recipe": V, "validation": {**prev["validation"], "successes": val}, "cho
        "new_first_stages_heldout": heldout_first, "seeds": seeds}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
-cols = ("mujoco", "deterministic", "pybullet", "warp")
+cols = [c for c, _ in SEED_ENGINE_COLUMNS]
 L = [f"# `{V}`: held-out successes per seed (100 terrains, seed 10000)", "",
      "| seed | validation (s / s + 1000 / s + 2000) | continued | second stage | MuJoCo | deterministic | PyBullet | "
      "Warp (CPU) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -61,22 +62,4 @@ L += ["", "The three new `wide` first stages (seeds 2000, 2001, 2002) give "
       + " / ".join(str(val[n]) for n in heldout_first) + " on validation."]
 (here / "results.md").write_text("\n".join(L) + "\n")
 
-import matplotlib  # noqa: E402
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-fig, ax = plt.subplots(figsize=(6, 4.3))
-w = 0.2
-for k, col in enumerate(cols):
-    label = {"mujoco": "MuJoCo (sampled)", "deterministic": "MuJoCo (deterministic)", "pybullet": "PyBullet",
-             "warp": "Warp (CPU device)"}[col]
-    ax.bar(np.arange(3) + (k - 1.5) * w, [r[col] for r in seeds], w, label=label)
-ax.axhline(95, color="k", ls="--", lw=1, label="issue's bar (95)")
-ax.set_xticks(range(3), [f"seed {r['seed']}\n({r['from']})" for r in seeds])
-ax.set_ylim(40, 101)
-ax.set_ylabel("successes / 100 held-out terrains")
-ax.set_title(V, fontsize=9)
-ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)  # below: the bars reach the top
-fig.tight_layout()
-fig.savefig(here / "results.png", dpi=120)
+fig_seed_engines(seeds, V, here)
