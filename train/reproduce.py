@@ -36,6 +36,13 @@ from skatesim.train.runs import train_runs
 from skatesim.train.sweep import METRICS, Cell, grid, run_cells
 
 
+def _sequence(where: str, name: str, values) -> tuple:
+    """A non-empty list or tuple field's items (a string or a bare number is refused, not iterated)."""
+    if not isinstance(values, (list, tuple)) or not values:
+        v.fail(where, name, values, "must be a non-empty list or tuple")
+    return tuple(values)
+
+
 def _or(value, default):
     """An optional field's value, ``default`` where it is None (a checked field is never 0)."""
     return default if value is None else value
@@ -95,10 +102,10 @@ class ReproduceConfig:
         if not isinstance(self.name, str) or not self.name:
             v.fail(where, "name", self.name, "must be a non-empty string")
         for name in ("seeds", "goal_seeds"):
-            seeds = getattr(self, name)
-            if isinstance(seeds, (str, bytes)) or not seeds or len(set(seeds)) != len(seeds):
-                v.fail(where, name, seeds, "must name at least one seed, each once")
-            object.__setattr__(self, name, tuple(v.integer(where, name, x, minimum=0) for x in seeds))
+            seeds = tuple(v.integer(where, name, x, minimum=0) for x in _sequence(where, name, getattr(self, name)))
+            if len(set(seeds)) != len(seeds):
+                v.fail(where, name, seeds, "must name each seed once")
+            object.__setattr__(self, name, seeds)
         for name in ("straight_steps", "ik_mode_steps", "transfer_steps", "goal_steps", "goal_terrains",
                      "engine_straight_steps", "engine_goal_steps", "engine_eval_episodes", "sweep_episodes",
                      "num_envs", "episode_length"):
@@ -106,14 +113,12 @@ class ReproduceConfig:
         object.__setattr__(self, "goal_terrain_seed", v.integer(where, "goal_terrain_seed", self.goal_terrain_seed,
                                                                 minimum=0))
         for name, minimum, open_min in (("sweep_frictions", 0.0, True), ("sweep_amplitudes", 0.0, False)):
-            values = getattr(self, name)
-            if isinstance(values, (str, bytes)) or not values:
-                v.fail(where, name, values, "must name at least one value")
             object.__setattr__(self, name, tuple(v.number(where, name, x, minimum=minimum, open_min=open_min)
-                                                 for x in values))
-        if isinstance(self.backends, (str, bytes)) or not self.backends or len(set(self.backends)) != len(self.backends):
-            v.fail(where, "backends", self.backends, "must name at least one engine, each once")
-        object.__setattr__(self, "backends", tuple(v.choice(where, "backends", b, BACKENDS) for b in self.backends))
+                                                 for x in _sequence(where, name, getattr(self, name))))
+        backends = tuple(v.choice(where, "backends", b, BACKENDS) for b in _sequence(where, "backends", self.backends))
+        if len(set(backends)) != len(backends):
+            v.fail(where, "backends", backends, "must name each engine once")
+        object.__setattr__(self, "backends", backends)
         v.choice(where, "train_backend", self.train_backend, BACKENDS)
         if self.device is not None and (not isinstance(self.device, str) or not self.device):
             v.fail(where, "device", self.device, "must be None or a Warp device name such as 'cuda:0' or 'cpu'")
