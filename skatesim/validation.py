@@ -109,6 +109,18 @@ def choice(where: str, name: str, value, options: Sequence, error: type[Exceptio
     return value
 
 
+def distinct_items(where: str, name: str, values, check: Callable, error: type[Exception] = ValueError,
+                   kind: str = "field") -> tuple:
+    """A non-empty list or tuple (a string or a bare number is refused, not iterated), each item
+    passed through ``check(item)`` and named once, as a tuple."""
+    if not isinstance(values, (list, tuple)) or not values:
+        fail(where, name, values, "must be a non-empty list or tuple", error, kind)
+    items = tuple(check(x) for x in values)
+    if len(set(items)) != len(items):
+        fail(where, name, items, "must name each one once", error, kind)
+    return items
+
+
 def arg_type(check: Callable, parse: Callable = float, **bounds) -> Callable[[str], object]:
     """An argparse ``type=`` that parses text with ``parse`` then applies ``check``
     (:func:`number` or :func:`integer` with ``bounds``); errors become one usage line."""

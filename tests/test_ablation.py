@@ -157,7 +157,7 @@ def test_a_second_stage_named_alone_trains_its_first_stage_but_gives_it_no_row(t
 def test_bad_variants_and_seeds_are_one_line_errors_naming_them(tmp_path, capsys):
     for flag, value, says in (("--variants", "paper,nope", "'variants' = 'nope' must be one of"),
                               ("--seeds", "0,x", "'seeds' = '0,x' must be comma-separated integers"),
-                              ("--backends", "mujoco,mujoco", "must name at least one, each once")):
+                              ("--backends", "mujoco,mujoco", "must name each one once")):
         with pytest.raises(SystemExit) as e:
             main(["ablation", flag, value, "--out", str(tmp_path / "x")])
         assert e.value.code == 2 and says in capsys.readouterr().err

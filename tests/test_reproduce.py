@@ -209,8 +209,9 @@ def test_results_file_round_trips_records_and_config(tmp_path):
 
 @pytest.mark.parametrize("field, value", [
     ("steps_per_update", 0), ("warp_steps_per_update", 0), ("warp_num_envs", -4096), ("jobs", True),
-    ("goal_steps", 0), ("num_envs", 2.5), ("seeds", ()), ("seeds", 3), ("goal_seeds", (1, 1)), ("sweep_frictions", "1"), ("goal_terrain_seed", -1),
-    ("backends", ("mujoco", "bullet")), ("train_backend", "ode"), ("sweep_frictions", (0.0,)),
+    ("goal_steps", 0), ("num_envs", 2.5), ("seeds", ()), ("seeds", 3), ("goal_seeds", (1, 1)),
+    ("goal_terrain_seed", -1), ("backends", ("mujoco", "bullet")), ("backends", ("mujoco", "mujoco")),
+    ("train_backend", "ode"), ("sweep_frictions", "1"), ("sweep_frictions", (0.0,)),
     ("sweep_amplitudes", (-0.1,)), ("name", ""), ("device", 0)])
 def test_reproduce_config_refuses_a_bad_field_and_names_it(field, value):
     """A bad size fails when the config is made, naming the field: 0 is not "the default"."""

@@ -64,15 +64,11 @@ class AblationConfig:
         from skatesim.backends.base import BACKENDS
 
         where = "AblationConfig"
-        for name, values, options in (("variants", self.variants, tuple(RECIPES)),
-                                      ("backends", self.backends, BACKENDS)):
-            if not values or len(set(values)) != len(values):
-                v.fail(where, name, values, "must name at least one, each once")
-            for x in values:
-                v.choice(where, name, x, options)
-        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
-            v.fail(where, "seeds", self.seeds, "must name at least one seed, each once")
-        object.__setattr__(self, "seeds", tuple(v.integer(where, "seeds", s, minimum=0) for s in self.seeds))
+        for name, options in (("variants", tuple(RECIPES)), ("backends", BACKENDS)):
+            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name),
+                                                            lambda x, n=name, o=options: v.choice(where, n, x, o)))
+        object.__setattr__(self, "seeds", v.distinct_items(where, "seeds", self.seeds,
+                                                           lambda s: v.integer(where, "seeds", s, minimum=0)))
         for name in ("terrains", "num_envs", "episode_length") + (("steps",) if self.steps is not None else ()):
             object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
         if self.jobs is not None:

@@ -36,13 +36,6 @@ from skatesim.train.runs import train_runs
 from skatesim.train.sweep import METRICS, Cell, grid, run_cells
 
 
-def _sequence(where: str, name: str, values) -> tuple:
-    """A non-empty list or tuple field's items (a string or a bare number is refused, not iterated)."""
-    if not isinstance(values, (list, tuple)) or not values:
-        v.fail(where, name, values, "must be a non-empty list or tuple")
-    return tuple(values)
-
-
 def _or(value, default):
     """An optional field's value, ``default`` where it is None (a checked field is never 0)."""
     return default if value is None else value
@@ -102,23 +95,20 @@ class ReproduceConfig:
         if not isinstance(self.name, str) or not self.name:
             v.fail(where, "name", self.name, "must be a non-empty string")
         for name in ("seeds", "goal_seeds"):
-            seeds = tuple(v.integer(where, name, x, minimum=0) for x in _sequence(where, name, getattr(self, name)))
-            if len(set(seeds)) != len(seeds):
-                v.fail(where, name, seeds, "must name each seed once")
-            object.__setattr__(self, name, seeds)
+            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name),
+                                                            lambda x, n=name: v.integer(where, n, x, minimum=0)))
         for name in ("straight_steps", "ik_mode_steps", "transfer_steps", "goal_steps", "goal_terrains",
                      "engine_straight_steps", "engine_goal_steps", "engine_eval_episodes", "sweep_episodes",
                      "num_envs", "episode_length"):
             object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
         object.__setattr__(self, "goal_terrain_seed", v.integer(where, "goal_terrain_seed", self.goal_terrain_seed,
                                                                 minimum=0))
-        for name, minimum, open_min in (("sweep_frictions", 0.0, True), ("sweep_amplitudes", 0.0, False)):
-            object.__setattr__(self, name, tuple(v.number(where, name, x, minimum=minimum, open_min=open_min)
-                                                 for x in _sequence(where, name, getattr(self, name))))
-        backends = tuple(v.choice(where, "backends", b, BACKENDS) for b in _sequence(where, "backends", self.backends))
-        if len(set(backends)) != len(backends):
-            v.fail(where, "backends", backends, "must name each engine once")
-        object.__setattr__(self, "backends", backends)
+        for name, open_min in (("sweep_frictions", True), ("sweep_amplitudes", False)):  # mu > 0, amplitude >= 0
+            def positive(x, n=name, o=open_min):
+                return v.number(where, n, x, minimum=0.0, open_min=o)
+            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name), positive))
+        object.__setattr__(self, "backends", v.distinct_items(where, "backends", self.backends,
+                                                              lambda b: v.choice(where, "backends", b, BACKENDS)))
         v.choice(where, "train_backend", self.train_backend, BACKENDS)
         if self.device is not None and (not isinstance(self.device, str) or not self.device):
             v.fail(where, "device", self.device, "must be None or a Warp device name such as 'cuda:0' or 'cpu'")
