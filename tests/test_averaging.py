@@ -178,14 +178,15 @@ def test_staged_long_averaged_late_is_the_same_runs_averaged_over_the_last_quart
     assert len(averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)) == 11
 
 
-@pytest.mark.parametrize("single", ["staged-long-averaged", "wide-staged-long-averaged"])
-def test_a_best_of_2_recipe_is_its_single_first_stage_recipe_choosing_between_two_first_stages(single):
+@pytest.mark.parametrize("single, n", [("staged-long-averaged", 2), ("wide-staged-long-averaged", 2),
+                                       ("wide-staged-long-averaged", 3), ("wide-staged-long-averaged", 4)])
+def test_a_best_of_n_recipe_is_its_single_first_stage_recipe_choosing_among_n_first_stages(single, n):
     from skatesim.train.recipes import RECIPES, candidate_seeds
 
-    one, best = recipe_config(single), recipe_config(f"{single}-best-of-2")
+    one, best = recipe_config(single), recipe_config(f"{single}-best-of-{n}")
     assert best == one  # the same second stage: where its own first stage wins, the runs are shared
-    assert RECIPES[f"{single}-best-of-2"].start_from == RECIPES[single].start_from
-    assert candidate_seeds(RECIPES[f"{single}-best-of-2"], 3) == (3, 1003)
+    assert RECIPES[f"{single}-best-of-{n}"].start_from == RECIPES[single].start_from
+    assert candidate_seeds(RECIPES[f"{single}-best-of-{n}"], 3) == tuple(3 + 1000 * k for k in range(n))
     assert candidate_seeds(RECIPES[single], 3) == (3,)
 
 

@@ -20,7 +20,7 @@ is both stages' steps. With ``first_stage_candidates`` n > 1 it continues the be
 stages (seeds s, s + CANDIDATE_SEED_STRIDE, ...), judged on validation terrains that are not the
 held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages.
 ``wide-staged-long-averaged`` is ``staged-long-averaged``'s second stage on ``wide``'s networks,
-continuing a ``wide`` run (``-best-of-2``: the better of two; ``-best-of-3``: the best of three).
+continuing a ``wide`` run (``-best-of-2``: the better of two; ``-best-of-3`` and ``-best-of-4``: the best of three and four).
 ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
@@ -160,6 +160,13 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "lift the weakest seed (fixed while the s + 2000 runs were training, before any was evaluated)",
            ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
            total_steps=2_000_000, start_from="wide", average_from=0.5, first_stage_candidates=3),
+    Recipe("wide-staged-long-averaged-best-of-4", "'wide-staged-long-averaged' continuing the best of four 'wide' "
+           "first stages (seeds s to s + 3000) on the 100 validation terrains: with three the weakest seed's start "
+           "was still one of 92 on validation (94 held-out after its second stage, 91 in PyBullet), and one 'wide' "
+           "first stage in three scored over 92, so does a fourth candidate lift it (fixed while the s + 3000 runs "
+           "were training, before any was evaluated)",
+           ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
+           total_steps=2_000_000, start_from="wide", average_from=0.5, first_stage_candidates=4),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
