@@ -57,6 +57,9 @@ def candidate_seeds(recipe: Recipe, seed: int) -> tuple[int, ...]:
 HELDOUT_RANGE = {"terrain_amplitude": 0.2, "terrain_amplitude_range": (0.0, 0.2)}  # the held-out terrains' range
 CURRICULUM = {**HELDOUT_RANGE, "amplitude_curriculum_steps": 1_000_000}
 RANDOMISED = {"mass_scale_range": (0.8, 1.2), "gain_scale_range": (0.8, 1.2), "friction_range": (0.4, 1.2)}
+# the second stage of 'wide-staged-long-averaged' and its best-of-n: staged-long-averaged's on 'wide''s networks
+WIDE_SECOND_STAGE = {"ppo": {"entropy_coef": 0.0, "hidden_dims": (256, 256)}, "env": HELDOUT_RANGE,
+                     "total_steps": 2_000_000, "start_from": "wide", "average_from": 0.5}
 
 RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("paper", "the paper's recipe (Baselines PPO2 defaults, 2 x 64 tanh, observation normaliser)"),
@@ -145,28 +148,24 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "second stage (held-out amplitude range, no entropy bonus, the mean of the weights saved over its second "
            "half) continues a 'wide' first stage instead of a 'paper' one: does the wider network, the issue's "
            "variant, make the better start (fixed while the 'wide' runs were training, before any was evaluated)",
-           ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
-           total_steps=2_000_000, start_from="wide", average_from=0.5),
+           **WIDE_SECOND_STAGE),
     Recipe("wide-staged-long-averaged-best-of-2", "'wide-staged-long-averaged' continuing the better of two 'wide' "
            "first stages (seeds s and s + 1000) on the 100 validation terrains (seed 20000, never the held-out "
            "ones): one 'wide' first stage in three ended weak (63 held-out, against 92 and 96) and its second stage "
            "stayed the weakest (86), as 'paper''s did before 'staged-long-averaged-best-of-2'",
-           ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
-           total_steps=2_000_000, start_from="wide", average_from=0.5, first_stage_candidates=2),
+           **WIDE_SECOND_STAGE, first_stage_candidates=2),
     Recipe("wide-staged-long-averaged-best-of-3", "'wide-staged-long-averaged' continuing the best of three 'wide' "
            "first stages (seeds s, s + 1000 and s + 2000) on the 100 validation terrains: with two candidates the "
            "second stage still kept the order of its starts (90 held-out from a first stage of 81 on validation, "
            "against 97 from 97), and two 'wide' first stages in six scored under 60, so does a third candidate "
            "lift the weakest seed (fixed while the s + 2000 runs were training, before any was evaluated)",
-           ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
-           total_steps=2_000_000, start_from="wide", average_from=0.5, first_stage_candidates=3),
+           **WIDE_SECOND_STAGE, first_stage_candidates=3),
     Recipe("wide-staged-long-averaged-best-of-4", "'wide-staged-long-averaged' continuing the best of four 'wide' "
            "first stages (seeds s to s + 3000) on the 100 validation terrains: with three the weakest seed's start "
-           "was still one of 92 on validation (94 held-out after its second stage, 91 in PyBullet), and one 'wide' "
-           "first stage in three scored over 92, so does a fourth candidate lift it (fixed while the s + 3000 runs "
+           "was still one of 92 on validation (94 held-out after its second stage, 91 in PyBullet), and two 'wide' "
+           "first stages in nine scored over 92, so does a fourth candidate lift it (fixed while the s + 3000 runs "
            "were training, before any was evaluated)",
-           ppo={"entropy_coef": 0.0, "hidden_dims": (256, 256)}, env=HELDOUT_RANGE,
-           total_steps=2_000_000, start_from="wide", average_from=0.5, first_stage_candidates=4),
+           **WIDE_SECOND_STAGE, first_stage_candidates=4),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
