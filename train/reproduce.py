@@ -104,9 +104,9 @@ class ReproduceConfig:
         object.__setattr__(self, "goal_terrain_seed", v.integer(where, "goal_terrain_seed", self.goal_terrain_seed,
                                                                 minimum=0))
         for name, open_min in (("sweep_frictions", True), ("sweep_amplitudes", False)):  # mu > 0, amplitude >= 0
-            def positive(x, n=name, o=open_min):
+            def in_range(x, n=name, o=open_min):
                 return v.number(where, n, x, minimum=0.0, open_min=o)
-            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name), positive))
+            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name), in_range))
         object.__setattr__(self, "backends", v.distinct_items(where, "backends", self.backends,
                                                               lambda b: v.choice(where, "backends", b, BACKENDS)))
         v.choice(where, "train_backend", self.train_backend, BACKENDS)

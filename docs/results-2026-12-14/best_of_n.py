@@ -2,7 +2,7 @@
 from the previous best-of-(N-1) directory's results.json and this session's `skatesim eval --json`
 outputs (EVAL_DIR). Each best-of-N `make.py` calls :func:`make`.
 
-EVAL_DIR holds `val_wide_sS.json` (validation, S = s + (N-1) * 1000 for s = 0, 1, 2),
+EVAL_DIR holds `val_wide_sS.json` (validation, S the last of `recipes.candidate_seeds` for s = 0, 1, 2),
 `heldout_wide_sS.json` (the same runs, held-out, MuJoCo sampled), `heldout/index.json` (the ablation's
 held-out set) and, per seed whose new candidate won, `held_RUN_mujoco`, `_mujoco_det`, `_pybullet` and
 `_warp`. A seed whose choice did not change keeps the previous directory's row: a run of a seed is
@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from skatesim.terrain import load_terrain_set
-from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate
+from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate, run_name
 from skatesim.train.evidence import failure_breakdown, successes_by_bin
 from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
+from skatesim.train.recipes import RECIPES, candidate_seeds
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config
 
 SEEDS = (0, 1, 2)
-STRIDE = 1000  # recipes.CANDIDATE_SEED_STRIDE
 
 
 def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_session: str | None = None) -> dict:
@@ -29,14 +29,17 @@ def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_sessi
     recipe = f"wide-staged-long-averaged-best-of-{n}"
     count = lambda name: json.loads((src / f"{name}.json").read_text())  # noqa: E731
     prev = json.loads((prev_dir / "results.json").read_text())
-    new = [s + (n - 1) * STRIDE for s in SEEDS]
-    val = {**prev["validation"]["successes"], **{f"wide_s{s}": count(f"val_wide_s{s}")["successes"] for s in new}}
-    heldout_first = {f"wide_s{s}": count(f"heldout_wide_s{s}")["successes"] for s in new}
+    rec = RECIPES[recipe]
+    cand_seeds = {s: candidate_seeds(rec, s) for s in SEEDS}
+    candidates = {s: [run_name(rec.start_from, c) for c in cand_seeds[s]] for s in SEEDS}
+    new = [candidates[s][-1] for s in SEEDS]  # the previous directory has every candidate but the last
+    val = {**prev["validation"]["successes"], **{x: count(f"val_{x}")["successes"] for x in new}}
+    heldout_first = {x: count(f"heldout_{x}")["successes"] for x in new}
     amps = [t.amplitude for t in load_terrain_set(src / "heldout" / "index.json")]
     goal = goal_env_config(ReproduceConfig(goal_terrains=100, num_envs=64, episode_length=1000), "mujoco")
     choices, seeds = [], []
     for s, old in zip(SEEDS, prev["seeds"]):
-        names = [f"wide_s{s + k * STRIDE}" for k in range(n)]
+        names = candidates[s]
         chosen = best_candidate(names, [val[x] for x in names])
         choices.append({"seed": s, "candidates": names, "validation_successes": [val[x] for x in names],
                         "chosen": chosen})
@@ -44,7 +47,7 @@ def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_sessi
             where = old["trained"].replace("this session", prev_session) if prev_session else old["trained"]
             seeds.append({**old, "trained": where if where.startswith("best-of") else f"best-of-{n - 1}'s: {where}"})
             continue
-        run = f"{recipe}_s{s}"
+        run = run_name(recipe, s)
         m = count(f"held_{run}_mujoco")
         seeds.append({"seed": s, "from": chosen, "trained": session, "mujoco": m["successes"],
                       "deterministic": count(f"held_{run}_mujoco_det")["successes"],
@@ -58,7 +61,7 @@ def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_sessi
     (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
     cols = [c for c, _ in SEED_ENGINE_COLUMNS]
-    cands = " / ".join(["s"] + [f"s + {k * STRIDE}" for k in range(1, n)])
+    cands = " / ".join(["s"] + [f"s + {c}" for c in cand_seeds[0][1:]])
     lines = [f"# `{recipe}`: held-out successes per seed (100 terrains, seed 10000)", "",
              f"| seed | validation ({cands}) | continued | second stage | MuJoCo | deterministic | PyBullet | "
              "Warp (CPU) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -66,7 +69,7 @@ def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_sessi
         lines.append(f"| {r['seed']} | {' / '.join(map(str, c['validation_successes']))} | {c['chosen']} | "
                      f"{r['trained']} | " + " | ".join(str(r[k]) for k in cols) + " |")
     lines.append("| mean | | | | " + " | ".join(f"{np.mean([r[k] for r in seeds]):.1f}" for k in cols) + " |")
-    lines += ["", f"The three new `wide` first stages (seeds {', '.join(map(str, new))}) give "
+    lines += ["", f"The three new `wide` first stages (seeds {', '.join(str(cand_seeds[s][-1]) for s in SEEDS)}) give "
               + " / ".join(map(str, heldout_first.values())) + " on the held-out terrains (MuJoCo, sampled) and "
               + " / ".join(str(val[x]) for x in heldout_first) + " on validation."]
     (here / "results.md").write_text("\n".join(lines) + "\n")
