@@ -15,12 +15,17 @@ from skatesim.train.jobs import JobRunner
 from skatesim.train.runner import checkpoint_path
 from skatesim.train.runs import train_runs
 
+USAGE = "usage: python second_stage.py RECIPE OUT SEED:FIRST_STAGE_RUN [SEED:FIRST_STAGE_RUN ...]"
+if len(sys.argv) < 4 or any(":" not in a or not a.split(":", 1)[0].isdigit() for a in sys.argv[3:]):
+    sys.exit(f"{USAGE}\n(got {sys.argv[1:]}: each run after OUT is SEED:PATH, SEED a training seed)")
 recipe, out = sys.argv[1], Path(sys.argv[2])
 ac = AblationConfig(variants=(recipe,), seeds=(0, 1, 2), backends=("mujoco", "pybullet", "warp"), terrains=100,
                     num_envs=64, episode_length=1000, jobs=3)
 jobs = []
 for arg in sys.argv[3:]:
     seed, first = arg.split(":", 1)
+    if not Path(first).exists():  # checkpoint_path passes a missing path through to the loader
+        sys.exit(f"second_stage.py: first-stage run or checkpoint {first!r} (seed {seed}) does not exist")
     jobs.append((out / "runs" / run_name(recipe, int(seed)),
                  ac.train_config(recipe, int(seed), init_from=str(checkpoint_path(Path(first))))))
 with JobRunner(num_cpus=len(jobs), in_process=False, what="runs") as runner:
