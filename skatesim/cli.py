@@ -176,13 +176,16 @@ def _train(args) -> int:
                 raise CliError(str(e)) from None
         cfg = _with_flags(base, args, flags)
         if args.recipe and cfg.init_from is None:
-            from skatesim.train.recipes import RECIPES, candidate_seeds
+            from skatesim.train.recipes import RECIPES, candidate_seeds, second_stage_seeds
 
             r = RECIPES[args.recipe]
             if r.start_from is not None:
                 pick = (f"; it continues the best of {r.first_stage_candidates} such runs (seeds "
                         f"{', '.join(map(str, candidate_seeds(r, cfg.seed)))}) on validation terrains, which "
                         "'skatesim ablation' chooses for you" if r.first_stage_candidates > 1 else "")
+                pick += (f"; the ablation also trains {r.second_stage_candidates} second stages from it (seeds "
+                         f"{', '.join(map(str, second_stage_seeds(r, cfg.seed)))}) and keeps the one whose worst "
+                         "engine on validation is best" if r.second_stage_candidates > 1 else "")
                 raise CliError(f"recipe '{args.recipe}' continues a finished run of recipe '{r.start_from}': "
                                f"pass --init-from RUN_DIR (e.g. one trained with --recipe {r.start_from} and the same "
                                f"--seed){pick}")

@@ -3,6 +3,7 @@ each evaluated on 2 held-out terrains in MuJoCo and PyBullet, in this process (n
 table has one row per recipe with every column, its numbers are the evaluations' own (a
 direct evaluation of one cell gives them again), and a second run resumes without training."""
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -214,3 +215,44 @@ def test_seed_engine_figure_draws_every_seed_and_refuses_a_row_missing_an_engine
     del rows[1]["warp"]
     with pytest.raises(KeyError, match="warp"):
         fig_seed_engines(rows, "t", tmp_path, fname="bad.png")
+
+
+def test_a_second_stage_with_two_candidates_keeps_the_one_whose_worst_engine_on_validation_is_best(
+        tmp_path, monkeypatch):
+    """A recipe with ``second_stage_candidates = 2`` (a test recipe: ``staged`` with two) trains
+    seeds 3 and 1003 from seed 3's first stage, evaluates both on the validation terrains in
+    every engine (the counts a direct evaluation gives), keeps the one whose fewest successes
+    are the most, evaluates only that one on the held-out terrains, and counts all three runs."""
+    from skatesim.train import ablation as ab
+    from skatesim.train.evaluate import evaluate
+    from skatesim.train.recipes import RECIPES
+    from skatesim.train.runner import checkpoint_path, read_config
+
+    monkeypatch.setitem(RECIPES, "staged-x2", replace(RECIPES["staged"], name="staged-x2", second_stage_candidates=2))
+    out = tmp_path / "x2"
+    assert main(["ablation", "--variants", "staged-x2", "--seeds", "3", "--steps", "64", "--terrains", "2",
+                 "--num-envs", "4", "--episode-length", "20", "--backends", "mujoco,pybullet", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    [choice] = json.loads((out / "second_stages.json").read_text())["choices"]["staged-x2"]
+    assert choice["candidates"] == ["staged-x2_s3", "staged-x2_s1003"]
+    for n, seed in zip(choice["candidates"], (3, 1003)):
+        cfg = read_config(out / "runs" / n / "config.yaml")
+        assert cfg.seed == seed and cfg.init_from == str(checkpoint_path(out / "runs" / "paper_s3"))
+    for e in ("mujoco", "pybullet"):
+        assert choice["validation_successes"][e] == [
+            evaluate(out / "runs" / n, backend=e, episodes=2, terrains=out / "validation_terrains", stochastic=True,
+                     seed=ab.VALIDATION_EVAL_SEED)["successes"] for n in choice["candidates"]]
+    fewest = [min(choice["validation_successes"][e][k] for e in ("mujoco", "pybullet")) for k in range(2)]
+    assert choice["fewest"] == fewest and choice["chosen"] == ab.best_candidate(choice["candidates"], fewest)
+    assert {json.loads(p.read_text())["policy"] for p in (out / ".cells").iterdir()
+            if json.loads(p.read_text())["kind"] == "ablation"} == {choice["chosen"]}
+    [row] = json.loads((out / "ablation.json").read_text())["rows"]
+    done = [json.loads((out / "runs" / ".done" / f"{n}.json").read_text())["env_steps"]
+            for n in ("paper_s3", "staged-x2_s3", "staged-x2_s1003")]
+    assert row["train_steps"]["per_seed"] == [sum(done)] and row["second_stages"] == [choice]
+
+
+def test_seeds_that_are_each_others_second_stage_candidates_are_refused_by_name():
+    with pytest.raises(ValueError, match=r"'seeds' = '0,1000' include 1000, the training seed of seed 0's "
+                                         r"second-stage candidate of 'wide-staged-long-averaged-best-of-4x2'"):
+        AblationConfig(variants=("wide-staged-long-averaged-best-of-4x2",), seeds=(0, 1000))

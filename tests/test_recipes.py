@@ -65,6 +65,16 @@ def test_a_best_of_2_recipe_without_its_first_stage_names_both_candidate_seeds(t
     assert e.value.code == 2 and "best of 2 such runs (seeds 4, 1004)" in err and "skatesim ablation" in err
 
 
+def test_a_recipe_with_two_second_stages_says_which_seeds_the_ablation_trains_them_with(tmp_path, capsys):
+    from skatesim.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["train", "--recipe", "wide-staged-long-averaged-best-of-4x2", "--seed", "4", "--steps", "64",
+              "--num-envs", "4", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "2 second stages from it (seeds 4, 1004)" in err and "worst engine" in err
+
+
 def test_a_wide_first_stage_continues_only_into_a_run_with_its_networks(tmp_path, capsys):
     from skatesim.cli import main
     from skatesim.train.runner import read_config

@@ -13,7 +13,10 @@ and wall-clock; a first stage not named in ``variants`` is trained for it but ge
 that chooses among first stages (``Recipe.first_stage_candidates``) has each candidate
 evaluated on validation terrains (terrain seed ``VALIDATION_TERRAIN_SEED``, the
 held-out distribution, never the held-out set), continues the best, and counts every
-candidate's cost; ``first_stages.json`` records each choice. Writes ``ablation.json``,
+candidate's cost; ``first_stages.json`` records each choice. One with
+``Recipe.second_stage_candidates`` trains that many second stages per seed from the chosen
+first stage, evaluates each on the validation terrains in every engine of ``backends``, keeps
+the one whose worst engine there is best (``second_stages.json``), and counts them all. Writes ``ablation.json``,
 ``ablation.md`` and ``ablation.png`` in the output directory.
 """
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 from skatesim import validation as v
 from skatesim.train.evidence import NEAR_MISS_RADII, failure_breakdown, successes_by_bin
 from skatesim.train.jobs import JobRunner, Unit, unit_resources
-from skatesim.train.recipes import RECIPES, candidate_seeds, recipe_config
+from skatesim.train.recipes import CANDIDATE_SEED_STRIDE, RECIPES, candidate_seeds, recipe_config, second_stage_seeds
 from skatesim.train.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
                                       goal_env_config, goal_terrain_set, heldout_terrain_set)
 from skatesim.train.runner import atomic_write_bytes
@@ -73,6 +76,13 @@ class AblationConfig:
             object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
         if self.jobs is not None:
             object.__setattr__(self, "jobs", v.integer(where, "jobs", self.jobs, minimum=1))
+        for x in self.variants:  # a second-stage candidate's run would be another seed's own run
+            clash = [(s, c) for s in self.seeds for c in second_stage_seeds(RECIPES[x], s)[1:] if c in self.seeds]
+            if clash:
+                v.fail(where, "seeds", ",".join(map(str, self.seeds)),
+                       f"include {clash[0][1]}, the training seed of seed {clash[0][0]}'s second-stage candidate "
+                       f"of '{x}' (both would be run {run_name(x, clash[0][1])}); choose seeds that differ by "
+                       f"other than a multiple of {CANDIDATE_SEED_STRIDE}")
 
     @property
     def train_engine(self) -> str:
@@ -137,12 +147,18 @@ def candidate_runs(variant: str, seed: int) -> list[str]:
     return [run_name(r.start_from, c) for c in candidate_seeds(r, seed)]
 
 
-def validation_cells(ac: AblationConfig, variant: str) -> list[Cell]:
-    """The evaluations second stage ``variant`` chooses its first stages by: each candidate's
-    final policy, sampled in the training engine, on the validation terrains."""
-    names = dict.fromkeys(n for s in ac.seeds for n in candidate_runs(variant, s))
-    return [Cell("validation", n, ac.train_engine, f"runs/{n}", ac.train_engine, episodes=ac.terrains,
-                 seed=VALIDATION_EVAL_SEED, stochastic=True, terrains="validation") for n in names]
+def second_stage_runs(variant: str, seed: int) -> list[str]:
+    """The runs of ``variant`` for training seed ``seed``: the seed's own, then its other
+    second-stage candidates (``Recipe.second_stage_candidates``), all from the same first stage."""
+    return [run_name(variant, c) for c in second_stage_seeds(RECIPES[variant], seed)]
+
+
+def validation_cells(ac: AblationConfig, names, engines: tuple[str, ...] | None = None) -> list[Cell]:
+    """The evaluations a recipe chooses its runs ``names`` by: each final policy, sampled, on the
+    validation terrains, in each of ``engines`` (default: the training engine)."""
+    return [Cell("validation", n, ac.train_engine, f"runs/{n}", e, episodes=ac.terrains,
+                 seed=VALIDATION_EVAL_SEED, stochastic=True, terrains="validation")
+            for n in dict.fromkeys(names) for e in engines or (ac.train_engine,)]
 
 
 def best_candidate(names: list[str], successes: list[int]) -> str:
@@ -151,34 +167,72 @@ def best_candidate(names: list[str], successes: list[int]) -> str:
     return names[int(np.argmax(successes))]
 
 
+def _validate(out: Path, ac: AblationConfig, runner: JobRunner, cells: list[Cell], what: str) -> dict:
+    """Validation successes of ``cells`` by (run, engine), on the validation set (made once)."""
+    from skatesim.terrain import load_terrain_set
+
+    index = goal_terrain_set(out / "validation_terrains", ac.terrains, VALIDATION_TERRAIN_SEED)
+    terrains = load_terrain_set(index)[:ac.terrains]
+    _say(f"evaluating {len(cells)} cells of {what} on {ac.terrains} validation terrains to choose among them")
+    return {(c.policy, c.engine): r.metrics["successes"] for c, r in zip(cells, _cells_or_raise(
+        cells, runner, {"validation": terrains}, done_dir=out / ".cells", root=out))}
+
+
+def _write_choices(path: Path, ac: AblationConfig, choices: dict, engines: tuple[str, ...]) -> None:
+    atomic_write_bytes(path, json.dumps(
+        {"validation": {"terrain_seed": VALIDATION_TERRAIN_SEED, "eval_seed": VALIDATION_EVAL_SEED,
+                        "terrains": ac.terrains, "amplitude": [0.0, 0.2], "friction": [0.5, 1.0],
+                        "engines": list(engines)},
+         "choices": choices}, indent=1).encode())
+
+
 def choose_first_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> dict[str, list[dict]]:
     """Per second stage that chooses among first stages, per seed: its candidates' validation
     successes and the run it continues (the most successes; a tie keeps the seed's own run).
     Written to ``first_stages.json``."""
-    from skatesim.terrain import load_terrain_set
-
     choosers = [x for x in ac.variants if RECIPES[x].first_stage_candidates > 1]
-    if not choosers:
-        return {}
-    index = goal_terrain_set(out / "validation_terrains", ac.terrains, VALIDATION_TERRAIN_SEED)
-    terrains = load_terrain_set(index)[:ac.terrains]
     choices = {}
     for x in choosers:
-        cells = validation_cells(ac, x)
-        _say(f"'{x}': evaluating {len(cells)} first stages on {ac.terrains} validation terrains to choose among them")
-        found = {c.policy: r.metrics["successes"] for c, r in zip(cells, _cells_or_raise(
-            cells, runner, {"validation": terrains}, done_dir=out / ".cells", root=out))}
+        found = _validate(out, ac, runner, validation_cells(ac, [n for s in ac.seeds for n in candidate_runs(x, s)]),
+                          f"'{x}''s first stages")
         choices[x] = []
         for s in ac.seeds:
             names = candidate_runs(x, s)
-            counts = [found[n] for n in names]
+            counts = [found[(n, ac.train_engine)] for n in names]
             choices[x].append({"seed": s, "candidates": names, "validation_successes": counts,
                                "chosen": best_candidate(names, counts)})
-    atomic_write_bytes(out / "first_stages.json", json.dumps(
-        {"validation": {"terrain_seed": VALIDATION_TERRAIN_SEED, "eval_seed": VALIDATION_EVAL_SEED,
-                        "terrains": ac.terrains, "amplitude": [0.0, 0.2], "friction": [0.5, 1.0]},
-         "choices": choices}, indent=1).encode())
+    if choices:
+        _write_choices(out / "first_stages.json", ac, choices, (ac.train_engine,))
     return choices
+
+
+def choose_second_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> dict[str, list[dict]]:
+    """Per recipe with second-stage candidates, per seed: each candidate's validation successes in
+    every engine of the ablation, the fewest of them, and the run kept (the most of those fewest:
+    its worst engine is the best worst; a tie keeps the seed's own run). Written to
+    ``second_stages.json``."""
+    choosers = [x for x in ac.variants if RECIPES[x].second_stage_candidates > 1]
+    choices = {}
+    for x in choosers:
+        found = _validate(out, ac, runner, validation_cells(
+            ac, [n for s in ac.seeds for n in second_stage_runs(x, s)], ac.backends), f"'{x}''s second stages")
+        choices[x] = []
+        for s in ac.seeds:
+            names = second_stage_runs(x, s)
+            by_engine = {e: [found[(n, e)] for n in names] for e in ac.backends}
+            fewest = [min(by_engine[e][k] for e in ac.backends) for k in range(len(names))]
+            choices[x].append({"seed": s, "candidates": names, "validation_successes": by_engine,
+                               "fewest": fewest, "chosen": best_candidate(names, fewest)})
+    if choices:
+        _write_choices(out / "second_stages.json", ac, choices, ac.backends)
+    return choices
+
+
+def chosen_runs(ac: AblationConfig, second_stages: dict[str, list[dict]] | None = None) -> dict[tuple, str]:
+    """The run of each (variant, seed) the table reports: the seed's own, or the second stage
+    ``choose_second_stages`` kept."""
+    kept = {(x, c["seed"]): c["chosen"] for x, cs in (second_stages or {}).items() for c in cs}
+    return {(x, s): kept.get((x, s), run_name(x, s)) for x in ac.variants for s in ac.seeds}
 
 
 def _check_sizes(out: Path, ac: AblationConfig) -> None:
@@ -198,14 +252,14 @@ def _check_sizes(out: Path, ac: AblationConfig) -> None:
     atomic_write_bytes(path, json.dumps(asdict(ac), indent=1).encode())
 
 
-def eval_cells(ac: AblationConfig) -> list[Cell]:
-    """Every policy's held-out evaluations: sampled and deterministic in its training engine,
-    sampled in each other engine. A cell names its run relative to the ablation directory,
-    so a copied or moved ablation keeps its finished cells."""
-    cells = []
+def eval_cells(ac: AblationConfig, second_stages: dict[str, list[dict]] | None = None) -> list[Cell]:
+    """Every reported policy's held-out evaluations (``chosen_runs``): sampled and deterministic
+    in its training engine, sampled in each other engine. A cell names its run relative to the
+    ablation directory, so a copied or moved ablation keeps its finished cells."""
+    cells, chosen = [], chosen_runs(ac, second_stages)
     for variant in ac.variants:
         for seed in ac.seeds:
-            name = run_name(variant, seed)
+            name = chosen[(variant, seed)]
             for engine in ac.backends:
                 for stochastic in (True, False) if engine == ac.train_engine else (True,):
                     cells.append(Cell("ablation", name, ac.train_engine, f"runs/{name}", engine,
@@ -219,22 +273,25 @@ def _spread(values: list[float]) -> dict:
 
 
 def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[Cell], records, gait: dict,
-                   amplitudes, first_stages: dict[str, list[dict]] | None = None) -> dict:
+                   amplitudes, first_stages: dict[str, list[dict]] | None = None,
+                   second_stages: dict[str, list[dict]] | None = None) -> dict:
     """The table (a JSON-ready dict): one row per variant from its runs' training summaries (by
     run name) and the records of its evaluation ``cells``, the gait's row (its evaluation
     summary), and how many of the paper recipe's seeds beat the gait; ``amplitudes`` are the
-    held-out terrains'; ``first_stages`` the choices of ``choose_first_stages``."""
-    first_stages = first_stages or {}
+    held-out terrains'; ``first_stages`` and ``second_stages`` the choices of
+    ``choose_first_stages`` and ``choose_second_stages``."""
+    first_stages, second_stages = first_stages or {}, second_stages or {}
     goal_cfg = goal_env_config(ac.reproduce_config(), ac.train_engine)
     by = {(r.policy, r.evaluated_on, c.stochastic): r.metrics for c, r in zip(cells, records)}
+    chosen = chosen_runs(ac, second_stages)
     rows = []
     for variant in ac.variants:
-        names = [run_name(variant, s) for s in ac.seeds]
+        names = [chosen[(variant, s)] for s in ac.seeds]
         start = RECIPES[variant].start_from  # a second stage costs its first stage too (every candidate)
 
-        def spent(field: str, n: str, seed: int) -> float:
-            firsts = candidate_runs(variant, seed) if start else []
-            return float(summaries[n][field]) + sum(float(summaries[f][field]) for f in firsts)
+        def spent(field: str, n: str, seed: int) -> float:  # every candidate of both stages
+            runs = (second_stage_runs(variant, seed) + candidate_runs(variant, seed)) if start else [n]
+            return sum(float(summaries[r][field]) for r in runs)
         home = [by[(n, ac.train_engine, True)] for n in names]
         det = [by[(n, ac.train_engine, False)] for n in names]
         bins = [successes_by_bin(m["per_episode"], amplitudes, AMPLITUDE_EDGES) for m in home]
@@ -255,6 +312,7 @@ def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[C
             "train_wall_clock_s": _spread([spent("wall_clock_s", n, s) for n, s in zip(names, ac.seeds)]),
             "starts_from": start,
             "first_stages": first_stages.get(variant),
+            "second_stages": second_stages.get(variant),
             "seeds_beating_gait": sum(m["successes"] > gait["successes"] for m in home),
         })
     paper = next((r for r in rows if r["variant"] == "paper"), None)
@@ -312,6 +370,13 @@ def ablation_markdown(table: dict) -> str:
                          f"seed {c['seed']}: {c['chosen']} ("
                          + " vs ".join(f"{n} {k}" for n, k in zip(c["candidates"], c["validation_successes"])) + ")"
                          for c in r["first_stages"]) + ".")
+    for r in rows:
+        if r.get("second_stages"):
+            L.append(f"`{r['variant']}` kept, per seed, the second stage whose fewest validation successes in any engine "
+                     f"({', '.join(table['config']['backends'])}) were the most: " + "; ".join(
+                         f"seed {c['seed']}: {c['chosen']} (" + " vs ".join(
+                             f"{n} {'/'.join(str(c['validation_successes'][e][k]) for e in c['validation_successes'])}"
+                             for k, n in enumerate(c["candidates"])) + ")" for c in r["second_stages"]) + ".")
     L += ["", "Variants:", ""] + [f"- `{r['variant']}`: {r['description']}" for r in rows]
     return "\n".join(L) + "\n"
 
@@ -344,7 +409,8 @@ def ablation_figure(table: dict, out: Path) -> str:
 
 def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dict[str, dict], dict]:
     """Train every run (first stages, then the second stages from their final checkpoints, or
-    from the candidates ``choose_first_stages`` chose); their summaries by run name, and the choices."""
+    from the candidates ``choose_first_stages`` chose); their summaries by run name, and the
+    choices of both stages."""
     from skatesim.train.runner import checkpoint_path
 
     summaries = {}
@@ -361,10 +427,12 @@ def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dic
     choices = choose_first_stages(out, ac, runner)
     start = {(x, c["seed"]): c["chosen"] for x, cs in choices.items() for c in cs}
     seconds = [x for x in ac.variants if RECIPES[x].start_from is not None]
-    train([(out / "runs" / run_name(x, s), ac.train_config(x, s, init_from=str(checkpoint_path(
-        out / "runs" / start.get((x, s), run_name(RECIPES[x].start_from, s)))))) for x in seconds for s in ac.seeds],
-          f"{len(seconds)} variants x {len(ac.seeds)} seeds, each from its first stage's final policy")
-    return summaries, choices
+    train([(out / "runs" / run_name(x, c), ac.train_config(x, c, init_from=str(checkpoint_path(
+        out / "runs" / start.get((x, s), run_name(RECIPES[x].start_from, s))))))
+           for x in seconds for s in ac.seeds for c in second_stage_seeds(RECIPES[x], s)],
+          f"{len(seconds)} variants x {len(ac.seeds)} seeds (and their second-stage candidates), "
+          "each from its first stage's final policy")
+    return summaries, choices, choose_second_stages(out, ac, runner)
 
 
 def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
@@ -379,7 +447,7 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
     with hold_run_dir(out, "ablation directory"), JobRunner(
             address=address, num_cpus=ac.jobs, in_process=ac.jobs == 1 and not address, what="runs") as runner:
         _check_sizes(out, ac)
-        summaries, first_stages = _train_stages(out, ac, runner)
+        summaries, first_stages, second_stages = _train_stages(out, ac, runner)
         index = heldout_terrain_set(out / "terrains", ac.reproduce_config())
         terrains = load_terrain_set(index)[:ac.terrains]
         gait_path = out / "gait.json"
@@ -391,10 +459,11 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
                                    **unit_resources(ac.train_engine))])
             atomic_write_bytes(gait_path, json.dumps(g.value).encode())
         gait = json.loads(gait_path.read_text())
-        cells = eval_cells(ac)
+        cells = eval_cells(ac, second_stages)
         _say(f"evaluating {len(cells)} cells on {ac.terrains} held-out terrains ({', '.join(ac.backends)})")
         records = _cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells", root=out)
-    table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains], first_stages)
+    table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains], first_stages,
+                           second_stages)
     atomic_write_bytes(out / "ablation.json", json.dumps(table, indent=1).encode())
     ablation_figure(table, out)
     path = out / "ablation.md"

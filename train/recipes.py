@@ -18,9 +18,12 @@ expected to help a blind policy. A recipe with ``start_from`` is a second stage:
 the final policy of that recipe's run of the same seed (``TrainConfig.init_from``), so its cost
 is both stages' steps. With ``first_stage_candidates`` n > 1 it continues the best of n first
 stages (seeds s, s + CANDIDATE_SEED_STRIDE, ...), judged on validation terrains that are not the
-held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages.
+held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stages. With
+``second_stage_candidates`` m > 1 it also trains m second stages from that first stage (training
+seeds s, s + CANDIDATE_SEED_STRIDE, ...) and keeps the one whose worst engine on validation is best.
 ``wide-staged-long-averaged`` is ``staged-long-averaged``'s second stage on ``wide``'s networks,
-continuing a ``wide`` run (``-best-of-2``: the better of two; ``-best-of-3`` and ``-best-of-4``: the best of three and four).
+continuing a ``wide`` run (``-best-of-2``: the better of two; ``-best-of-3`` and ``-best-of-4``: the best
+of three and four; ``-best-of-4x2``: then the better of two second stages).
 ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
@@ -42,6 +45,9 @@ class Recipe:
     start_from: str | None = None  # the recipe whose final policy (same seed) this one continues
     average_from: float | None = None  # TrainConfig.average_from: the final policy averages the saved weights
     first_stage_candidates: int = 1  # start_from's runs per seed; the second stage continues the best on validation
+    # second stages per seed, from the same chosen first stage (seeds s, s + CANDIDATE_SEED_STRIDE, ...); the final
+    # policy is the one whose fewest validation successes in any evaluated engine is the most
+    second_stage_candidates: int = 1
 
 
 # candidate k of seed s trains start_from with seed s + k * CANDIDATE_SEED_STRIDE (k = 0 is the seed's own run)
@@ -51,6 +57,12 @@ CANDIDATE_SEED_STRIDE = 1000
 def candidate_seeds(recipe: Recipe, seed: int) -> tuple[int, ...]:
     """The seeds of the first-stage runs ``recipe`` chooses among for training seed ``seed``."""
     return tuple(seed + k * CANDIDATE_SEED_STRIDE for k in range(recipe.first_stage_candidates))
+
+
+def second_stage_seeds(recipe: Recipe, seed: int) -> tuple[int, ...]:
+    """The training seeds of ``recipe``'s second-stage runs for training seed ``seed``, all from the
+    same chosen first stage (one, ``seed``, unless it has ``second_stage_candidates``)."""
+    return tuple(seed + k * CANDIDATE_SEED_STRIDE for k in range(recipe.second_stage_candidates))
 
 
 # env fields shared by the variants that use them: the held-out range, the curriculum, the randomisation
@@ -166,6 +178,12 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "first stages in nine scored over 92, so does a fourth candidate lift it (fixed while the s + 3000 runs "
            "were training, before any was evaluated)",
            **WIDE_SECOND_STAGE, first_stage_candidates=4),
+    Recipe("wide-staged-long-averaged-best-of-4x2", "'wide-staged-long-averaged-best-of-4' with two second stages "
+           "per seed from the chosen first stage (training seeds s and s + 1000), keeping the one whose fewest "
+           "validation successes in any engine of the ablation is the most (a tie keeps seed s): best-of-4's weak "
+           "seed met the bar in MuJoCo (97) and missed it in PyBullet (94) from a first stage no candidate beat, so "
+           "does choosing the second stage on every engine lift it (fixed before either new run trained)",
+           **WIDE_SECOND_STAGE, first_stage_candidates=4, second_stage_candidates=2),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
@@ -176,9 +194,9 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
 for _r in RECIPES.values():  # a second stage continues a first stage: one that starts from scratch
     if _r.start_from is not None and RECIPES[_r.start_from].start_from is not None:
         raise ValueError(f"recipe '{_r.name}' continues '{_r.start_from}', itself a second stage")
-    if _r.first_stage_candidates < 1 or (_r.first_stage_candidates > 1 and _r.start_from is None):
-        raise ValueError(f"recipe '{_r.name}': first_stage_candidates {_r.first_stage_candidates} needs a start_from "
-                         "and at least one candidate")
+    for _f in ("first_stage_candidates", "second_stage_candidates"):
+        if getattr(_r, _f) < 1 or (getattr(_r, _f) > 1 and _r.start_from is None):
+            raise ValueError(f"recipe '{_r.name}': {_f} {getattr(_r, _f)} needs a start_from and at least one candidate")
 
 
 def apply_recipe(cfg: TrainConfig, name: str, steps_given: bool = False) -> TrainConfig:
