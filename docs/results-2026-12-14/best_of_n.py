@@ -23,6 +23,17 @@ from skatesim.train.reproduce import ReproduceConfig, goal_env_config
 SEEDS = (0, 1, 2)
 
 
+def seed_row(src: Path, run: str, seed: int, first_stage: str, trained: str, amps, goal) -> dict:
+    """A results row from ``run``'s held-out evaluations in ``src`` (``held_RUN_mujoco``, ``_mujoco_det``,
+    ``_pybullet``, ``_warp``): the counts, and the MuJoCo sampled episodes' failures and quartiles."""
+    count = lambda name: json.loads((src / f"held_{run}_{name}.json").read_text())  # noqa: E731
+    m = count("mujoco")
+    return {"seed": seed, "from": first_stage, "trained": trained, "mujoco": m["successes"],
+            "deterministic": count("mujoco_det")["successes"], "pybullet": count("pybullet")["successes"],
+            "warp": count("warp")["successes"], "failures": failure_breakdown(m["per_episode"], goal),
+            "by_amplitude_quartile": [k for k, _ in successes_by_bin(m["per_episode"], amps, AMPLITUDE_EDGES)]}
+
+
 def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_session: str | None = None) -> dict:
     """Writes here/results.{json,md,png}; ``prev_session`` names the session a previous row says was
     "this session" (best-of-2's rows were written that way)."""
@@ -47,15 +58,7 @@ def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_sessi
             where = old["trained"].replace("this session", prev_session) if prev_session else old["trained"]
             seeds.append({**old, "trained": where if where.startswith("best-of") else f"best-of-{n - 1}'s: {where}"})
             continue
-        run = run_name(recipe, s)
-        m = count(f"held_{run}_mujoco")
-        seeds.append({"seed": s, "from": chosen, "trained": session, "mujoco": m["successes"],
-                      "deterministic": count(f"held_{run}_mujoco_det")["successes"],
-                      "pybullet": count(f"held_{run}_pybullet")["successes"],
-                      "warp": count(f"held_{run}_warp")["successes"],
-                      "failures": failure_breakdown(m["per_episode"], goal),
-                      "by_amplitude_quartile": [k for k, _ in successes_by_bin(m["per_episode"], amps,
-                                                                               AMPLITUDE_EDGES)]})
+        seeds.append(seed_row(src, run_name(recipe, s), s, chosen, session, amps, goal))
     out = {"recipe": recipe, "validation": {**prev["validation"], "successes": val}, "choices": choices,
            "new_first_stages_heldout": heldout_first, "seeds": seeds}
     (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
