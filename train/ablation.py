@@ -372,8 +372,8 @@ def ablation_markdown(table: dict) -> str:
                          for c in r["first_stages"]) + ".")
     for r in rows:
         if r.get("second_stages"):
-            L.append(f"`{r['variant']}` kept, per seed, the second stage whose fewest validation successes in any engine "
-                     f"({', '.join(table['config']['backends'])}) were the most: " + "; ".join(
+            L.append(f"`{r['variant']}` kept, per seed, the second stage whose fewest validation successes in "
+                     f"any engine ({', '.join(table['config']['backends'])}) were the most: " + "; ".join(
                          f"seed {c['seed']}: {c['chosen']} (" + " vs ".join(
                              f"{n} {'/'.join(str(c['validation_successes'][e][k]) for e in c['validation_successes'])}"
                              for k, n in enumerate(c["candidates"])) + ")" for c in r["second_stages"]) + ".")

@@ -196,7 +196,8 @@ for _r in RECIPES.values():  # a second stage continues a first stage: one that 
         raise ValueError(f"recipe '{_r.name}' continues '{_r.start_from}', itself a second stage")
     for _f in ("first_stage_candidates", "second_stage_candidates"):
         if getattr(_r, _f) < 1 or (getattr(_r, _f) > 1 and _r.start_from is None):
-            raise ValueError(f"recipe '{_r.name}': {_f} {getattr(_r, _f)} needs a start_from and at least one candidate")
+            raise ValueError(f"recipe '{_r.name}': {_f} {getattr(_r, _f)} needs a start_from and at least one "
+                             "candidate")
 
 
 def apply_recipe(cfg: TrainConfig, name: str, steps_given: bool = False) -> TrainConfig:
