@@ -55,24 +55,19 @@ def test_a_second_stage_recipe_needs_the_run_it_continues(tmp_path, capsys):
     assert cfg.ppo.entropy_coef == 0.0 and cfg.total_steps == 64
 
 
-def test_a_best_of_2_recipe_without_its_first_stage_names_both_candidate_seeds(tmp_path, capsys):
+@pytest.mark.parametrize("recipe, says", [
+    ("staged-long-averaged-best-of-2", ("best of 2 such runs (seeds 4, 1004)", "skatesim ablation")),
+    ("wide-staged-long-averaged-best-of-4x2", ("best of 4 such runs (seeds 4, 1004, 2004, 3004)",
+                                               "2 second stages from it (seeds 4, 1004)", "worst engine")),
+])
+def test_a_best_of_n_recipe_without_its_first_stage_names_the_candidate_seeds(recipe, says, tmp_path, capsys):
     from skatesim.cli import main
 
     with pytest.raises(SystemExit) as e:
-        main(["train", "--recipe", "staged-long-averaged-best-of-2", "--seed", "4", "--steps", "64",
-              "--num-envs", "4", "--out", str(tmp_path / "x")])
+        main(["train", "--recipe", recipe, "--seed", "4", "--steps", "64", "--num-envs", "4",
+              "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err
-    assert e.value.code == 2 and "best of 2 such runs (seeds 4, 1004)" in err and "skatesim ablation" in err
-
-
-def test_a_recipe_with_two_second_stages_says_which_seeds_the_ablation_trains_them_with(tmp_path, capsys):
-    from skatesim.cli import main
-
-    with pytest.raises(SystemExit) as e:
-        main(["train", "--recipe", "wide-staged-long-averaged-best-of-4x2", "--seed", "4", "--steps", "64",
-              "--num-envs", "4", "--out", str(tmp_path / "x")])
-    err = capsys.readouterr().err
-    assert e.value.code == 2 and "2 second stages from it (seeds 4, 1004)" in err and "worst engine" in err
+    assert e.value.code == 2 and all(x in err for x in says)
 
 
 def test_a_wide_first_stage_continues_only_into_a_run_with_its_networks(tmp_path, capsys):
