@@ -16,8 +16,8 @@ held-out distribution, never the held-out set), continues the best, and counts e
 candidate's cost; ``first_stages.json`` records each choice. One with
 ``Recipe.second_stage_candidates`` trains that many second stages per seed from the chosen
 first stage, evaluates each on the validation terrains in every engine of ``backends``, keeps
-the one whose worst engine there is best (``second_stages.json``), and counts them all. Writes ``ablation.json``,
-``ablation.md`` and ``ablation.png`` in the output directory.
+the one whose worst engine there is best (``second_stages.json``), and counts them all.
+Writes ``ablation.json``, ``ablation.md`` and ``ablation.png`` in the output directory.
 """
 from __future__ import annotations
 
