@@ -182,7 +182,8 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "per seed from the chosen first stage (training seeds s and s + 1000), keeping the one whose fewest "
            "validation successes in any engine of the ablation is the most (a tie keeps seed s): best-of-4's weak "
            "seed met the bar in MuJoCo (97) and missed it in PyBullet (94) from a first stage no candidate beat, so "
-           "does choosing the second stage on every engine lift it (fixed before either new run trained)",
+           "does choosing the second stage on every engine lift it (fixed while the new second stages were training, "
+           "before any was evaluated)",
            **WIDE_SECOND_STAGE, first_stage_candidates=4, second_stage_candidates=2),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
