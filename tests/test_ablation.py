@@ -252,6 +252,16 @@ def test_a_second_stage_with_two_candidates_keeps_the_one_whose_worst_engine_on_
     assert row["train_steps"]["per_seed"] == [sum(done)] and row["second_stages"] == [choice]
 
 
+def test_best_worst_engine_keeps_the_candidate_whose_worst_engine_is_best_and_a_tie_keeps_the_first():
+    from skatesim.train.ablation import best_worst_engine
+
+    names = ["x_s1", "x_s1001"]
+    # seed 0's measured counts: 97 / 97 / 98 against 98 / 98 / 96 keeps the first (worst 97 against 96)
+    assert best_worst_engine(names, {"mujoco": [97, 98], "pybullet": [97, 98], "warp": [98, 96]}) == ([97, 96], "x_s1")
+    assert best_worst_engine(names, {"mujoco": [97, 96], "pybullet": [94, 95]}) == ([94, 95], "x_s1001")
+    assert best_worst_engine(names, {"mujoco": [95, 99], "pybullet": [99, 95]}) == ([95, 95], "x_s1")
+
+
 def test_seeds_that_are_each_others_second_stage_candidates_are_refused_by_name():
     with pytest.raises(ValueError, match=r"'seeds' = '0,1000' include 1000, the training seed of seed 0's "
                                          r"second-stage candidate of 'wide-staged-long-averaged-best-of-4x2'"):

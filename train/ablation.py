@@ -167,6 +167,13 @@ def best_candidate(names: list[str], successes: list[int]) -> str:
     return names[int(np.argmax(successes))]
 
 
+def best_worst_engine(names: list[str], by_engine: dict[str, list[int]]) -> tuple[list[int], str]:
+    """Each candidate's fewest validation successes over the engines of ``by_engine`` (engine ->
+    successes per candidate), and the candidate whose fewest are the most (a tie keeps the earlier)."""
+    fewest = [min(counts[k] for counts in by_engine.values()) for k in range(len(names))]
+    return fewest, best_candidate(names, fewest)
+
+
 def _validate(out: Path, ac: AblationConfig, runner: JobRunner, cells: list[Cell], what: str) -> dict:
     """Validation successes of ``cells`` by (run, engine), on the validation set (made once)."""
     from skatesim.terrain import load_terrain_set
@@ -220,9 +227,9 @@ def choose_second_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> di
         for s in ac.seeds:
             names = second_stage_runs(x, s)
             by_engine = {e: [found[(n, e)] for n in names] for e in ac.backends}
-            fewest = [min(by_engine[e][k] for e in ac.backends) for k in range(len(names))]
+            fewest, chosen = best_worst_engine(names, by_engine)
             choices[x].append({"seed": s, "candidates": names, "validation_successes": by_engine,
-                               "fewest": fewest, "chosen": best_candidate(names, fewest)})
+                               "fewest": fewest, "chosen": chosen})
     if choices:
         _write_choices(out / "second_stages.json", ac, choices, ac.backends)
     return choices

@@ -54,15 +54,19 @@ class Recipe:
 CANDIDATE_SEED_STRIDE = 1000
 
 
+def _strided(seed: int, n: int) -> tuple[int, ...]:
+    return tuple(seed + k * CANDIDATE_SEED_STRIDE for k in range(n))
+
+
 def candidate_seeds(recipe: Recipe, seed: int) -> tuple[int, ...]:
     """The seeds of the first-stage runs ``recipe`` chooses among for training seed ``seed``."""
-    return tuple(seed + k * CANDIDATE_SEED_STRIDE for k in range(recipe.first_stage_candidates))
+    return _strided(seed, recipe.first_stage_candidates)
 
 
 def second_stage_seeds(recipe: Recipe, seed: int) -> tuple[int, ...]:
     """The training seeds of ``recipe``'s second-stage runs for training seed ``seed``, all from the
     same chosen first stage (one, ``seed``, unless it has ``second_stage_candidates``)."""
-    return tuple(seed + k * CANDIDATE_SEED_STRIDE for k in range(recipe.second_stage_candidates))
+    return _strided(seed, recipe.second_stage_candidates)
 
 
 # env fields shared by the variants that use them: the held-out range, the curriculum, the randomisation

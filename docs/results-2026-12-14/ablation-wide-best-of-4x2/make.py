@@ -21,7 +21,7 @@ sys.path.insert(0, str(here.parent))
 from best_of_n import SEEDS, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
-from skatesim.train.ablation import best_candidate, second_stage_runs  # noqa: E402
+from skatesim.train.ablation import best_worst_engine, second_stage_runs  # noqa: E402
 from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
 from skatesim.train.recipes import RECIPES, second_stage_seeds  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
@@ -37,8 +37,7 @@ for s, old in zip(SEEDS, prev["seeds"]):
     names = second_stage_runs(RECIPE, s)
     by_engine = {e: [json.loads((src / f"v2_s{c}_{e}.json").read_text())["successes"]
                      for c in second_stage_seeds(RECIPES[RECIPE], s)] for e in ENGINES}
-    fewest = [min(by_engine[e][k] for e in ENGINES) for k in range(len(names))]
-    chosen = best_candidate(names, fewest)
+    fewest, chosen = best_worst_engine(names, by_engine)
     choices.append({"seed": s, "first_stage": old["from"], "candidates": names, "validation_successes": by_engine,
                     "fewest": fewest, "chosen": chosen})
     seeds.append({**old, "trained": f"best-of-4's: {old['trained']}"} if chosen == names[0]
