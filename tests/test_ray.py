@@ -109,16 +109,18 @@ def test_unreadable_checkpoint_is_a_row_with_its_error_and_the_rest_completes(cl
 
 def test_training_units_come_back_in_order_and_are_not_trained_again(cluster, tmp_path):
     """Runs trained on the cluster come back in job order; the driver writes each run
-    directory; calling again trains nothing and rewrites nothing."""
+    directory, which records the one simulator thread and torch thread of its unit; calling
+    again trains nothing and rewrites nothing."""
     _two_nodes(cluster)
     jobs = [(tmp_path / name, TrainConfig(env=EnvConfig(system=system, num_envs=8, episode_length=50),
-                                          total_steps=2048, seed=seed))
+                                          total_steps=2048, seed=seed, torch_threads=2))
             for name, system, seed in (("a", "ss", 0), ("b", "fs-js", 1), ("c", "ss", 2))]
     out = train_runs(jobs, JobRunner().start())
     assert [o["run_dir"] for o in out] == [str(d) for d, _ in jobs]
     assert all(o["env_steps"] == 2048 for o in out)
     for d, _ in jobs:
         assert "num_threads: 1" in (d / "config.yaml").read_text()
+        assert "torch_threads: 1" in (d / "config.yaml").read_text()
         assert (d / "checkpoints" / "latest.json").is_file()
     stamps = [(d / "progress.csv").stat().st_mtime_ns for d, _ in jobs]
     again = train_runs(jobs, JobRunner().start())
@@ -317,7 +319,7 @@ def test_training_unit_trains_in_place_on_the_drivers_host_and_comes_back_as_byt
     cfg = TrainConfig(env=EnvConfig(num_envs=4, episode_length=20, num_threads=1), total_steps=4096, save_interval=1)
     run = tmp_path / "run"
     host = "another-node" if elsewhere else socket.gethostname()
-    summary, packed = train_unit("run", cfg, None, None, 1, (host, str(run)))
+    summary, packed = train_unit("run", cfg, None, None, (host, str(run)))
     assert summary["env_steps"] == 4096
     if elsewhere:
         assert not run.exists() and packed is not None

@@ -257,3 +257,62 @@ def test_an_unreadable_environment_file_is_kept_aside_and_does_not_stop_a_resume
     assert "environment.json: unreadable (Expecting value" in capsys.readouterr().err
     assert (out / "environment.json.unreadable").read_text() == '[{"python": '
     assert len(json.loads((out / "environment.json").read_text())) == 1
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True])
+def test_torch_threads_out_of_range_are_refused_by_name(threads):
+    with pytest.raises(ValueError, match="torch_threads"):
+        TrainConfig(torch_threads=threads)
+
+
+def test_training_runs_on_its_configured_torch_threads_and_restores_the_count_after(tmp_path, monkeypatch):
+    seen = []
+    learn = SkateRunner.learn
+    monkeypatch.setattr(SkateRunner, "learn", lambda self, *a, **k: (seen.append(torch.get_num_threads()),
+                                                                     learn(self, *a, **k))[1])
+    before = torch.get_num_threads()
+    train(TrainConfig(env=EnvConfig(**SMALL), total_steps=2048, torch_threads=3), tmp_path / "r", quiet=True)
+    assert seen == [3]
+    assert torch.get_num_threads() == before
+
+
+def test_torch_threads_do_not_change_the_trained_weights(ss_run, tmp_path):
+    """ss_run trained on the default one thread; the same config on two threads ends on the same weights."""
+    from skatesim.train.runner import read_config
+
+    cfg = read_config(ss_run / "config.yaml")
+    assert cfg.torch_threads == 1
+    out = tmp_path / "two"
+    train(TrainConfig(**{**cfg.__dict__, "torch_threads": 2}), out, quiet=True)
+    a, b = (load_checkpoint(sorted((d / "checkpoints").glob("model_*.pt"))[-1]) for d in (ss_run, out))
+    for name, t in a["actor_state_dict"].items():
+        assert torch.equal(t, b["actor_state_dict"][name]), name
+
+
+def test_a_config_written_before_torch_threads_existed_reads_as_torch_default(ss_run, tmp_path):
+    """Runs written before the setting trained on torch's default thread count in process."""
+    from skatesim.train.runner import read_config
+
+    old = tmp_path / "config.yaml"
+    old.write_text("".join(line for line in (ss_run / "config.yaml").read_text().splitlines(keepends=True)
+                           if not line.startswith("torch_threads:")))
+    assert "torch_threads" not in old.read_text()
+    assert read_config(old).torch_threads is None
+
+
+def test_evaluation_runs_the_policy_on_one_torch_thread_by_default_and_restores_the_count(ss_run, monkeypatch):
+    from skatesim.train import evaluate as evaluation
+
+    seen = []
+    run_episodes = evaluation.run_episodes
+    monkeypatch.setattr(evaluation, "run_episodes", lambda *a, **k: (seen.append(torch.get_num_threads()),
+                                                                     run_episodes(*a, **k))[1])
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        evaluation.evaluate(ss_run, episodes=2)
+        evaluation.evaluate(ss_run, episodes=2, torch_threads=None)
+        assert seen == [1, 2]
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

@@ -77,8 +77,17 @@ class TrainConfig:
     # the final policy is the mean of the weights saved from this fraction of the run on
     # (train/averaging.py); None: the last checkpoint's
     average_from: float | None = None
+    # threads torch runs the policy and the PPO update on; None: torch's default, one per core.
+    # The networks' matrices are too small to split well, and a second thread on a core that
+    # something else is using (the simulator's threads, another run) cuts training to a
+    # quarter of its rate: benchmarks/bench_threads.py. The weights do not depend on it.
+    torch_threads: int | None = 1
 
     def __post_init__(self):
+        if self.torch_threads is not None and (isinstance(self.torch_threads, bool)
+                                               or not isinstance(self.torch_threads, int) or self.torch_threads < 1):
+            raise ValueError(f"TrainConfig: torch_threads = {self.torch_threads!r} must be an integer >= 1, "
+                             "or None (torch's default, one per core)")
         if self.total_steps < 1:
             raise ValueError(f"TrainConfig: total_steps = {self.total_steps} must be >= 1")
         if self.save_interval < 1:

@@ -186,12 +186,23 @@ def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: 
 
 def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=None,
              stochastic: bool = False, seed: int = 0, overrides: dict | None = None,
-             on_episode=None, terrain_offset: int = 0, terrain_overrides: dict | None = None) -> dict:
+             on_episode=None, terrain_offset: int = 0, terrain_overrides: dict | None = None,
+             torch_threads: int | None = 1) -> dict:
     """A checkpoint's episodes summarised (see :func:`evaluation_configs` for terrains);
-    ``on_episode()`` is called as each one ends."""
-    from skatesim.train.policy import checkpoint_path, load_policy
+    ``on_episode()`` is called as each one ends. The policy runs on ``torch_threads``
+    threads (None: as they are), one by default for the reason ``TrainConfig.torch_threads`` gives."""
+    from skatesim.train.policy import checkpoint_path
+    from skatesim.train.runner import torch_threads as threads_of_torch
 
-    path = checkpoint_path(checkpoint)
+    with threads_of_torch(torch_threads):
+        return _evaluate(checkpoint_path(checkpoint), backend, episodes, terrains, stochastic, seed, overrides,
+                         on_episode, terrain_offset, terrain_overrides)
+
+
+def _evaluate(path, backend, episodes, terrains, stochastic, seed, overrides, on_episode, terrain_offset,
+              terrain_overrides) -> dict:
+    from skatesim.train.policy import load_policy
+
     policy = None
     all_eps: list[Episode] = []
     for cfg_k, ter in _configs_for(path, backend, episodes, terrains, seed, overrides or {}, terrain_offset,

@@ -34,6 +34,7 @@ import random
 import sys
 import time
 from collections import deque
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -255,7 +256,7 @@ def _to_yaml(x):
 _SECTIONS = {"env": EnvConfig, "ppo": PPOConfig}
 # settings added after runs were already being written, with the value every run written
 # before them had: their absence is no silent default but what such a run did
-ADDED_LATER = {"average_from": None}
+ADDED_LATER = {"average_from": None, "torch_threads": None}
 
 
 def read_config(path) -> TrainConfig:
@@ -615,6 +616,18 @@ def write_averaged_policy(run_dir: Path, cfg: TrainConfig, quiet: bool = False) 
 
 
 # -- train -------------------------------------------------------------------------
+@contextmanager
+def torch_threads(n: int | None):
+    """Run the block on ``n`` torch threads (None: as they are), then restore the count."""
+    before = torch.get_num_threads()
+    if n is not None:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def train(cfg: TrainConfig | None, run_dir, resume: bool = False, quiet: bool = False,
           label: str | None = None, lock_wait_s: float = 0.0) -> dict:
     """Train (or resume) a run; returns a summary dict of the final iteration.
@@ -629,7 +642,6 @@ def train(cfg: TrainConfig | None, run_dir, resume: bool = False, quiet: bool = 
 
 
 def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
-    csv_path = run_dir / "progress.csv"
     loaded = init = None
     if resume:
         cfg = read_config(run_dir / "config.yaml")
@@ -639,10 +651,16 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
             raise FileExistsError(f"run directory '{run_dir}' already has checkpoints; pass --resume or another --out")
         if cfg.init_from:  # checked before anything is written: a failed init leaves no run behind
             init = load_checkpoint(checkpoint_path(cfg.init_from))
-            init_meta = checkpoint_meta(init)
-            check_same_networks(init_meta, cfg.ppo.hidden_dims)
+            check_same_networks(checkpoint_meta(init), cfg.ppo.hidden_dims)
         write_config(cfg, run_dir / "config.yaml")
     record_environment(run_dir)  # beside the config: what a same-seed rerun elsewhere must match
+    with torch_threads(cfg.torch_threads):
+        return _train_configured(cfg, run_dir, loaded, init, quiet, label)
+
+
+def _train_configured(cfg: TrainConfig, run_dir: Path, loaded: dict | None, init: dict | None, quiet: bool,
+                      label) -> dict:
+    csv_path = run_dir / "progress.csv"
     seed_everything(cfg.seed)
     env = SkateVecEnv(cfg.env.replace(seed=cfg.seed), device=policy_device(cfg.env))
     try:
@@ -652,7 +670,7 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
             runner.restore(loaded)
             _truncate_csv(csv_path, int(loaded["iter"]))
         elif init is not None:
-            check_compatible(init_meta, env.num_obs, env.num_actions, what=f"{cfg.env.system} {cfg.env.task}")
+            check_compatible(checkpoint_meta(init), env.num_obs, env.num_actions, what=f"{cfg.env.system} {cfg.env.task}")
             runner.load_networks(init)  # networks only: a fresh optimiser and step count
         if runner.current_learning_iteration == 0:
             atomic_write_bytes(csv_path, (",".join(CSV_FIELDS) + "\n").encode())

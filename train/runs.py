@@ -42,16 +42,13 @@ def _train_here(cfg: TrainConfig, run: Path, name: str) -> dict:
 
 
 def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previous: bytes | None,
-               threads: int, home: tuple[str, str] | None = None) -> tuple[dict, bytes | None]:
+               home: tuple[str, str] | None = None) -> tuple[dict, bytes | None]:
     """Train one run and return its summary and the packed run directory. ``home`` is
     (the driver's host name, the run directory there): on that host the run trains in place
     (resuming its checkpoints) and no bytes come back; elsewhere, or with ``SKATESIM_SCRATCH``
     set, it trains in a scratch directory, resuming ``previous`` (a packed run directory)."""
-    import torch
-
     from skatesim.train.runner import write_config
 
-    torch.set_num_threads(threads)
     scratch = os.environ.get(SCRATCH_ENV) or None
     if home is not None and not scratch and socket.gethostname() == home[0]:
         return _train_here(cfg, Path(home[1]), name), None
@@ -86,19 +83,18 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
         if mark.is_file():
             summaries[k] = json.loads(mark.read_text())
             continue
-        env = cfg.env
-        if not runner.in_process:  # one unit per CPU: a run steps its batch on one thread or process
-            env = env.replace(num_threads=1, num_workers=1)
+        env, torch_threads = cfg.env, cfg.torch_threads
+        if not runner.in_process:  # one unit per CPU: a run steps its batch and its networks on one thread
+            env, torch_threads = env.replace(num_threads=1, num_workers=1), 1
         # a unit may run in another working directory (a cluster started elsewhere): it gets its
         # source checkpoint's absolute path, and the run records that
         init_from = str(Path(cfg.init_from).resolve()) if cfg.init_from else None
-        cfg_k = replace(cfg, env=env, init_from=init_from)
+        cfg_k = replace(cfg, env=env, torch_threads=torch_threads, init_from=init_from)
         init = checkpoint_path(init_from).read_bytes() if init_from else None  # a file or a run directory
         previous = pack_dir(run_dir) if run_dir.is_dir() else None
-        threads = 1 if not runner.in_process else (os.cpu_count() or 1)
         res = unit_resources(env.backend, threads=env.num_threads or 1)
         home = (socket.gethostname(), str(run_dir.resolve()))
-        units.append(Unit(f"train {run_dir.name}", train_unit, (run_dir.name, cfg_k, init, previous, threads, home),
+        units.append(Unit(f"train {run_dir.name}", train_unit, (run_dir.name, cfg_k, init, previous, home),
                           cost=cfg.total_steps * ENGINE_STEP_COST.get(env.backend, 1.0), **res))
         index.append(k)
 
