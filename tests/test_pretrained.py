@@ -152,3 +152,20 @@ def test_pretrained_list_shows_every_shipped_policy_with_its_figures(capsys):
     assert [r["name"] for r in rows] == pretrained.names()
     ss = next(r for r in rows if r["name"] == "straight_ss_mujoco_paper")
     assert ss["system"] == "ss" and ss["trained_in"] == "mujoco" and "mean_forward_speed_mps" in ss["metrics"]
+
+
+@pytest.mark.parametrize("given", ["folder", "weights file"])
+def test_a_shipped_policys_folder_or_weights_file_reads_as_its_pretrained_name(given):
+    from skatesim.train.runner import checkpoint_path
+
+    d = pretrained.folder("goal_fs-cs_mujoco_paper")
+    assert checkpoint_path(d if given == "folder" else d / "policy.pt") == Path("pretrained:goal_fs-cs_mujoco_paper")
+
+
+def test_a_shipped_policys_weights_copied_elsewhere_are_refused_naming_pretrained(tmp_path):
+    copy = tmp_path / "goal_fs-cs_mujoco_paper"
+    shutil.copytree(pretrained.folder("goal_fs-cs_mujoco_paper"), copy)
+    out = subprocess.run([sys.executable, "-m", "skatesim.cli", "eval", "--checkpoint", str(copy / "policy.pt")],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and "shipped policy's weights" in out.stderr and "pretrained:NAME" in out.stderr
+    assert "Traceback" not in out.stderr

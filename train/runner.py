@@ -127,7 +127,12 @@ def _check_structure(path: Path, ckpt) -> None:
             if t.is_floating_point() and not torch.isfinite(t).all():
                 bad(f"tensor '{key}.{name}' holds NaN or infinite values")
     if not isinstance(ckpt.get("iter"), int):
-        bad("has no integer 'iter'")
+        from skatesim import pretrained
+
+        beside = path.parent / pretrained.MANIFEST
+        bad("has no integer 'iter'" + (f" (a shipped policy's weights, beside its {beside.name}: only the package's own "
+                                       "are read whole, as pretrained:NAME; see skatesim pretrained list)"
+                                       if beside.is_file() else ""))
 
 
 def checkpoint_meta(ckpt: dict) -> dict:
@@ -169,6 +174,10 @@ def checkpoint_path(path) -> Path:
     if pretrained.is_spec(path):
         return Path(pretrained.PREFIX + pretrained.folder(str(path)).name)
     p = Path(path)
+    shipped = p if p.is_dir() else p.parent
+    if (shipped / pretrained.MANIFEST).is_file() and shipped.resolve().parent == pretrained.ROOT.resolve():
+        # a shipped policy's folder or its weights file: its weights alone are no checkpoint
+        return Path(pretrained.PREFIX + shipped.name)
     if p.is_dir():
         # RUN/checkpoints holds latest.json itself: its run is the parent
         latest = latest_checkpoint(p.parent if (p / "latest.json").is_file() else p)
