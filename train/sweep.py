@@ -99,15 +99,12 @@ def grid(policies, engines, knobs: dict[str, list[float]] | None = None, kind: s
 
 def evaluate_shard(cell: Cell, checkpoint: bytes, terrains, first: int, threads: int | None) -> dict:
     """Evaluate one cell's episodes (``terrains``, a slice of a terrain set starting at
-    terrain ``first``, or None) on this worker, on ``threads`` threads (None: as they are);
-    returns the evaluation summary with per-episode rows."""
+    terrain ``first``, or None) on this worker, MuJoCo on ``threads`` threads (None: as they are)
+    and the policy on one torch thread; returns the evaluation summary with per-episode rows."""
     from skatesim.train.evaluate import evaluate
 
     engine = {}
-    if threads is not None:  # a unit holds one CPU: one torch thread, one MuJoCo thread, no worker processes
-        import torch
-
-        torch.set_num_threads(threads)
+    if threads is not None:  # a unit holds one CPU: one MuJoCo thread, no worker processes (torch: evaluate's 1)
         engine = {"num_workers": 1, **({"num_threads": threads} if cell.engine == "mujoco" else {})}
     knob = {} if cell.knob is None else KNOBS[cell.knob].overrides(cell.value, terrains is not None)
     with tempfile.TemporaryDirectory(prefix="skatesim-cell-") as tmp:
