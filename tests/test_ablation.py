@@ -43,7 +43,9 @@ def test_the_table_has_one_row_per_variant_with_every_column(ablated):
     md = (out / "ablation.md").read_text()
     assert "| paper |" in md and "| robust |" in md and "Open-loop gait on the same terrains" in md
     f = table["rows"][0]["failures"]  # past / short / beside place every failure, not only the time-outs
-    assert f"| {f['fell']} / {f['timed_out']}; {f['past']}, {f['short']}, {f['beside']} |" in md
+    assert 0 <= f["off_terrain"] <= f["failures"]
+    assert (f"| {f['fell']} ({f['off_terrain']} off the terrain) / {f['timed_out']}; {f['past']}, {f['short']}, "
+            f"{f['beside']} |") in md
     assert "fell / timed out; where they stopped (past, short, beside)" in md
     assert (out / "ablation.png").read_bytes()[:4] == b"\x89PNG"
 

@@ -157,8 +157,10 @@ def test_goal_failures_are_counted_by_how_they_end():
            ep(6.0, fell=True, length=300, closest=0.41), ep(1.0, closest=4.0), ep(5.1, 0.6, closest=0.2)]
     cfg = EnvConfig.for_task("skate-to-goal", episode_length=1000)  # goal (5, 0), radius 0.2
     # near misses: closest approach under 2 radii (0.4 m), the circle itself never reached
-    assert failure_breakdown(eps, cfg) == {"failures": 4, "fell": 1, "timed_out": 3, "past": 2, "short": 1,
-                                            "beside": 1, "near_miss": 2}
+    assert failure_breakdown(eps, cfg) == {"failures": 4, "fell": 1, "off_terrain": None, "timed_out": 3, "past": 2,
+                                            "short": 1, "beside": 1, "near_miss": 2}  # edges not recorded: None
+    edged = [{**e, "off_terrain": e["end_position"][0] > 7} for e in eps]
+    assert failure_breakdown(edged, cfg)["off_terrain"] == 1
     old = [{k: v for k, v in e.items() if k != "closest_goal_distance"} for e in eps]  # recorded before it
     assert failure_breakdown(old, cfg)["near_miss"] is None
 
@@ -315,3 +317,27 @@ def test_three_engine_matrix_report_has_every_ordered_pair(tmp_path):
     assert "| goal_fs-cs | mujoco | warp | success points | 90.00 | 60.00 | +30.00 |" in section
     assert (tmp_path / "crossengine_matrix.png").stat().st_size > 5_000
     assert "4096 environments" in report and "32768" in report  # the gpu preset's PPO batch note
+
+
+@pytest.mark.parametrize("backend", ["mujoco", "pybullet", "warp"])
+def test_an_episode_ended_beyond_the_height_fields_edge_is_marked_off_the_terrain(backend):
+    """Spawned where the height field is not, the robot drops with nothing beneath it (upright, so
+    the episode is no "fell" but a time-out far below the surface) and ends off the terrain. On a
+    field around the start it stands until the time limit, on the terrain."""
+    from skatesim.envs.batch import SkateBatchEnv
+    from skatesim.envs.config import EnvConfig
+    from skatesim.terrain import sinusoid_heightfield
+    import numpy as np
+
+    from skatesim.train.evaluate import run_episodes
+
+    cfg = EnvConfig.for_task("skate-to-goal", num_envs=2, episode_length=40, backend=backend, seed=0)
+    hold = lambda env, obs, t: ("actions", np.zeros((env.num_envs, env.num_actions)))  # noqa: E731
+    results = {}
+    for where, x_range in (("far", (20.0, 24.0)), ("around the start", (-4.0, 10.0))):
+        env = SkateBatchEnv(cfg, terrain=sinusoid_heightfield(0.05, seed=0, x_range=x_range, y_range=(-6.0, 6.0)))
+        results[where], _ = run_episodes(env, hold)
+        env.close()
+    assert all(e.off_terrain is True and e.end_position[2] < -1.0 for e in results["far"])
+    assert all(e.off_terrain is False and not e.fell and e.length == 40 and e.end_position[2] > 0.5
+               for e in results["around the start"])

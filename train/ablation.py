@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from skatesim import validation as v
-from skatesim.train.evidence import NEAR_MISS_RADII, failure_breakdown, successes_by_bin
+from skatesim.train.evidence import NEAR_MISS_RADII, failure_breakdown, off_terrain_note, successes_by_bin
 from skatesim.train.jobs import JobRunner, Unit, unit_resources
 from skatesim.train.recipes import CANDIDATE_SEED_STRIDE, RECIPES, candidate_seeds, recipe_config, second_stage_seeds
 from skatesim.train.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
@@ -350,7 +350,8 @@ def ablation_markdown(table: dict) -> str:
          f"(terrain seed {table['heldout']['terrain_seed']}, amplitude [0, 0.2] m, mu [0.5, 1]). Successes are "
          "mean ± std over seeds, then each seed; quartiles and failures are from the sampled policy in the "
          "training engine (failures summed over seeds; past, short and beside say where every failure, fallen or "
-         f"timed out, stopped relative to the goal circle; a near miss came within {NEAR_MISS_RADII} success radii "
+         "timed out, stopped relative to the goal circle; 'off the terrain' counts those that ended beyond the height "
+         f"field's edge, most of them falls after skating off it; a near miss came within {NEAR_MISS_RADII} success radii "
          "of the goal but never inside the circle). A second stage's train steps and wall-clock include "
          "its first stage's. 'perceptive' observes terrain heights: the paper's policy is blind.", "",
          f"Made by `{table['command']}`.", "",
@@ -359,7 +360,7 @@ def ablation_markdown(table: dict) -> str:
         f = r["failures"]
         quart = " / ".join(f"{q['mean']:.1f}/{q['terrains']}" for q in r["by_amplitude_quartile"])
         cells = [r["variant"], _pm(r["stochastic"]), _pm(r["deterministic"]), quart,
-                 f"{f['fell']} / {f['timed_out']}; {f['past']}, {f['short']}, {f['beside']}",
+                 f"{f['fell']}{off_terrain_note(f)} / {f['timed_out']}; {f['past']}, {f['short']}, {f['beside']}",
                  "n/a" if f.get("near_miss") is None else str(f["near_miss"])]
         cells += [_pm(r["other_engines"][e]) for e in others]
         cells += [f"{r['train_steps']['mean']:,.0f}", f"{r['train_wall_clock_s']['mean']:,.0f}"]

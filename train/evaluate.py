@@ -26,8 +26,11 @@ TRAINING_ONLY = {"mass_scale_range": None, "gain_scale_range": None, "amplitude_
 
 @dataclass
 class Episode:
-    """One finished episode: return, length, end position, outcome, forward speed (m/s) and,
-    for a task with a goal, the closest the body came to it (m, horizontal; None otherwise)."""
+    """One finished episode: return, length, end position, outcome, forward speed (m/s),
+    for a task with a goal the closest the body came to it (m, horizontal; None otherwise),
+    and whether the body ended off the height field (its episode's shift applied; False on
+    flat ground, which has no edge): a policy that skates past its goal and on off the
+    terrain's far edge ends "fell", having never fallen on the terrain."""
     ret: float
     length: int
     end_position: list
@@ -35,19 +38,26 @@ class Episode:
     fell: bool
     forward_speed_mps: float
     closest_goal_distance: float | None = None
+    off_terrain: bool | None = None
 
     def to_dict(self) -> dict:
         """The episode as a JSON-ready dict."""
         return {"return": self.ret, "length": self.length, "end_position": self.end_position,
                 "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps,
-                "closest_goal_distance": self.closest_goal_distance}
+                "closest_goal_distance": self.closest_goal_distance, "off_terrain": self.off_terrain}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Episode":
         """The episode :meth:`to_dict` wrote (shards of one evaluation are merged from these;
-        evaluations written before the closest distance was recorded lack it: None)."""
+        evaluations written before the closest distance or the terrain edge was recorded lack it: None)."""
         return cls(d["return"], d["length"], d["end_position"], d["success"], d["fell"], d["forward_speed_mps"],
-                   d.get("closest_goal_distance"))
+                   d.get("closest_goal_distance"), d.get("off_terrain"))
+
+
+def off_height_field(terrain, xy) -> bool:
+    """True where terrain coordinates ``xy`` lie outside the height field's extent."""
+    (x0, x1), (y0, y1) = terrain.x_range, terrain.y_range
+    return not (x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1)
 
 
 def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
@@ -63,8 +73,10 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
     goal = getattr(env.task, "distance", None)  # tasks with a goal: track each episode's closest approach
     closest = np.full(n, np.inf)
     trace = {"t": [], "skates": []}
+    edged = not env.terrain.is_flat
     t = 0
     while not done_once.all():
+        shift = env.sim.shift.copy() if edged else None  # a finished env's shift is already its next episode's
         kind, value = controller(env, obs, t)
         obs, _, _, _, info = env.step(value) if kind == "actions" else env.step_targets(value)
         t += 1
@@ -88,7 +100,8 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
             episodes[i] = Episode(float(ep["return"][k]), length, [float(v) for v in end],
                                   bool(ep["success"][k]), bool(ep["fell"][k]),
                                   float((end[0] - start_x[i]) / (length * env.control_dt)),
-                                  None if goal is None else float(closest[i]))
+                                  None if goal is None else float(closest[i]),
+                                  bool(edged and off_height_field(env.terrain, end[:2] - shift[i])))
             start_x[i] = 0.0
             if on_episode is not None:
                 on_episode()

@@ -87,16 +87,26 @@ def failure_breakdown(episodes: list[dict], cfg: EnvConfig) -> dict:
     """Unsuccessful skate-to-goal episodes (run in ``cfg``) by how they ended: fell or
     ran out of time, and where the body stopped relative to the goal circle. ``near_miss``:
     those that came within ``NEAR_MISS_RADII`` success radii of the goal but never inside
-    the circle (None for episodes recorded without their closest approach)."""
+    the circle (None for episodes recorded without their closest approach). ``off_terrain``:
+    those that ended off the height field, most of them "fell" after skating off its edge
+    (None for episodes recorded without it)."""
     gx, r = cfg.goal[0], cfg.success_radius
     failed = [e for e in episodes if not e["success"]]
     x = np.array([e["end_position"][0] for e in failed])
     closest = [e.get("closest_goal_distance") for e in failed]
     near = None if any(c is None for c in closest) else sum(c < NEAR_MISS_RADII * r for c in closest)
+    off = [e.get("off_terrain") for e in failed]
     return {"failures": len(failed), "fell": sum(bool(e["fell"]) for e in failed),
+            "off_terrain": None if any(o is None for o in off) else sum(off),
             "timed_out": sum(e["length"] >= cfg.episode_length and not e["fell"] for e in failed),
             "past": int((x > gx + r).sum()), "short": int((x < gx - r).sum()),
             "beside": int((np.abs(x - gx) <= r).sum()), "near_miss": near}
+
+
+def off_terrain_note(failures: dict) -> str:
+    """' (N off the terrain)' for a failure table's fell cell; '' where episodes did not record it."""
+    off = failures.get("off_terrain")
+    return "" if off is None else f" ({off} off the terrain)"
 
 
 def successes_by_bin(episodes: list[dict], values, edges) -> list[tuple[int, int]]:

@@ -10,7 +10,7 @@ import numpy as np
 
 from skatesim.train.claims import fmt, judge_claims
 from skatesim.train.evidence import (Evidence, engine_transfer_losses, failure_breakdown, goal_env, goal_rows,
-                                     goal_seed_rows, training_groups, training_stats)
+                                     goal_seed_rows, off_terrain_note, training_groups, training_stats)
 from skatesim.train.figures import fig_curves, fig_engines, fig_goal, fig_goal_seeds, fig_skates
 from skatesim.train.results import Results
 
@@ -107,7 +107,7 @@ def _section_goal(L, res: Results, out: Path) -> None:
                        ("gait", "open-loop gait")):
         if key in goal:
             f = failure_breakdown(goal[key]["per_episode"], env)
-            L.append(f"| {label} | {f['failures']} | {f['fell']} | {f['timed_out']} | {f['past']} | "
+            L.append(f"| {label} | {f['failures']} | {f['fell']}{off_terrain_note(f)} | {f['timed_out']} | {f['past']} | "
                      f"{f['short']} | {f['beside']} |")
 
 

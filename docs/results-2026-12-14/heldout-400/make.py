@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import AMPLITUDE_EDGES  # noqa: E402
-from skatesim.train.evidence import failure_breakdown, successes_by_bin  # noqa: E402
+from skatesim.train.evidence import failure_breakdown, off_terrain_note, successes_by_bin  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -67,7 +67,7 @@ def main(src: Path) -> dict:
                                                    "failed_terrains": shared}, indent=1) + "\n")
     lines = ["# 400 fresh terrains against the 100 held-out ones (sampled, evaluation seed 0)", "",
              "| policy | engine | held-out (of 100) | fresh (of 400) | rate, 95 % interval | P(>= 95 of 100) | "
-             "by amplitude quartile | failures: fell / past / short / beside |",
+             "by amplitude quartile | failures: fell / past / short / beside; near misses |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         f = r["failures"]
@@ -75,10 +75,12 @@ def main(src: Path) -> dict:
         lines.append(f"| {POLICIES[r['policy']]} | {r['engine']} | {r['heldout_100']} | {r['successes_400']} | "
                      f"{100 * r['rate']:.1f} % ({100 * r['wilson95'][0]:.1f}-{100 * r['wilson95'][1]:.1f}) | "
                      f"{r['chance_of_95_on_100']:.2f} | {quart} | "
-                     f"{f['fell']} / {f['past']} / {f['short']} / {f['beside']} |")
+                     f"{f['fell']}{off_terrain_note(f)} / {f['past']} / {f['short']} / {f['beside']}; {f['near_miss']} |")
     lines += [""] + [f"- {POLICIES[p]} fails {c['in_any_engine']} of the 400 terrains in at least one engine and "
                      f"{c['in_every_engine']} in every one." for p, c in shared.items()]
-    lines += ["", "P(>= 95 of 100) is the chance that a policy with the 400-terrain rate scores at least 95 on a new "
+    lines += ["", "A near miss came within two success radii (0.4 m) of the goal but never inside its circle; 'off the "
+              "terrain' counts failures that ended beyond the height field's edge.", "",
+              "P(>= 95 of 100) is the chance that a policy with the 400-terrain rate scores at least 95 on a new "
               "draw of 100 terrains (binomial)."]
     (HERE / "results.md").write_text("\n".join(lines) + "\n")
 
