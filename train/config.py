@@ -79,8 +79,8 @@ class TrainConfig:
     average_from: float | None = None
     # threads torch runs the policy and the PPO update on; None: torch's default, one per core.
     # The networks' matrices are too small to split well, and a second thread on a core that
-    # something else is using (the simulator's threads, another run) cuts training to a
-    # quarter of its rate: benchmarks/bench_threads.py. The weights do not depend on it.
+    # something else is using (the simulator's threads, another run) cuts training to between
+    # a half and a quarter of its rate: benchmarks/bench_threads.py. The weights do not depend on it.
     torch_threads: int | None = 1
 
     def __post_init__(self):
