@@ -33,7 +33,10 @@ def main() -> None:
     torch.set_num_threads(2)
 
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = TrainConfig(env=EnvConfig(num_envs=args.envs), total_steps=args.steps, save_interval=10_000)
+        # both libraries on the same 2 torch threads, as this ratio was first measured (skatesim's own
+        # default is 1: benchmarks/bench_threads.py)
+        cfg = TrainConfig(env=EnvConfig(num_envs=args.envs), total_steps=args.steps, save_interval=10_000,
+                          torch_threads=2)
         t0 = time.perf_counter()
         train(cfg, f"{tmp}/rsl", quiet=True)
         rsl_rate = cfg.iterations * cfg.steps_per_iteration / (time.perf_counter() - t0)
