@@ -324,11 +324,11 @@ def test_an_episode_ended_beyond_the_height_fields_edge_is_marked_off_the_terrai
     """Spawned where the height field is not, the robot drops with nothing beneath it (upright, so
     the episode is no "fell" but a time-out far below the surface) and ends off the terrain. On a
     field around the start it stands until the time limit, on the terrain."""
+    import numpy as np
+
     from skatesim.envs.batch import SkateBatchEnv
     from skatesim.envs.config import EnvConfig
     from skatesim.terrain import sinusoid_heightfield
-    import numpy as np
-
     from skatesim.train.evaluate import run_episodes
 
     cfg = EnvConfig.for_task("skate-to-goal", num_envs=2, episode_length=40, backend=backend, seed=0)

@@ -204,29 +204,22 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
     """A checkpoint's episodes summarised (see :func:`evaluation_configs` for terrains);
     ``on_episode()`` is called as each one ends. The policy runs on ``torch_threads``
     threads (None: as they are), one by default for the reason ``TrainConfig.torch_threads`` gives."""
-    from skatesim.train.policy import checkpoint_path
+    from skatesim.envs.vec_env import SkateVecEnv
+    from skatesim.train.policy import checkpoint_path, load_policy
     from skatesim.train.runner import torch_threads as threads_of_torch
 
-    with threads_of_torch(torch_threads):
-        return _evaluate(checkpoint_path(checkpoint), backend, episodes, terrains, stochastic, seed, overrides,
-                         on_episode, terrain_offset, terrain_overrides)
-
-
-def _evaluate(path, backend, episodes, terrains, stochastic, seed, overrides, on_episode, terrain_offset,
-              terrain_overrides) -> dict:
-    from skatesim.train.policy import load_policy
-
+    path = checkpoint_path(checkpoint)
     policy = None
     all_eps: list[Episode] = []
-    for cfg_k, ter in _configs_for(path, backend, episodes, terrains, seed, overrides or {}, terrain_offset,
-                                   terrain_overrides):
-        from skatesim.envs.vec_env import SkateVecEnv
-
-        vec = SkateVecEnv(cfg_k, terrain=ter, arrays="numpy")  # run_episodes reads host arrays
-        policy, _ = load_policy(path, env=vec) if policy is None else (policy, None)
-        eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic, seed=cfg_k.seed), on_episode=on_episode)
-        all_eps += eps
-        vec.close()
+    with threads_of_torch(torch_threads):
+        for cfg_k, ter in _configs_for(path, backend, episodes, terrains, seed, overrides or {}, terrain_offset,
+                                       terrain_overrides):
+            vec = SkateVecEnv(cfg_k, terrain=ter, arrays="numpy")  # run_episodes reads host arrays
+            policy, _ = load_policy(path, env=vec) if policy is None else (policy, None)
+            eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic, seed=cfg_k.seed),
+                                  on_episode=on_episode)
+            all_eps += eps
+            vec.close()
     out = {"checkpoint": str(path), "backend": backend, "system": policy.config.env.system,
            "task": policy.config.env.task, "deterministic": not stochastic, "seed": seed}
     out.update(summarise(all_eps, policy.config.env.task))

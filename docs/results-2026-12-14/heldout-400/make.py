@@ -46,10 +46,11 @@ def chance_of_bar(p: float, n: int = 100, bar: int = BAR) -> float:
 def main(src: Path) -> dict:
     amps = [t.amplitude for t in load_terrain_set(src / "big" / "index.json")]
     goal = goal_env_config(ReproduceConfig(goal_terrains=100, num_envs=64, episode_length=1000), "mujoco")
-    rows = []
+    rows, failed = [], {p: [] for p in POLICIES}  # failed: per policy, the terrains each engine fails
     for policy in POLICIES:
         for engine in ENGINES:
             big = json.loads((src / f"big_{policy}_{engine}.json").read_text())
+            failed[policy].append({i for i, e in enumerate(big["per_episode"]) if not e["success"]})
             held = json.loads((src / f"held_{policy}_{engine}.json").read_text())
             k, n = big["successes"], big["episodes"]
             lo, hi = wilson(k, n)
@@ -58,11 +59,8 @@ def main(src: Path) -> dict:
                          "chance_of_95_on_100": chance_of_bar(k / n),
                          "by_amplitude_quartile": successes_by_bin(big["per_episode"], amps, AMPLITUDE_EDGES),
                          "failures": failure_breakdown(big["per_episode"], goal)})
-    shared = {}  # terrains a policy fails in every engine, against those it fails in any
-    for policy in POLICIES:
-        failed = [{i for i, e in enumerate(json.loads((src / f"big_{policy}_{engine}.json").read_text())["per_episode"])
-                   if not e["success"]} for engine in ENGINES]
-        shared[policy] = {"in_every_engine": len(set.intersection(*failed)), "in_any_engine": len(set.union(*failed))}
+    shared = {p: {"in_every_engine": len(set.intersection(*f)), "in_any_engine": len(set.union(*f))}
+              for p, f in failed.items()}
     (HERE / "results.json").write_text(json.dumps({"terrain_seed": 40000, "eval_seed": 0, "rows": rows,
                                                    "failed_terrains": shared}, indent=1) + "\n")
     lines = ["# 400 fresh terrains against the 100 held-out ones (sampled, evaluation seed 0)", "",
