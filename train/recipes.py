@@ -23,7 +23,8 @@ held-out ones (``staged-long-averaged-best-of-2``); its cost is all n first stag
 seeds s, s + CANDIDATE_SEED_STRIDE, ...) and keeps the one whose worst engine on validation is best.
 ``wide-staged-long-averaged`` is ``staged-long-averaged``'s second stage on ``wide``'s networks,
 continuing a ``wide`` run (``-best-of-2``: the better of two; ``-best-of-3`` and ``-best-of-4``: the best
-of three and four; ``-best-of-4x2``: then the better of two second stages).
+of three and four; ``-best-of-4x2``: then the better of two second stages; ``-randomised-best-of-4``: its
+second stage on randomised dynamics).
 ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
@@ -189,6 +190,13 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "does choosing the second stage on every engine lift it (fixed while the new second stages were training, "
            "before any was evaluated)",
            **WIDE_SECOND_STAGE, first_stage_candidates=4, second_stage_candidates=2),
+    Recipe("wide-staged-long-averaged-randomised-best-of-4", "'wide-staged-long-averaged-best-of-4' whose second "
+           "stage also draws each episode's mass and servo gain scales from [0.8, 1.2] and friction from [0.4, 1.2] "
+           "('randomised''s ranges): best-of-4's weak seed misses the bar in PyBullet only (94.2 % on 400 fresh "
+           "terrains, 97.0 % in MuJoCo), by near misses that skate past the goal, so does a second stage trained "
+           "on varied dynamics finish its approach in engines it never trained in (fixed before any run of it was "
+           "trained)", ppo=WIDE_SECOND_STAGE["ppo"], env={**HELDOUT_RANGE, **RANDOMISED},
+           **{k: v for k, v in WIDE_SECOND_STAGE.items() if k not in ("ppo", "env")}, first_stage_candidates=4),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
