@@ -87,3 +87,15 @@ def test_a_wide_first_stage_continues_only_into_a_run_with_its_networks(tmp_path
                  "--init-from", str(first), "--quiet", "--out", str(out)]) == 0
     cfg = read_config(out / "config.yaml")
     assert cfg.ppo.hidden_dims == (256, 256) and cfg.init_from == str(first) and cfg.average_from == 0.5
+
+
+def test_the_randomised_second_stage_is_best_of_4s_with_randomised_dynamics():
+    from skatesim.train.recipes import RANDOMISED, candidate_seeds
+
+    base = _flat(recipe_config("wide-staged-long-averaged-best-of-4"))
+    rand = _flat(recipe_config("wide-staged-long-averaged-randomised-best-of-4"))
+    changed = {k for k in base if base[k] != rand[k]}
+    assert changed == {f"env.{k}" for k in RANDOMISED}
+    assert {k: tuple(rand[f"env.{k}"]) for k in RANDOMISED} == RANDOMISED
+    r = RECIPES["wide-staged-long-averaged-randomised-best-of-4"]
+    assert r.start_from == "wide" and candidate_seeds(r, 1) == (1, 1001, 2001, 3001)
