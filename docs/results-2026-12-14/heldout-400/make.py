@@ -1,4 +1,4 @@
-"""How much of the bar is the draw of 100 terrains: best-of-4's seed 1 and seed 2 policies on 400 fresh
+"""How much of the bar is the draw of 100 terrains: best-of-4's three policies (seeds 0, 1 and 2) on 400 fresh
 terrains of the held-out distribution (terrain seed 40000, amplitude [0, 0.2] m, mu [0.5, 1]), beside
 their counts on the 100 held-out terrains. Builds results.json, results.md and results.png here from
 `skatesim eval --json` outputs in EVAL_DIR:
@@ -24,7 +24,8 @@ from skatesim.train.evidence import failure_breakdown, off_terrain_note, success
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-POLICIES = {"seed1": "seed 1 (`wide-staged-long-averaged_s1`, trained again)",
+POLICIES = {"seed0": "seed 0 (`wide-staged-long-averaged-best-of-4_s0`, trained again)",
+            "seed1": "seed 1 (`wide-staged-long-averaged_s1`, trained again)",
             "seed2": "seed 2 (`goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3`, shipped)"}
 ENGINES = ("mujoco", "pybullet", "warp")
 BAR = 95
@@ -82,7 +83,7 @@ def main(src: Path) -> dict:
               "draw of 100 terrains (binomial)."]
     (HERE / "results.md").write_text("\n".join(lines) + "\n")
 
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig, ax = plt.subplots(figsize=(8.5, 3.6))
     for i, r in enumerate(rows):
         lo, hi = r["wilson95"]
         ax.errorbar(i, 100 * r["rate"], yerr=[[100 * (r["rate"] - lo)], [100 * (hi - r["rate"])]], fmt="o",
