@@ -1,4 +1,4 @@
-"""Builds results.json, results.md and results.png of this directory (python make.py EVAL_DIR) for
+"""Builds results.json, results.md, results.png and vs_best_of_4.png of this directory (python make.py EVAL_DIR) for
 `wide-staged-long-averaged-randomised-best-of-4`: best-of-4's second stage on randomised mass, servo gains
 and friction, continuing best-of-4's chosen first stages (../ablation-wide-best-of-4/results.json).
 Session 28's `skatesim eval --json` outputs in EVAL_DIR:
@@ -71,3 +71,24 @@ if big:
               f"{'not run' if b['best_of_4_successes_400'] is None else b['best_of_4_successes_400']} |" for b in big]
 (here / "results.md").write_text("\n".join(lines) + "\n")
 fig_seed_engines(seeds, RECIPE, here)
+
+# beside best-of-4 from the same first stages: what the randomised second stage changed, cell by cell
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+fig, ax = plt.subplots(figsize=(8, 3.8))
+labels = [f"seed {r['seed']}\n{label.split(' (')[0]}{' det.' if k == 'deterministic' else ''}"
+          for r in seeds for k, label in SEED_ENGINE_COLUMNS]
+x = np.arange(len(labels))
+ax.bar(x - 0.2, [r["best_of_4"][k] for r in seeds for k in cols], 0.4, label="best-of-4 (nominal second stage)")
+ax.bar(x + 0.2, [r[k] for r in seeds for k in cols], 0.4, label="randomised second stage")
+ax.axhline(95, color="k", ls="--", lw=1, label="issue's bar (95)")
+ax.set_xticks(x, labels, fontsize=7)
+ax.set_ylim(70, 101)
+ax.set_ylabel("successes / 100 held-out terrains")
+ax.set_title("The same first stages, second stage on nominal vs randomised dynamics", fontsize=9)
+ax.legend(fontsize=7, loc="lower left")
+fig.tight_layout()
+fig.savefig(here / "vs_best_of_4.png", dpi=120)
