@@ -195,8 +195,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "('randomised''s ranges): best-of-4's weak seed misses the bar in PyBullet only (94.2 % on 400 fresh "
            "terrains, 97.0 % in MuJoCo), by near misses that skate past the goal, so does a second stage trained "
            "on varied dynamics finish its approach in engines it never trained in (fixed before any run of it was "
-           "trained)", ppo=WIDE_SECOND_STAGE["ppo"], env={**HELDOUT_RANGE, **RANDOMISED},
-           **{k: v for k, v in WIDE_SECOND_STAGE.items() if k not in ("ppo", "env")}, first_stage_candidates=4),
+           "trained)", **{**WIDE_SECOND_STAGE, "env": {**HELDOUT_RANGE, **RANDOMISED}}, first_stage_candidates=4),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
