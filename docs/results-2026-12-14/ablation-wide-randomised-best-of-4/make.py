@@ -7,12 +7,18 @@ Session 28's `skatesim eval --json` outputs in EVAL_DIR:
   out), with `heldout/index.json`;
 - `val_wide_sS_mujoco`: validation of the retrained first stages, which must repeat best-of-4's counts
   (the runs are reproducible; seed 1's `wide_s1` was retrained in session 27);
+- `held_best-of-4_sS_ENGINE`: best-of-4's own runs on the same held-out terrains (sampled), for the
+  how-they-fail table (seed 0's run trained again this session, seeds 1 and 2 session 27's evaluations);
 - optionally `big_RUN_ENGINE`: the 400 fresh terrains of ../heldout-400 (terrain seed 40000)."""
 import json
 import sys
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
 
 here = Path(__file__).resolve().parent
 sys.path.insert(0, str(here.parent))
@@ -20,11 +26,14 @@ from best_of_n import SEEDS, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import run_name  # noqa: E402
+from skatesim.train.evidence import failure_breakdown, off_terrain_note  # noqa: E402
 from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 RECIPE = "wide-staged-long-averaged-randomised-best-of-4"
 ENGINES = ("mujoco", "pybullet", "warp")
+if len(sys.argv) != 2 or not Path(sys.argv[1]).is_dir():
+    sys.exit(f"usage: python make.py EVAL_DIR (got {sys.argv[1:]}: EVAL_DIR must be a directory of evaluations)")
 src = Path(sys.argv[1])
 load = lambda name: json.loads((src / f"{name}.json").read_text())  # noqa: E731
 prev = json.loads((here.parent / "ablation-wide-best-of-4" / "results.json").read_text())
@@ -48,8 +57,21 @@ for s, choice, old in zip(SEEDS, prev["choices"], prev["seeds"]):
             was = big_prev.get((f"seed{s}", e))
             big.append({"seed": s, "engine": e, "successes_400": n["successes"], "episodes": n["episodes"],
                         "best_of_4_successes_400": was["successes_400"] if was else None})
+
+
+def how_it_fails(name: str) -> dict:
+    """One held-out cell's failures by how they ended, and the mean forward speed of its successes."""
+    eps = load(name)["per_episode"]
+    f = failure_breakdown(eps, goal)
+    return {"failures": f["failures"], "timed_out": f["timed_out"], "fell": f["fell"],
+            "off_terrain": f["off_terrain"],
+            "success_speed_mps": float(np.mean([e["forward_speed_mps"] for e in eps if e["success"]]))}
+
+
+fails = [{"seed": s, "engine": e, "randomised": how_it_fails(f"held_{run_name(RECIPE, s)}_{e}"),
+          "best_of_4": how_it_fails(f"held_best-of-4_s{s}_{e}")} for s in SEEDS for e in ENGINES]
 out = {"recipe": RECIPE, "first_stage_choices": prev["choices"], "first_stages_reproduced": reproduced,
-       "seeds": seeds, "fresh_400": big}
+       "seeds": seeds, "how_they_fail": fails, "fresh_400": big}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
 head = " | ".join(label for _, label in SEED_ENGINE_COLUMNS)
@@ -64,6 +86,18 @@ lines.append("| mean | | " + " | ".join(f"{np.mean([r[k] for r in seeds]):.1f} "
 lines += ["", "First stages trained again (validation, MuJoCo sampled, now / best-of-4's): "
           + ("; ".join(f"{k} {v['validation_now']} / {v['validation_best_of_4']}" for k, v in reproduced.items())
              or "none") + "."]
+lines += ["", "How the sampled held-out episodes fail (this recipe / best-of-4), and how fast the successes skate:", "",
+          "| seed | engine | failures | timed out | fell (off the terrain) | success speed (m/s) | speed change |",
+          "| --- | --- | --- | --- | --- | --- | --- |"]
+for c in fails:
+    a, b = c["randomised"], c["best_of_4"]
+    lines.append(f"| {c['seed']} | {c['engine']} | {a['failures']} / {b['failures']} | {a['timed_out']} / "
+                 f"{b['timed_out']} | {a['fell']}{off_terrain_note(a)} / {b['fell']}{off_terrain_note(b)} | "
+                 f"{a['success_speed_mps']:.3f} / {b['success_speed_mps']:.3f} | "
+                 f"{100 * (a['success_speed_mps'] / b['success_speed_mps'] - 1):+.1f} % |")
+tot = {k: [sum(c[w][k] for c in fails) for w in ("randomised", "best_of_4")] for k in ("failures", "timed_out", "fell")}
+lines.append(f"| all | | {tot['failures'][0]} / {tot['failures'][1]} | {tot['timed_out'][0]} / {tot['timed_out'][1]} | "
+             f"{tot['fell'][0]} / {tot['fell'][1]} | | |")
 if big:
     lines += ["", "On the 400 fresh terrains of `../heldout-400/` (terrain seed 40000, sampled, evaluation seed 0):", "",
               "| seed | engine | this recipe | best-of-4 |", "| --- | --- | --- | --- |"]
@@ -73,11 +107,6 @@ if big:
 fig_seed_engines(seeds, RECIPE, here)
 
 # beside best-of-4 from the same first stages: what the randomised second stage changed, cell by cell
-import matplotlib  # noqa: E402
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
 fig, ax = plt.subplots(figsize=(8, 3.8))
 labels = [f"seed {r['seed']}\n{label.split(' (')[0]}{' det.' if k == 'deterministic' else ''}"
           for r in seeds for k, label in SEED_ENGINE_COLUMNS]
