@@ -34,6 +34,39 @@ def seed_row(src: Path, run: str, seed: int, first_stage: str, trained: str, amp
             "by_amplitude_quartile": [k for k, _ in successes_by_bin(m["per_episode"], amps, AMPLITUDE_EDGES)]}
 
 
+def how_it_fails(episodes: list[dict], goal) -> dict:
+    """One held-out cell's failures by how they ended, and the mean forward speed of its successes."""
+    f = failure_breakdown(episodes, goal)
+    return {"failures": f["failures"], "timed_out": f["timed_out"], "fell": f["fell"],
+            "off_terrain": f["off_terrain"],
+            "success_speed_mps": float(np.mean([e["forward_speed_mps"] for e in episodes if e["success"]]))}
+
+
+def fig_beside_best_of_4(seeds: list[dict], label: str, title: str, path: Path) -> None:
+    """Each seed's held-out cells (``SEED_ENGINE_COLUMNS``) beside best-of-4's (its row's ``best_of_4``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = [c for c, _ in SEED_ENGINE_COLUMNS]
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    labels = [f"seed {r['seed']}\n{name.split(' (')[0]}{' det.' if k == 'deterministic' else ''}"
+              for r in seeds for k, name in SEED_ENGINE_COLUMNS]
+    x = np.arange(len(labels))
+    ax.bar(x - 0.2, [r["best_of_4"][k] for r in seeds for k in cols], 0.4, label="best-of-4 (nominal second stage)")
+    ax.bar(x + 0.2, [r[k] for r in seeds for k in cols], 0.4, label=label)
+    ax.axhline(95, color="k", ls="--", lw=1, label="issue's bar (95)")
+    ax.set_xticks(x, labels, fontsize=7)
+    ax.set_ylim(70, 101)
+    ax.set_ylabel("successes / 100 held-out terrains")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_session: str | None = None) -> dict:
     """Writes here/results.{json,md,png}; ``prev_session`` names the session a previous row says was
     "this session" (best-of-2's rows were written that way)."""

@@ -14,19 +14,15 @@ import json
 import sys
 from pathlib import Path
 
-import matplotlib
 import numpy as np
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 
 here = Path(__file__).resolve().parent
 sys.path.insert(0, str(here.parent))
-from best_of_n import SEEDS, seed_row  # noqa: E402
+from best_of_n import SEEDS, fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import run_name  # noqa: E402
-from skatesim.train.evidence import failure_breakdown, off_terrain_note  # noqa: E402
+from skatesim.train.evidence import off_terrain_note  # noqa: E402
 from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
@@ -59,17 +55,8 @@ for s, choice, old in zip(SEEDS, prev["choices"], prev["seeds"]):
                         "best_of_4_successes_400": was["successes_400"] if was else None})
 
 
-def how_it_fails(name: str) -> dict:
-    """One held-out cell's failures by how they ended, and the mean forward speed of its successes."""
-    eps = load(name)["per_episode"]
-    f = failure_breakdown(eps, goal)
-    return {"failures": f["failures"], "timed_out": f["timed_out"], "fell": f["fell"],
-            "off_terrain": f["off_terrain"],
-            "success_speed_mps": float(np.mean([e["forward_speed_mps"] for e in eps if e["success"]]))}
-
-
-fails = [{"seed": s, "engine": e, "randomised": how_it_fails(f"held_{run_name(RECIPE, s)}_{e}"),
-          "best_of_4": how_it_fails(f"held_best-of-4_s{s}_{e}")} for s in SEEDS for e in ENGINES]
+fails = [{"seed": s, "engine": e, "randomised": how_it_fails(load(f"held_{run_name(RECIPE, s)}_{e}")["per_episode"], goal),
+          "best_of_4": how_it_fails(load(f"held_best-of-4_s{s}_{e}")["per_episode"], goal)} for s in SEEDS for e in ENGINES]
 out = {"recipe": RECIPE, "first_stage_choices": prev["choices"], "first_stages_reproduced": reproduced,
        "seeds": seeds, "how_they_fail": fails, "fresh_400": big}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
@@ -107,17 +94,5 @@ if big:
 fig_seed_engines(seeds, RECIPE, here)
 
 # beside best-of-4 from the same first stages: what the randomised second stage changed, cell by cell
-fig, ax = plt.subplots(figsize=(8, 3.8))
-labels = [f"seed {r['seed']}\n{label.split(' (')[0]}{' det.' if k == 'deterministic' else ''}"
-          for r in seeds for k, label in SEED_ENGINE_COLUMNS]
-x = np.arange(len(labels))
-ax.bar(x - 0.2, [r["best_of_4"][k] for r in seeds for k in cols], 0.4, label="best-of-4 (nominal second stage)")
-ax.bar(x + 0.2, [r[k] for r in seeds for k in cols], 0.4, label="randomised second stage")
-ax.axhline(95, color="k", ls="--", lw=1, label="issue's bar (95)")
-ax.set_xticks(x, labels, fontsize=7)
-ax.set_ylim(70, 101)
-ax.set_ylabel("successes / 100 held-out terrains")
-ax.set_title("The same first stages, second stage on nominal vs randomised dynamics", fontsize=9)
-ax.legend(fontsize=7, loc="lower left")
-fig.tight_layout()
-fig.savefig(here / "vs_best_of_4.png", dpi=120)
+fig_beside_best_of_4(seeds, "randomised second stage", "The same first stages, second stage on nominal vs randomised "
+                     "dynamics", here / "vs_best_of_4.png")
