@@ -233,6 +233,21 @@ def test_a_run_records_the_software_and_cpu_it_trained_on(ss_run):
     assert entry["packages"]["rsl-rl-lib"] == "5.5.1" and entry == software_environment()
 
 
+@pytest.mark.parametrize("cpuinfo, identity", [
+    ("processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 17\nmodel name\t: AMD EPYC\n"
+     "stepping\t: 1\nflags\t\t: fpu sse4_2 fma avx2 avx512f avx\n\nprocessor\t: 1\ncpu family\t: 23\n",
+     "family 25 model 17 stepping 1; sse4_2 avx avx2 fma avx512f"),  # the first block only
+    ("processor\t: 0\nFeatures\t: fp asimd sve\nCPU part\t: 0xd0c\n", "asimd sve"),  # aarch64 names no family
+    ("", ""),
+])
+def test_the_environment_record_tells_cpus_of_one_model_name_apart(cpuinfo, identity):
+    from skatesim.train.provenance import cpu_identity, software_environment
+
+    assert cpu_identity(cpuinfo) == identity
+    now = software_environment()
+    assert now["cpu_identity"] == cpu_identity() and now["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+
+
 def test_a_run_resumed_in_another_software_environment_appends_it_and_says_which_differ(tmp_path, capsys):
     out = tmp_path / "run"
     train(TrainConfig(env=EnvConfig(**SMALL), total_steps=1024, save_interval=1), out, quiet=True)

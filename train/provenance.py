@@ -2,7 +2,11 @@
 
 A seed reproduces a run bit for bit only on the same code, library versions and CPU: MuJoCo's
 and torch's floating point follow the instruction set, and an unpinned ``mujoco>=`` may install
-a newer release on a fresh machine. When the same seed gives another policy, this file says
+a newer release on a fresh machine. A model name such as "AMD EPYC" covers several generations,
+so the CPU's family, model and stepping, the vector extensions floating point can use, and the
+kernel level torch dispatches to are recorded too: session 29 trained again, with the same code,
+packages and seed, a run that three earlier machines had reproduced, and got another policy,
+and the earlier entries could not say whether their CPUs were the same. When the same seed gives another policy, this file says
 which of those changed. A run resumed elsewhere appends an entry, so a run trained in parts
 says so; a run from before this file existed gets its first entry when it next resumes.
 """
@@ -36,10 +40,46 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+# the /proc/cpuinfo flags that change which floating-point kernels libraries pick
+SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512_bf16", "amx_tile", "asimd", "sve")
+
+
+def cpu_identity(cpuinfo: str | None = None) -> str:
+    """The CPU's family, model and stepping and its SIMD flags among ``SIMD_FLAGS``, from
+    ``cpuinfo`` (default: /proc/cpuinfo; "" where there is none), e.g. "family 25 model 17
+    stepping 1; avx avx2 ...". The first processor's block speaks for all."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return ""
+    fields: dict[str, str] = {}
+    for line in cpuinfo.splitlines():
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if not key and fields:
+            break
+        fields.setdefault(key, value.strip())
+    flags = set((fields.get("flags") or fields.get("Features") or "").split())
+    ident = " ".join(f"{k.split()[-1]} {fields[k]}" for k in ("cpu family", "model", "stepping") if k in fields)
+    return f"{ident}; {' '.join(f for f in SIMD_FLAGS if f in flags)}".strip("; ")
+
+
+def _torch_cpu_capability() -> str | None:
+    try:
+        import torch
+
+        return torch.backends.cpu.get_cpu_capability()
+    except (ImportError, AttributeError):
+        return None
+
+
 def software_environment() -> dict:
-    """This process's Python, machine, CPU model and the versions of the packages training uses."""
+    """This process's Python, machine, CPU (model, identity and torch's kernel level) and the versions
+    of the packages training uses."""
     return {"python": platform.python_version(), "machine": platform.machine(), "system": platform.system(),
-            "cpu": _cpu_model(), "packages": {p: _version(p) for p in PACKAGES}}
+            "cpu": _cpu_model(), "cpu_identity": cpu_identity(), "torch_cpu_capability": _torch_cpu_capability(),
+            "packages": {p: _version(p) for p in PACKAGES}}
 
 
 def read_environment(run_dir) -> list[dict]:
