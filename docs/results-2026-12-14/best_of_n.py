@@ -42,7 +42,8 @@ def how_it_fails(episodes: list[dict], goal) -> dict:
             "success_speed_mps": float(np.mean([e["forward_speed_mps"] for e in episodes if e["success"]]))}
 
 
-def fig_beside_best_of_4(seeds: list[dict], label: str, title: str, path: Path) -> None:
+def fig_beside_best_of_4(seeds: list[dict], label: str, title: str, path: Path,
+                         base_label: str = "best-of-4 (nominal second stage)") -> None:
     """Each seed's held-out cells (``SEED_ENGINE_COLUMNS``) beside best-of-4's (its row's ``best_of_4``)."""
     import matplotlib
 
@@ -54,7 +55,7 @@ def fig_beside_best_of_4(seeds: list[dict], label: str, title: str, path: Path) 
     labels = [f"seed {r['seed']}\n{name.split(' (')[0]}{' det.' if k == 'deterministic' else ''}"
               for r in seeds for k, name in SEED_ENGINE_COLUMNS]
     x = np.arange(len(labels))
-    ax.bar(x - 0.2, [r["best_of_4"][k] for r in seeds for k in cols], 0.4, label="best-of-4 (nominal second stage)")
+    ax.bar(x - 0.2, [r["best_of_4"][k] for r in seeds for k in cols], 0.4, label=base_label)
     ax.bar(x + 0.2, [r[k] for r in seeds for k in cols], 0.4, label=label)
     ax.axhline(95, color="k", ls="--", lw=1, label="issue's bar (95)")
     ax.set_xticks(x, labels, fontsize=7)
