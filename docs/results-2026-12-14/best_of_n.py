@@ -15,7 +15,7 @@ import numpy as np
 
 from skatesim.terrain import load_terrain_set
 from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate, run_name
-from skatesim.train.evidence import failure_breakdown, successes_by_bin
+from skatesim.train.evidence import failure_breakdown, off_terrain_note, successes_by_bin
 from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
 from skatesim.train.recipes import RECIPES, candidate_seeds
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config
@@ -40,6 +40,37 @@ def how_it_fails(episodes: list[dict], goal) -> dict:
     return {"failures": f["failures"], "timed_out": f["timed_out"], "fell": f["fell"],
             "off_terrain": f["off_terrain"],
             "success_speed_mps": float(np.mean([e["forward_speed_mps"] for e in episodes if e["success"]]))}
+
+
+def beside_table(title: str, note: str, column: str, seeds: list[dict], cell) -> list[str]:
+    """results.md's first lines: per seed, ``cell(row)`` under ``column``, then each ``SEED_ENGINE_COLUMNS``
+    count with best-of-4's (the row's ``best_of_4``) in brackets, and a mean row."""
+    cols = [c for c, _ in SEED_ENGINE_COLUMNS]
+    lines = [title, "", note, "", f"| seed | {column} | " + " | ".join(label for _, label in SEED_ENGINE_COLUMNS) + " |",
+             "| --- | --- |" + " --- |" * len(cols)]
+    lines += [f"| {r['seed']} | {cell(r)} | " + " | ".join(f"{r[k]} ({r['best_of_4'][k]})" for k in cols) + " |"
+              for r in seeds]
+    lines.append("| mean | | " + " | ".join(f"{np.mean([r[k] for r in seeds]):.1f} "
+                                            f"({np.mean([r['best_of_4'][k] for r in seeds]):.1f})" for k in cols) + " |")
+    return lines
+
+
+def fail_table(fails: list[dict], key: str, what: str) -> list[str]:
+    """results.md lines: per cell (``fails``' rows: seed, engine, ``key`` and ``best_of_4``, each a
+    :func:`how_it_fails`), how the sampled held-out episodes fail, beside best-of-4's, and a totals row."""
+    lines = ["", f"How the sampled held-out episodes fail ({what} / best-of-4), and how fast the successes skate:", "",
+             "| seed | engine | failures | timed out | fell (off the terrain) | success speed (m/s) | speed change |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for c in fails:
+        a, b = c[key], c["best_of_4"]
+        lines.append(f"| {c['seed']} | {c['engine']} | {a['failures']} / {b['failures']} | {a['timed_out']} / "
+                     f"{b['timed_out']} | {a['fell']}{off_terrain_note(a)} / {b['fell']}{off_terrain_note(b)} | "
+                     f"{a['success_speed_mps']:.3f} / {b['success_speed_mps']:.3f} | "
+                     f"{100 * (a['success_speed_mps'] / b['success_speed_mps'] - 1):+.1f} % |")
+    tot = {k: [sum(c[w][k] for c in fails) for w in (key, "best_of_4")] for k in ("failures", "timed_out", "fell")}
+    lines.append(f"| all | | {tot['failures'][0]} / {tot['failures'][1]} | {tot['timed_out'][0]} / "
+                 f"{tot['timed_out'][1]} | {tot['fell'][0]} / {tot['fell'][1]} | | |")
+    return lines
 
 
 def fig_beside_best_of_4(seeds: list[dict], label: str, title: str, path: Path,

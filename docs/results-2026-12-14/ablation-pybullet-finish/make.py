@@ -14,16 +14,14 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 here = Path(__file__).resolve().parent
 sys.path.insert(0, str(here.parent))
-from best_of_n import SEEDS, fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
+from best_of_n import SEEDS, beside_table, fail_table, fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import run_name  # noqa: E402
-from skatesim.train.evidence import off_terrain_note  # noqa: E402
 from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
@@ -66,16 +64,11 @@ for s in measured:
 out = {"probe": PROBE, "base": BASE, "seeds_measured": measured, "seeds": seeds, "how_they_fail": fails}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
-head = " | ".join(label for _, label in SEED_ENGINE_COLUMNS)
-lines = [f"# `{PROBE}`: held-out successes per seed (100 terrains, seed 10000)", "",
-         "Each cell: after the PyBullet finishing stage (its start, best-of-4's final policy of that seed, before it).", "",
-         f"| seed | finishing stage | {head} |", "| --- | --- |" + " --- |" * len(cols)]
-for r in seeds:
-    t = r["training"]
-    lines.append(f"| {r['seed']} | {t['env_steps']:,} steps in {t['engine']}, {t['wall_clock_s']:,} s | "
-                 + " | ".join(f"{r[k]} ({r['best_of_4'][k]})" for k in cols) + " |")
-lines.append("| mean | | " + " | ".join(f"{np.mean([r[k] for r in seeds]):.1f} "
-                                        f"({np.mean([r['best_of_4'][k] for r in seeds]):.1f})" for k in cols) + " |")
+lines = beside_table(f"# `{PROBE}`: held-out successes per seed (100 terrains, seed 10000)",
+                     "Each cell: after the PyBullet finishing stage (its start, best-of-4's final policy of that seed, "
+                     "before it).", "finishing stage", seeds,
+                     lambda r: f"{r['training']['env_steps']:,} steps in {r['training']['engine']}, "
+                               f"{r['training']['wall_clock_s']:,} s")
 lines += ["", "The starts against ../ablation-wide-best-of-4's rows (" + ", ".join(label for _, label in SEED_ENGINE_COLUMNS)
           + "; start / documented): "
           + "; ".join(f"seed {r['seed']} " + " / ".join(str(r["best_of_4"][k]) for k in cols) + "; "
@@ -83,16 +76,7 @@ lines += ["", "The starts against ../ablation-wide-best-of-4's rows (" + ", ".jo
           "", "Training success (the last 100 finished episodes, in PyBullet) at the finishing stage's first and last "
           "update: " + "; ".join(f"seed {r['seed']} {r['training']['training_success_first']:.2f} -> "
                                  f"{r['training']['training_success_last']:.2f}" for r in seeds) + "."]
-lines += ["", "How the sampled held-out episodes fail (after the finishing stage / best-of-4), and how fast the "
-          "successes skate:", "",
-          "| seed | engine | failures | timed out | fell (off the terrain) | success speed (m/s) | speed change |",
-          "| --- | --- | --- | --- | --- | --- | --- |"]
-for c in fails:
-    a, b = c["finish"], c["best_of_4"]
-    lines.append(f"| {c['seed']} | {c['engine']} | {a['failures']} / {b['failures']} | {a['timed_out']} / "
-                 f"{b['timed_out']} | {a['fell']}{off_terrain_note(a)} / {b['fell']}{off_terrain_note(b)} | "
-                 f"{a['success_speed_mps']:.3f} / {b['success_speed_mps']:.3f} | "
-                 f"{100 * (a['success_speed_mps'] / b['success_speed_mps'] - 1):+.1f} % |")
+lines += fail_table(fails, "finish", "after the finishing stage")
 (here / "results.md").write_text("\n".join(lines) + "\n")
 fig_seed_engines(seeds, f"{PROBE} (seeds {', '.join(map(str, measured))})", here)
 fig_beside_best_of_4(seeds, "after a PyBullet finishing stage", "Best-of-4's final policies, before and after a "

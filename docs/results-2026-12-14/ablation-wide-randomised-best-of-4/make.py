@@ -14,15 +14,12 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 here = Path(__file__).resolve().parent
 sys.path.insert(0, str(here.parent))
-from best_of_n import SEEDS, fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
+from best_of_n import SEEDS, beside_table, fail_table, fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import run_name  # noqa: E402
-from skatesim.train.evidence import off_terrain_note  # noqa: E402
 from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
@@ -61,30 +58,13 @@ out = {"recipe": RECIPE, "first_stage_choices": prev["choices"], "first_stages_r
        "seeds": seeds, "how_they_fail": fails, "fresh_400": big}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
-head = " | ".join(label for _, label in SEED_ENGINE_COLUMNS)
-lines = [f"# `{RECIPE}`: held-out successes per seed (100 terrains, seed 10000)", "",
-         "Each cell: this recipe (best-of-4, whose second stage ran the nominal dynamics).", "",
-         f"| seed | first stage | {head} |", "| --- | --- |" + " --- |" * len(cols)]
-for r in seeds:
-    lines.append(f"| {r['seed']} | {r['from']} | "
-                 + " | ".join(f"{r[k]} ({r['best_of_4'][k]})" for k in cols) + " |")
-lines.append("| mean | | " + " | ".join(f"{np.mean([r[k] for r in seeds]):.1f} "
-                                        f"({np.mean([r['best_of_4'][k] for r in seeds]):.1f})" for k in cols) + " |")
+lines = beside_table(f"# `{RECIPE}`: held-out successes per seed (100 terrains, seed 10000)",
+                     "Each cell: this recipe (best-of-4, whose second stage ran the nominal dynamics).", "first stage",
+                     seeds, lambda r: r["from"])
 lines += ["", "First stages trained again (validation, MuJoCo sampled, now / best-of-4's): "
           + ("; ".join(f"{k} {v['validation_now']} / {v['validation_best_of_4']}" for k, v in reproduced.items())
              or "none") + "."]
-lines += ["", "How the sampled held-out episodes fail (this recipe / best-of-4), and how fast the successes skate:", "",
-          "| seed | engine | failures | timed out | fell (off the terrain) | success speed (m/s) | speed change |",
-          "| --- | --- | --- | --- | --- | --- | --- |"]
-for c in fails:
-    a, b = c["randomised"], c["best_of_4"]
-    lines.append(f"| {c['seed']} | {c['engine']} | {a['failures']} / {b['failures']} | {a['timed_out']} / "
-                 f"{b['timed_out']} | {a['fell']}{off_terrain_note(a)} / {b['fell']}{off_terrain_note(b)} | "
-                 f"{a['success_speed_mps']:.3f} / {b['success_speed_mps']:.3f} | "
-                 f"{100 * (a['success_speed_mps'] / b['success_speed_mps'] - 1):+.1f} % |")
-tot = {k: [sum(c[w][k] for c in fails) for w in ("randomised", "best_of_4")] for k in ("failures", "timed_out", "fell")}
-lines.append(f"| all | | {tot['failures'][0]} / {tot['failures'][1]} | {tot['timed_out'][0]} / {tot['timed_out'][1]} | "
-             f"{tot['fell'][0]} / {tot['fell'][1]} | | |")
+lines += fail_table(fails, "randomised", "this recipe")
 if big:
     lines += ["", "On the 400 fresh terrains of `../heldout-400/` (terrain seed 40000, sampled, evaluation seed 0):", "",
               "| seed | engine | this recipe | best-of-4 |", "| --- | --- | --- | --- |"]
