@@ -2,13 +2,14 @@
 
 A seed reproduces a run bit for bit only on the same code, library versions and CPU: MuJoCo's
 and torch's floating point follow the instruction set, and an unpinned ``mujoco>=`` may install
-a newer release on a fresh machine. A model name such as "AMD EPYC" covers several generations,
-so the CPU's family, model and stepping, the vector extensions floating point can use, and the
-kernel level torch dispatches to are recorded too: session 29 trained again, with the same code,
-packages and seed, a run that three earlier machines had reproduced, and got another policy,
-and the earlier entries could not say whether their CPUs were the same. When the same seed gives another policy, this file says
-which of those changed. A run resumed elsewhere appends an entry, so a run trained in parts
-says so; a run from before this file existed gets its first entry when it next resumes.
+a newer release on a fresh machine. When the same seed gives another policy, this file says
+which of those changed. A model name such as "AMD EPYC" covers several generations, so the
+CPU's family, model and stepping, the vector extensions floating point can use, and the kernel
+level torch dispatches to are recorded too: session 29 trained a run again, with the same code,
+packages and seed, that four earlier trainings on new machines had reproduced, got another
+policy, and the earlier entries could not say whether their CPUs were the same. A run resumed
+elsewhere appends an entry, so a run trained in parts says so; a run from before this file
+existed gets its first entry when it next resumes.
 """
 from __future__ import annotations
 
