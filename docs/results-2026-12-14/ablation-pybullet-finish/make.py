@@ -8,7 +8,9 @@ second half). RUNS_DIR holds the finishing runs (`RUN/progress.csv`, `RUN/config
   out); the seeds with these files are the seeds measured;
 - `held_best-of-4_sS_mujoco`, `_mujoco_det`, `_pybullet` and `_warp`: the finishing stage's start on the same
   terrains, best-of-4's final policy of that seed as trained for this probe (seed 2: the shipped policy; seed 1:
-  trained again, and not the run of ../ablation-wide-best-of-4, whose counts each row also gives)."""
+  trained again, and not the run of ../ablation-wide-best-of-4, whose counts each row also gives);
+- optionally `big_RUN_pybullet` and `big_best-of-4_sS_pybullet`: the 400 fresh terrains of ../heldout-400
+  (terrain seed 40000), after the stage and its start."""
 import csv
 import json
 import sys
@@ -61,7 +63,11 @@ for s in measured:
                   "best_of_4_documented": {k: prev[s][k] for k in cols}, "training": training(runs / run)})
     fails += [{"seed": s, "engine": e, "finish": how_it_fails(load(f"held_{run}_{e}")["per_episode"], goal),
                "best_of_4": how_it_fails(base[e]["per_episode"], goal)} for e in ENGINES]
-out = {"probe": PROBE, "base": BASE, "seeds_measured": measured, "seeds": seeds, "how_they_fail": fails}
+big = [{"seed": s, "engine": "pybullet", "episodes": load(f"big_{run_name(PROBE, s)}_pybullet")["episodes"],
+        "successes_400": load(f"big_{run_name(PROBE, s)}_pybullet")["successes"],
+        "start_successes_400": load(f"big_best-of-4_s{s}_pybullet")["successes"]}
+       for s in measured if (src / f"big_{run_name(PROBE, s)}_pybullet.json").is_file()]
+out = {"probe": PROBE, "base": BASE, "seeds_measured": measured, "seeds": seeds, "how_they_fail": fails, "fresh_400": big}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
 lines = beside_table(f"# `{PROBE}`: held-out successes per seed (100 terrains, seed 10000)",
@@ -77,6 +83,11 @@ lines += ["", "The starts against ../ablation-wide-best-of-4's rows (" + ", ".jo
           "update: " + "; ".join(f"seed {r['seed']} {r['training']['training_success_first']:.2f} -> "
                                  f"{r['training']['training_success_last']:.2f}" for r in seeds) + "."]
 lines += fail_table(fails, "finish", "after the finishing stage")
+if big:
+    lines += ["", "On the 400 fresh terrains of `../heldout-400/` (terrain seed 40000, sampled, evaluation seed 0):", "",
+              "| seed | engine | after the stage | its start |", "| --- | --- | --- | --- |"]
+    lines += [f"| {b['seed']} | {b['engine']} | {b['successes_400']} / {b['episodes']} | {b['start_successes_400']} |"
+              for b in big]
 (here / "results.md").write_text("\n".join(lines) + "\n")
 fig_seed_engines(seeds, f"{PROBE} (seeds {', '.join(map(str, measured))})", here)
 fig_beside_best_of_4(seeds, "after a PyBullet finishing stage", "Best-of-4's final policies, before and after a "
