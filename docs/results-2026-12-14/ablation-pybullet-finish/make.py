@@ -9,8 +9,8 @@ second half). RUNS_DIR holds the finishing runs (`RUN/progress.csv`, `RUN/config
 - `held_best-of-4_sS_mujoco`, `_mujoco_det`, `_pybullet` and `_warp`: the finishing stage's start on the same
   terrains, best-of-4's final policy of that seed as trained for this probe (seed 2: the shipped policy; seed 1:
   trained again, and not the run of ../ablation-wide-best-of-4, whose counts each row also gives);
-- optionally `big_RUN_pybullet` and `big_best-of-4_sS_pybullet`: the 400 fresh terrains of ../heldout-400
-  (terrain seed 40000), after the stage and its start."""
+- optionally `big_RUN_ENGINE` and `big_best-of-4_sS_ENGINE`: the 400 fresh terrains of ../heldout-400
+  (terrain seed 40000), after the stage and its start (seed 2's start: ../heldout-400's rows of the shipped policy)."""
 import csv
 import json
 import sys
@@ -63,10 +63,20 @@ for s in measured:
                   "best_of_4_documented": {k: prev[s][k] for k in cols}, "training": training(runs / run)})
     fails += [{"seed": s, "engine": e, "finish": how_it_fails(load(f"held_{run}_{e}")["per_episode"], goal),
                "best_of_4": how_it_fails(base[e]["per_episode"], goal)} for e in ENGINES]
-big = [{"seed": s, "engine": "pybullet", "episodes": load(f"big_{run_name(PROBE, s)}_pybullet")["episodes"],
-        "successes_400": load(f"big_{run_name(PROBE, s)}_pybullet")["successes"],
-        "start_successes_400": load(f"big_best-of-4_s{s}_pybullet")["successes"]}
-       for s in measured if (src / f"big_{run_name(PROBE, s)}_pybullet.json").is_file()]
+# seed 2's start is the shipped policy, whose 400-terrain cells are ../heldout-400's "seed2" rows
+shipped_400 = {(2, r["engine"]): r["successes_400"] for r in
+               json.loads((here.parent / "heldout-400" / "results.json").read_text())["rows"] if r["policy"] == "seed2"}
+
+
+def start_400(s: int, e: str) -> int | None:
+    if (src / f"big_best-of-4_s{s}_{e}.json").is_file():
+        return load(f"big_best-of-4_s{s}_{e}")["successes"]
+    return shipped_400.get((s, e))
+
+
+big = [{"seed": s, "engine": e, "episodes": load(f"big_{run_name(PROBE, s)}_{e}")["episodes"],
+        "successes_400": load(f"big_{run_name(PROBE, s)}_{e}")["successes"], "start_successes_400": start_400(s, e)}
+       for s in measured for e in ENGINES if (src / f"big_{run_name(PROBE, s)}_{e}.json").is_file()]
 out = {"probe": PROBE, "base": BASE, "seeds_measured": measured, "seeds": seeds, "how_they_fail": fails, "fresh_400": big}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
@@ -86,7 +96,8 @@ lines += fail_table(fails, "finish", "after the finishing stage")
 if big:
     lines += ["", "On the 400 fresh terrains of `../heldout-400/` (terrain seed 40000, sampled, evaluation seed 0):", "",
               "| seed | engine | after the stage | its start |", "| --- | --- | --- | --- |"]
-    lines += [f"| {b['seed']} | {b['engine']} | {b['successes_400']} / {b['episodes']} | {b['start_successes_400']} |"
+    lines += [f"| {b['seed']} | {b['engine']} | {b['successes_400']} / {b['episodes']} | "
+              f"{'not run' if b['start_successes_400'] is None else b['start_successes_400']} |"
               for b in big]
 (here / "results.md").write_text("\n".join(lines) + "\n")
 fig_seed_engines(seeds, f"{PROBE} (seeds {', '.join(map(str, measured))})", here)
