@@ -31,14 +31,26 @@ def _version(package: str) -> str | None:
         return None
 
 
+def _first_cpu(cpuinfo: str | None = None) -> dict[str, str]:
+    """The first processor's block of ``cpuinfo`` (default: /proc/cpuinfo; {} where there is none)
+    as field -> value; it speaks for all."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return {}
+    fields: dict[str, str] = {}
+    for line in cpuinfo.splitlines():
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if not key and fields:
+            break
+        fields.setdefault(key, value.strip())
+    return fields
+
+
 def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+    return _first_cpu().get("model name") or platform.processor() or platform.machine()
 
 
 # the /proc/cpuinfo flags that change which floating-point kernels libraries pick
@@ -48,19 +60,8 @@ SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512_bf16", "amx_til
 def cpu_identity(cpuinfo: str | None = None) -> str:
     """The CPU's family, model and stepping and its SIMD flags among ``SIMD_FLAGS``, from
     ``cpuinfo`` (default: /proc/cpuinfo; "" where there is none), e.g. "family 25 model 17
-    stepping 1; avx avx2 ...". The first processor's block speaks for all."""
-    if cpuinfo is None:
-        try:
-            cpuinfo = Path("/proc/cpuinfo").read_text()
-        except OSError:
-            return ""
-    fields: dict[str, str] = {}
-    for line in cpuinfo.splitlines():
-        key, _, value = line.partition(":")
-        key = key.strip()
-        if not key and fields:
-            break
-        fields.setdefault(key, value.strip())
+    stepping 1; avx avx2 ..."."""
+    fields = _first_cpu(cpuinfo)
     flags = set((fields.get("flags") or fields.get("Features") or "").split())
     ident = " ".join(f"{k.split()[-1]} {fields[k]}" for k in ("cpu family", "model", "stepping") if k in fields)
     return f"{ident}; {' '.join(f for f in SIMD_FLAGS if f in flags)}".strip("; ")

@@ -7,10 +7,10 @@ checkpoint every 5 updates (so the average holds more than a few), into OUT/runs
 
 SECOND_STAGE_RUN is a run directory, a checkpoint or `pretrained:NAME` (a shipped policy, written to
 OUT/init_sS.pt as the checkpoint a run would write, without optimiser state, which a stage's start
-never reads). Session 29 ran `python finish_stage.py wide-staged-long-averaged-best-of-4 D pybullet
-250000 0:D/runs/wide-staged-long-averaged-best-of-4_s0 1:D/runs/wide-staged-long-averaged-best-of-4_s1
-2:pretrained:goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3` (its own driver did the same in
-one process per seed, after training each seed's first two stages with the same configs)."""
+never reads). Session 29's runs are what `python finish_stage.py wide-staged-long-averaged-best-of-4 D
+pybullet 250000 1:D/runs/wide-staged-long-averaged-best-of-4_s1
+2:pretrained:goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3` builds (its own driver trained the same
+configs in one process per seed, after seed 1's first two stages; seed 0 was not run)."""
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -25,9 +25,9 @@ from skatesim.train.runs import train_runs
 
 USAGE = "usage: python finish_stage.py RECIPE OUT ENGINE STEPS SEED:SECOND_STAGE_RUN [SEED:SECOND_STAGE_RUN ...]"
 ENGINES = ("mujoco", "pybullet", "warp")
-if (len(sys.argv) < 6 or sys.argv[3] not in ENGINES or not sys.argv[4].isdigit()
+if (len(sys.argv) < 6 or sys.argv[3] not in ENGINES or not sys.argv[4].isdigit() or int(sys.argv[4]) < 1
         or any(":" not in a or not a.split(":", 1)[0].isdigit() for a in sys.argv[5:])):
-    sys.exit(f"{USAGE}\n(got {sys.argv[1:]}: ENGINE one of {', '.join(ENGINES)}, STEPS an integer, each run after "
+    sys.exit(f"{USAGE}\n(got {sys.argv[1:]}: ENGINE one of {', '.join(ENGINES)}, STEPS an integer >= 1, each run after "
              "them SEED:PATH, SEED a training seed)")
 recipe, out, engine, steps = sys.argv[1], Path(sys.argv[2]), sys.argv[3], int(sys.argv[4])
 # the training engine is the ablation's first backend
