@@ -5,8 +5,8 @@ with the same code, packages, config and seed, gives another policy (44 on valid
 times before); so does the recipe, choosing among its four first stages on that machine, still miss the
 bar on seed 1?
 
-RUNS_DIR holds `runs/wide_sS` for each candidate seed S of best-of-4's seed 1 (`progress.csv`,
-`environment.json`) and `runs/RECIPE_s1`, the second stage from this machine's choice. EVAL_DIR holds
+RUNS_DIR holds `runs/wide_sS` for each candidate seed S of best-of-4's seed 1 (their `progress.csv` and
+`environment.json` are read; the second stage, `runs/RECIPE_s1`, is only evaluated). EVAL_DIR holds
 `heldout/index.json` and the `skatesim eval --json` outputs:
 
 - `val_wide_sS_mujoco`: each candidate on the 100 validation terrains (terrain seed 20000, evaluation
