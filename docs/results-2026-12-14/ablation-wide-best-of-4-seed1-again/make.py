@@ -6,7 +6,8 @@ times before); so does the recipe, choosing among its four first stages on that 
 bar on seed 1?
 
 RUNS_DIR holds `runs/wide_sS` for each candidate seed S of best-of-4's seed 1 (their `progress.csv` and
-`environment.json` are read; the second stage, `runs/RECIPE_s1`, is only evaluated). EVAL_DIR holds
+`environment.json` are read) and `runs/RECIPE_s1`, the second stage from this machine's choice (its
+`progress.csv`: wall-clock and training success). EVAL_DIR holds
 `heldout/index.json` and the `skatesim eval --json` outputs:
 
 - `val_wide_sS_mujoco`: each candidate on the 100 validation terrains (terrain seed 20000, evaluation
@@ -32,6 +33,7 @@ from best_of_n import fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import best_candidate, run_name  # noqa: E402
+from skatesim.train.evidence import failure_breakdown, off_terrain_note  # noqa: E402
 from skatesim.train.figures import SEED_ENGINE_COLUMNS  # noqa: E402
 from skatesim.train.recipes import RECIPES, candidate_seeds  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
@@ -78,7 +80,16 @@ if chosen != "wide_s1":  # session 29's second stage from the documented choice,
     s29 = seed_row(src, "best-of-4_s1", SEED, "wide_s1", "session 29", amps, goal)
     rows.insert(1, {"policy": "this machine, from wide_s1 (not the recipe's choice here)",
                     **{k: s29[k] for k in ("from", *cols)}, "validation_of_start": val["wide_s1"]})
-fails = [{"engine": e, **how_it_fails(load(f"held_again_s1_{e}")["per_episode"], goal)} for e in ENGINES]
+stage2 = [r for r in csv.DictReader((runs / run_name(RECIPE, SEED) / "progress.csv").open())]
+ok2 = [float(r["success_rate"]) for r in stage2 if r["success_rate"] not in ("", "nan")]
+second_training = {"env_steps": int(stage2[-1]["env_steps"]), "wall_clock_s": round(float(stage2[-1]["wall_clock_s"])),
+                   "training_success_min": min(ok2), "training_success_max": max(ok2)}
+fails = []
+for e in ENGINES:
+    episodes = load(f"held_again_s1_{e}")["per_episode"]
+    where = failure_breakdown(episodes, goal)  # where the failures stopped, beside how they ended
+    fails.append({"engine": e, **how_it_fails(episodes, goal), **{k: where[k] for k in ("past", "short", "beside",
+                                                                                          "near_miss")}})
 second_val = {k: load(f"val_{n}_mujoco")["successes"] for k, n in (("final", "again_s1"), ("last", "again_s1_last"))
               if (src / f"val_{n}_mujoco.json").is_file()}
 out = {"recipe": RECIPE, "seed": SEED, "candidates": names, "chosen": chosen,
@@ -86,7 +97,8 @@ out = {"recipe": RECIPE, "seed": SEED, "candidates": names, "chosen": chosen,
        "first_stages_heldout": {"this_machine": held_first, "documented": {x: doc_held[x] for x in names if x in doc_held}},
        "first_stages": {x: first_stage(x) for x in names}, "policies": rows, "how_it_fails": fails,
        "by_amplitude_quartile": again["by_amplitude_quartile"], "failures": again["failures"],
-       "second_stage_validation": second_val}
+       "second_stage_validation": second_val,
+       "second_stage_training": second_training}
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
 cpu = out["first_stages"][chosen]["cpu"]  # wide_s1 ran before runs recorded the identity
@@ -107,10 +119,15 @@ L += ["", "Seed 1's final policies on the 100 held-out terrains (terrain seed 10
       "| --- | --- |" + " --- |" * len(cols)]
 L += [f"| {r['policy']} | {r['from']} ({r['validation_of_start']}) | " + " | ".join(str(r[k]) for k in cols) + " |"
       for r in rows]
+L += ["", f"The second stage: {second_training['env_steps']:,} env steps in {second_training['wall_clock_s']:,} s; "
+      f"its training success (the last 100 finished episodes) stayed between {second_training['training_success_min']:.2f}"
+      f" and {second_training['training_success_max']:.2f}."]
 L += ["", "How the recipe's choice here fails on the held-out terrains (sampled):", "",
-      "| engine | failures | timed out | fell | success speed (m/s) |", "| --- | --- | --- | --- | --- |"]
-L += [f"| {f['engine']} | {f['failures']} | {f['timed_out']} | {f['fell']} | {f['success_speed_mps']:.3f} |"
-      for f in fails]
+      "| engine | failures | timed out | fell (off the terrain) | stopped past / short / beside | near misses | "
+      "success speed (m/s) |", "| --- | --- | --- | --- | --- | --- | --- |"]
+L += [f"| {f['engine']} | {f['failures']} | {f['timed_out']} | {f['fell']}{off_terrain_note(f)} | {f['past']} / "
+      f"{f['short']} / {f['beside']} | {f['near_miss']} | {f['success_speed_mps']:.3f} |" for f in fails]
+L += ["", "A near miss came within two success radii (0.4 m) of the goal but never inside its circle."]
 L += ["", "Successes per held-out amplitude quartile (MuJoCo, sampled): "
       + " / ".join(map(str, again["by_amplitude_quartile"])) + "."]
 if second_val:
