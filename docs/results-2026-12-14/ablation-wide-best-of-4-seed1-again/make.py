@@ -53,6 +53,11 @@ for d, key in (("ablation-wide-best-of-2", "first_stages_heldout_reproduced"),
 doc_row = documented["seeds"][SEED]
 rec = RECIPES[RECIPE]
 names = [run_name(rec.start_from, c) for c in candidate_seeds(rec, SEED)]
+needed = [src / f"{n}.json" for n in [f"val_{x}_mujoco" for x in names]
+          + [f"held_again_s1_{e}" for e in (*ENGINES, "mujoco_det")]]
+needed += [src / "heldout" / "index.json"] + [runs / x / "progress.csv" for x in (*names, run_name(RECIPE, SEED))]
+if missing := [str(f) for f in needed if not f.is_file()]:
+    sys.exit("make.py: missing " + ", ".join(missing))
 val = {x: load(f"val_{x}_mujoco")["successes"] for x in names}
 held_first = {x: {e: load(f"held_{x}_{e}")["successes"] for e in (*ENGINES, "mujoco_det")
                   if (src / f"held_{x}_{e}.json").is_file()} for x in names}
