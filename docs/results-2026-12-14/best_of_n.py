@@ -9,6 +9,7 @@ held-out set) and, per seed whose new candidate won, `held_RUN_mujoco`, `_mujoco
 reproducible (session 20 retrained session 19's first stages to the same counts), and every best-of-n
 second stage is the same config from the same start."""
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,20 @@ from skatesim.train.recipes import RECIPES, candidate_seeds
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config
 
 SEEDS = (0, 1, 2)
+BAR = 95  # the issue's successes of 100 in every engine and seed
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a success rate k / n (95 % for z = 1.96)."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
+
+
+def chance_of_bar(p: float, n: int = 100, bar: int = BAR) -> float:
+    """P(at least ``bar`` successes of ``n``) for a policy whose success rate is ``p``."""
+    return sum(math.comb(n, k) * p ** k * (1 - p) ** (n - k) for k in range(bar, n + 1))
 
 
 def seed_row(src: Path, run: str, seed: int, first_stage: str, trained: str, amps, goal) -> dict:

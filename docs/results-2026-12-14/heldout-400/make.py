@@ -9,7 +9,6 @@ EVAL_DIR holds `big_POLICY_ENGINE.json` (`skatesim eval --checkpoint RUN --backe
 --terrains BIG --stochastic --seed 0 --json`, BIG = `skatesim terrain generate --count 400 --seed 40000`),
 `held_POLICY_ENGINE.json` (the same on the 100 held-out terrains, seed 10000) and `big/index.json`."""
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -18,30 +17,19 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+from best_of_n import BAR, chance_of_bar, wilson  # noqa: E402
+
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import AMPLITUDE_EDGES  # noqa: E402
 from skatesim.train.evidence import failure_breakdown, off_terrain_note, successes_by_bin  # noqa: E402
 from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
 POLICIES = {"seed0": "seed 0 (`wide-staged-long-averaged-best-of-4_s0`, trained again)",
             "seed1": "seed 1 (`wide-staged-long-averaged_s1`, trained again)",
             "seed2": "seed 2 (`goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3`, shipped)"}
 ENGINES = ("mujoco", "pybullet", "warp")
-BAR = 95
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """The Wilson score interval of a success rate k / n (95 % for z = 1.96)."""
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
-
-
-def chance_of_bar(p: float, n: int = 100, bar: int = BAR) -> float:
-    """P(at least ``bar`` successes of ``n``) for a policy whose success rate is ``p``."""
-    return sum(math.comb(n, k) * p ** k * (1 - p) ** (n - k) for k in range(bar, n + 1))
 
 
 def main(src: Path) -> dict:
