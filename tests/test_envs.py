@@ -159,6 +159,32 @@ def test_injected_nan_resets_only_that_env_and_is_counted():
     assert env.episode_length[1] == 0 and env.episode_length[0] == lengths_before[0] + 1
 
 
+def test_divergence_warning_says_why_each_env_was_reset(caplog):
+    """A finite state that is too fast (a robot falling freely off the height field looks like
+    this) and a state that is not finite are told apart in the warning."""
+    env = SkateBatchEnv(EnvConfig(num_envs=3, num_threads=1))
+    zero = np.zeros((3, env.num_actions), dtype=int)
+    env.step(zero)
+    s = env.sim.state()
+    fall = np.zeros((3, 3))
+    fall[1, 2] = 60.0  # env 1 flies up at 60 m/s, away from the ground: 59.8 after one 0.02 s step of gravity
+    env.sim.reset(None, base_pos=s.base_pos, base_quat=s.base_quat, joint_pos=s.joint_pos, base_lin_vel=fall)
+    real_step = env.sim.step
+
+    def poisoned(targets):
+        out = real_step(targets)
+        out.joint_vel[2, 0] = np.nan
+        return out
+
+    env.sim.step = poisoned
+    with caplog.at_level("WARNING", logger="skatesim.env"):
+        *_, info = env.step(zero)
+    assert info["diverged"].tolist() == [False, True, True]
+    line = caplog.records[-1].getMessage()
+    assert "env 1: base speed 59.8 m/s" in line and "over max_base_speed 50" in line and "at base z" in line
+    assert "env 2: a state not finite" in line and "env 0" not in line
+
+
 @pytest.mark.parametrize("backend", ["mujoco", "pybullet"])
 def test_same_seed_same_first_observations(backend):
     def first_obs(seed):

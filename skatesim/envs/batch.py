@@ -297,17 +297,35 @@ class SkateBatchEnv:
         """Environments whose simulation blew up in the last step: a state that is
         not finite or too fast, or one the engine itself found unstable and reset
         (MuJoCo resets a NaN/Inf/huge state to its initial pose and warns; the
-        reset state looks healthy, so the engine's own report is what counts)."""
+        reset state looks healthy, so the engine's own report is what counts).
+        The terms are kept for :meth:`_divergence_reasons`."""
         xp = self.xp
-        finite = ~xp.asarray(self.sim.engine_resets())
+        engine = xp.asarray(self.sim.engine_resets())
+        finite = xp.ones_like(engine)
         for a in (s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel, s.joint_pos, s.joint_vel):
             finite &= xp.isfinite(a).all(axis=1)
         act = xp.const(self.sim.actuated_index)
         with np.errstate(invalid="ignore"):
-            fast = (xp.norm(xp.nan_to_num(s.base_lin_vel, nan=np.inf), axis=1) > self.cfg.max_base_speed) | (
-                xp.amax(xp.abs(xp.nan_to_num(s.joint_vel[:, act], nan=np.inf)), axis=1)
-                > self.cfg.max_joint_speed)
-        return ~finite | fast
+            base_speed = xp.norm(xp.nan_to_num(s.base_lin_vel, nan=np.inf), axis=1)
+            joint_speed = xp.amax(xp.abs(xp.nan_to_num(s.joint_vel[:, act], nan=np.inf)), axis=1)
+        self._divergence_terms = (engine, finite, base_speed, joint_speed)
+        return engine | ~finite | (base_speed > self.cfg.max_base_speed) | (joint_speed > self.cfg.max_joint_speed)
+
+    def _divergence_reasons(self, ids, base_z) -> list[str]:
+        """Why each of envs ``ids`` counted as diverged in the last step, for the warning. A
+        robot that leaves the height field falls freely until its speed passes
+        ``max_base_speed``: its finite state and low base height tell that from a blow-up."""
+        engine, finite, base_speed, joint_speed = (self.xp.host(t) for t in self._divergence_terms)
+        z = self.xp.host(base_z)
+        out = []
+        for i in ids:
+            why = (["the engine reset it"] if engine[i] else []) + (["a state not finite"] if not finite[i] else [])
+            if finite[i] and base_speed[i] > self.cfg.max_base_speed:
+                why.append(f"base speed {base_speed[i]:.1f} m/s over max_base_speed {self.cfg.max_base_speed:g}")
+            if finite[i] and joint_speed[i] > self.cfg.max_joint_speed:
+                why.append(f"joint speed {joint_speed[i]:.1f} rad/s over max_joint_speed {self.cfg.max_joint_speed:g}")
+            out.append(f"env {i}: {', '.join(why)}" + (f" at base z {z[i]:.1f} m" if finite[i] else ""))
+        return out
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Returns (obs, reward, terminated, truncated, info); finished envs are reset
@@ -346,8 +364,9 @@ class SkateBatchEnv:
                 "fell": xp.copy(fell[ids]), "diverged": xp.copy(diverged[ids])}
             if diverged.any():
                 self.divergence_count += int(diverged.sum())
-                log.warning("diverged simulation reset in env(s) %s (total %d)",
-                            xp.host(xp.flatnonzero(diverged)).tolist(), self.divergence_count)
+                bad = xp.host(xp.flatnonzero(diverged)).tolist()
+                log.warning("diverged simulation reset in env(s) %s (%s; total %d)", bad,
+                            "; ".join(self._divergence_reasons(bad, s.base_pos[:, 2])), self.divergence_count)
             if self.auto_reset or diverged.any():
                 self.reset_envs(xp.host(ids if self.auto_reset else xp.flatnonzero(diverged)))
         return self.observe(), reward, terminated, truncated, info
