@@ -136,20 +136,26 @@ def test_wrong_actions_raise_clear_errors():
         g.unwrapped.step(np.full(8, 3))
 
 
+def _nan_after_next_step(env: SkateBatchEnv, i: int):
+    """Make the backend's next steps return env ``i`` with a NaN joint velocity; returns the real step."""
+    real_step = env.sim.step
+
+    def poisoned(targets):
+        s = real_step(targets)
+        s.joint_vel[i, 0] = np.nan
+        return s
+
+    env.sim.step = poisoned
+    return real_step
+
+
 def test_injected_nan_resets_only_that_env_and_is_counted():
     env = SkateBatchEnv(EnvConfig(num_envs=3))
     env.reset(seed=0)
     zero = np.zeros((3, env.num_actions))
     for _ in range(20):
         env.step(zero)
-    real_step = env.sim.step
-
-    def poisoned(targets):
-        s = real_step(targets)
-        s.joint_vel[1, 0] = np.nan
-        return s
-
-    env.sim.step = poisoned
+    real_step = _nan_after_next_step(env, 1)
     lengths_before = env.episode_length.copy()
     obs, r, term, trunc, info = env.step(zero)
     env.sim.step = real_step
@@ -169,14 +175,7 @@ def test_divergence_warning_says_why_each_env_was_reset(caplog):
     fall = np.zeros((3, 3))
     fall[1, 2] = 60.0  # env 1 flies up at 60 m/s, away from the ground: 59.8 after one 0.02 s step of gravity
     env.sim.reset(None, base_pos=s.base_pos, base_quat=s.base_quat, joint_pos=s.joint_pos, base_lin_vel=fall)
-    real_step = env.sim.step
-
-    def poisoned(targets):
-        out = real_step(targets)
-        out.joint_vel[2, 0] = np.nan
-        return out
-
-    env.sim.step = poisoned
+    _nan_after_next_step(env, 2)
     with caplog.at_level("WARNING", logger="skatesim.env"):
         *_, info = env.step(zero)
     assert info["diverged"].tolist() == [False, True, True]
