@@ -320,11 +320,12 @@ class SkateBatchEnv:
         out = []
         for i in ids:
             why = (["the engine reset it"] if engine[i] else []) + (["a state not finite"] if not finite[i] else [])
-            if finite[i] and base_speed[i] > self.cfg.max_base_speed:
-                why.append(f"base speed {base_speed[i]:.1f} m/s over max_base_speed {self.cfg.max_base_speed:g}")
+            if finite[i] and base_speed[i] > self.cfg.max_base_speed:  # the height says whether it fell off
+                why.append(f"base speed {base_speed[i]:.1f} m/s over max_base_speed {self.cfg.max_base_speed:g} "
+                           f"at base z {z[i]:.1f} m")
             if finite[i] and joint_speed[i] > self.cfg.max_joint_speed:
                 why.append(f"joint speed {joint_speed[i]:.1f} rad/s over max_joint_speed {self.cfg.max_joint_speed:g}")
-            out.append(f"env {i}: {', '.join(why)}" + (f" at base z {z[i]:.1f} m" if finite[i] else ""))
+            out.append(f"env {i}: {', '.join(why)}")
         return out
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -364,11 +365,11 @@ class SkateBatchEnv:
                 "fell": xp.copy(fell[ids]), "diverged": xp.copy(diverged[ids])}
             if diverged.any():
                 self.divergence_count += int(diverged.sum())
-                bad = xp.host(xp.flatnonzero(diverged)).tolist()
-                log.warning("diverged simulation reset in env(s) %s (%s; total %d)", bad,
+                bad = xp.host(xp.flatnonzero(diverged))
+                log.warning("diverged simulation reset in env(s) %s (%s; total %d)", bad.tolist(),
                             "; ".join(self._divergence_reasons(bad, s.base_pos[:, 2])), self.divergence_count)
             if self.auto_reset or diverged.any():
-                self.reset_envs(xp.host(ids if self.auto_reset else xp.flatnonzero(diverged)))
+                self.reset_envs(xp.host(ids) if self.auto_reset else bad)
         return self.observe(), reward, terminated, truncated, info
 
     def close(self) -> None:
