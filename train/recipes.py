@@ -196,6 +196,19 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "terrains, 97.0 % in MuJoCo), by near misses that skate past the goal, so does a second stage trained "
            "on varied dynamics finish its approach in engines it never trained in (fixed before any run of it was "
            "trained)", **{**WIDE_SECOND_STAGE, "env": {**HELDOUT_RANGE, **RANDOMISED}}, first_stage_candidates=4),
+    # from a strong 'wide' start the 2 M second stage lost on another machine (99 -> 87 held-out): the 2 x 2 of its
+    # two changes, each run with the same start, training seed and averaging as the second stage, says which loses
+    Recipe("wide-continued-long-averaged", "the control for 'wide-staged-long-averaged''s second stage: 2 M more "
+           "steps of the 'wide' recipe, unchanged (0.1 m amplitude, entropy bonus 0.01), averaged over the second "
+           "half: does any more training lose a strong first stage's successes, or do the stage's changes",
+           **{**WIDE_SECOND_STAGE, "ppo": {"hidden_dims": (256, 256)}, "env": {}}),
+    Recipe("wide-staged-entropy-long-averaged", "'wide-staged-long-averaged''s second stage keeping the entropy "
+           "bonus (0.01): the held-out amplitude range alone, beside 'wide-continued-long-averaged' (neither "
+           "change) and 'wide-continued-no-entropy-long-averaged' (the entropy removal alone)",
+           **{**WIDE_SECOND_STAGE, "ppo": {"hidden_dims": (256, 256)}}),
+    Recipe("wide-continued-no-entropy-long-averaged", "'wide-staged-long-averaged''s second stage on the paper's "
+           "0.1 m amplitude: the entropy removal alone, the fourth corner of the second stage's 2 x 2",
+           **{**WIDE_SECOND_STAGE, "env": {}}),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
