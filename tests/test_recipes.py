@@ -99,3 +99,16 @@ def test_the_randomised_second_stage_is_best_of_4s_with_randomised_dynamics():
     assert {k: tuple(rand[f"env.{k}"]) for k in RANDOMISED} == RANDOMISED
     r = RECIPES["wide-staged-long-averaged-randomised-best-of-4"]
     assert r.start_from == "wide" and candidate_seeds(r, 1) == (1, 1001, 2001, 3001)
+
+
+@pytest.mark.parametrize("corner, changes", [
+    ("wide-continued-long-averaged", {"env.terrain_amplitude", "env.terrain_amplitude_range", "ppo.entropy_coef"}),
+    ("wide-staged-entropy-long-averaged", {"ppo.entropy_coef"}),
+    ("wide-continued-no-entropy-long-averaged", {"env.terrain_amplitude", "env.terrain_amplitude_range"}),
+])
+def test_a_wide_second_stage_corner_undoes_only_its_changes(corner, changes):
+    both, one = _flat(recipe_config("wide-staged-long-averaged")), _flat(recipe_config(corner))
+    assert {k for k in both if both[k] != one[k]} == changes
+    wide = _flat(recipe_config("wide"))  # an undone change takes the first stage's value back
+    assert {k: one[k] for k in changes} == {k: wide[k] for k in changes}
+    assert RECIPES[corner].start_from == "wide"
