@@ -179,8 +179,7 @@ def test_staged_long_averaged_late_is_the_same_runs_averaged_over_the_last_quart
 
 
 @pytest.mark.parametrize("single, n", [("staged-long-averaged", 2), ("wide-staged-long-averaged", 2),
-                                       ("wide-staged-long-averaged", 3), ("wide-staged-long-averaged", 4),
-                                       ("wide-continued-no-entropy-long-averaged", 4)])
+                                       ("wide-staged-long-averaged", 3), ("wide-staged-long-averaged", 4)])
 def test_a_best_of_n_recipe_is_its_single_first_stage_recipe_choosing_among_n_first_stages(single, n):
     from skatesim.train.recipes import RECIPES, candidate_seeds
 

@@ -26,8 +26,7 @@ continuing a ``wide`` run (``-best-of-2``: the better of two; ``-best-of-3`` and
 of three and four; ``-best-of-4x2``: then the better of two second stages; ``-randomised-best-of-4``: its
 second stage on randomised dynamics). ``wide-continued-long-averaged``,
 ``wide-staged-entropy-long-averaged`` and ``wide-continued-no-entropy-long-averaged`` are that second stage's 2 x 2
-(neither change, the range alone, the entropy removal alone), and ``wide-continued-no-entropy-long-averaged-best-of-4``
-best-of-4 with the entropy removal alone.
+(neither change, the range alone, the entropy removal alone).
 ``skatesim ablation`` (``train/ablation.py``) compares them.
 """
 from __future__ import annotations
@@ -212,13 +211,6 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
     Recipe("wide-continued-no-entropy-long-averaged", "'wide-staged-long-averaged''s second stage on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner of the second stage's 2 x 2",
            **{**WIDE_SECOND_STAGE, "env": {}}),
-    Recipe("wide-continued-no-entropy-long-averaged-best-of-4", "'wide-continued-no-entropy-long-averaged' "
-           "continuing the best of four 'wide' first stages (seeds s to s + 3000) on the 100 validation terrains, as "
-           "best-of-4 does: on the machine where best-of-4's seed 1 chose a first stage at 99 held-out and its second "
-           "stage lost it (87 / 79 / 90), the entropy removal alone kept it (98 / 98 / 98) and the held-out range "
-           "alone lost part (93 / 94 / 95), so does best-of-4 without the range meet the bar on every seed (defined "
-           "after that one seed was seen: its other seeds are the test)",
-           **{**WIDE_SECOND_STAGE, "env": {}}, first_stage_candidates=4),
     Recipe("continued-no-entropy", "the paper's recipe, then 1 M more steps without the entropy bonus, on the paper's "
            "0.1 m amplitude: the entropy removal alone, the fourth corner beside 'continued' (neither change), "
            "'staged-entropy' (the range alone) and 'staged' (both)", ppo={"entropy_coef": 0.0},
