@@ -3,7 +3,8 @@ session 32's diagnostic: from a strong `wide` first stage (`wide_s3001`, 99 held
 ../ablation-wide-best-of-4-seed1-again), best-of-4's 2 M second stage lost 12 points. It makes two changes at
 once, the held-out amplitude range and no entropy bonus; the 2 x 2 of them, every corner the same start,
 training seed (1), step budget and weight averaging, says which of them loses, or whether 2 M more steps of
-anything do.
+anything do. A second training seed of two corners says how far the training seed alone moves a corner, and
+the entropy removal alone from the weak `wide_s1` says whether the range is what lifts a weak start.
 
 EVAL_DIR holds `heldout/index.json` and `skatesim eval --json` outputs `SET_NAME_ENGINE`, SET `val` (the 100
 validation terrains, terrain and evaluation seed 20000, sampled) or `held` (the 100 held-out terrains, seed
@@ -97,7 +98,8 @@ for name, (run, label) in NAMES.items():
 (here / "results.json").write_text(json.dumps(out, indent=1) + "\n")
 
 cell = lambda d, e: str(d[e]) if e in d else "not run"  # noqa: E731
-L = ["# The wide second stage's two changes, one at a time, from a strong start (seed 1)", "",
+L = ["# The wide second stage's two changes, one at a time, from a strong start and a weak one (seed 1)", "",
+     "On the machine of ../ablation-wide-best-of-4-seed1-again (a 2-core AMD EPYC, family 25, model 17, AVX-512).", "",
      "Every second stage: 2 M env steps from `wide_s3001` (the last rows: from `wide_s1`) with training seed 1 unless "
      "said, the final policy the mean of the "
      "weights saved over its second half; they differ only in the amplitude range (the paper's 0.1 m or the "
@@ -121,7 +123,8 @@ for r in out.values():
              + (f"{t['success_last_tenth']:.2f} / {t['fell_last_tenth']:.2f} | {t['diverged_resets']} | "
                 f"{t['wall_clock_s']:,}" if t else "(the first stage) | | ") + " |")
 L += ["", "Training success and fall rates are over each update's last 100 finished episodes, on the stage's own "
-      "amplitude range, so the corners on the held-out range train on steeper terrain than the others."]
+      "amplitude range, so the corners on the held-out range train on steeper terrain than the others. Wall-clock "
+      "is each run's own, beside other work (the first three were killed at update 75-90 and resumed)."]
 if any(r["heldout_400"] for r in out.values()):
     L += ["", "On the 400 fresh terrains of ../heldout-400 (terrain seed 40000, evaluation seed 0, sampled):", "",
           "| policy | engine | successes | rate (95 % interval) | successes per amplitude quartile |",
