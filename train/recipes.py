@@ -200,6 +200,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "trained)", **{**WIDE_SECOND_STAGE, "env": {**HELDOUT_RANGE, **RANDOMISED}}, first_stage_candidates=4),
     # from a strong 'wide' start the 2 M second stage lost on another machine (99 -> 87 held-out): the 2 x 2 of its
     # two changes, each run with the same start, training seed and averaging as the second stage, says which loses
+    # (docs/results-2026-12-14/ablation-wide-second-stage-2x2/: neither alone; the training seed moves a corner as far)
     Recipe("wide-continued-long-averaged", "the control for 'wide-staged-long-averaged''s second stage: 2 M more "
            "steps of the 'wide' recipe, unchanged (0.1 m amplitude, entropy bonus 0.01), averaged over the second "
            "half: does any more training lose a strong first stage's successes, or do the stage's changes",
