@@ -33,6 +33,14 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return centre - half, centre + half
 
 
+def rate_cell(cell: dict, amplitudes) -> dict:
+    """A `skatesim eval --json` cell as a rate: its successes, episodes, Wilson 95 % interval and successes per
+    amplitude quartile (``amplitudes``: its terrain set's, in order; the cell may cover the first few)."""
+    k, n = cell["successes"], cell["episodes"]
+    return {"successes": k, "episodes": n, "wilson95": wilson(k, n),
+            "by_amplitude_quartile": successes_by_bin(cell["per_episode"], amplitudes[:n], AMPLITUDE_EDGES)}
+
+
 def chance_of_bar(p: float, n: int = 100, bar: int = BAR) -> float:
     """P(at least ``bar`` successes of ``n``) for a policy whose success rate is ``p``."""
     return sum(math.comb(n, k) * p ** k * (1 - p) ** (n - k) for k in range(bar, n + 1))

@@ -27,7 +27,7 @@ import numpy as np
 
 here = Path(__file__).resolve().parent
 sys.path.insert(0, str(here.parent))
-from best_of_n import wilson  # noqa: E402
+from best_of_n import rate_cell  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import AMPLITUDE_EDGES, best_worst_engine, run_name  # noqa: E402
@@ -60,10 +60,7 @@ quartiles = {n: successes_by_bin(load(f"held_{n}_mujoco")["per_episode"], held_a
 big = {e: load(f"big_{FIRST}_{e}") for e in ENGINES if have(f"big_{FIRST}_{e}")}
 if big:  # how the first stage fails on them: where it stopped, and by terrain amplitude
     amps = [t.amplitude for t in load_terrain_set(src / "big" / "index.json")]
-    big = {e: {"successes": d["successes"], "episodes": d["episodes"], "wilson95": wilson(d["successes"], d["episodes"]),
-               **failure_breakdown(d["per_episode"], goal),
-               "by_amplitude_quartile": successes_by_bin(d["per_episode"], amps[:d["episodes"]], AMPLITUDE_EDGES)}
-           for e, d in big.items()}
+    big = {e: {**rate_cell(d, amps), **failure_breakdown(d["per_episode"], goal)} for e, d in big.items()}
 by_engine = lambda names: {e: [val[n][e] for n in names] for e in ENGINES}  # noqa: E731
 fewest, kept_4x2 = best_worst_engine([OWN, ALT], by_engine([OWN, ALT]))
 # the first stage last, so a tie keeps a second stage: the first stands only where it is strictly better

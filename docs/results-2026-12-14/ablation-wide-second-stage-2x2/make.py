@@ -23,7 +23,7 @@ import numpy as np
 
 here = Path(__file__).resolve().parent
 sys.path.insert(0, str(here.parent))
-from best_of_n import wilson  # noqa: E402
+from best_of_n import rate_cell  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.ablation import AMPLITUDE_EDGES  # noqa: E402
@@ -78,9 +78,7 @@ big_amps = [t.amplitude for t in load_terrain_set(big_index)] if big_index.is_fi
 
 def on_400(name: str) -> dict:
     """The cells run on the 400 fresh terrains: successes, the 95 % interval, per amplitude quartile."""
-    return {e: {"successes": d["successes"], "episodes": d["episodes"], "wilson95": wilson(d["successes"], d["episodes"]),
-                "by_amplitude_quartile": successes_by_bin(d["per_episode"], big_amps[:d["episodes"]], AMPLITUDE_EDGES)}
-            for e in ("mujoco", "pybullet", "warp") if big_amps and (d := load(f"big_{name}_{e}"))}
+    return {e: rate_cell(d, big_amps) for e in ("mujoco", "pybullet", "warp") if big_amps and (d := load(f"big_{name}_{e}"))}
 
 
 out = {}
