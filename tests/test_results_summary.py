@@ -51,7 +51,7 @@ def test_the_best_by_the_criterion_has_the_most_seeds_at_the_bar_in_every_engine
     for r in full:  # the flag is recomputed from the counts, not trusted
         s = r["successes"]
         assert r["seeds_at_bar_in_every_engine"] == sum(all(s[e][i] >= make.BAR for e in make.ENGINES)
-                                                        for i in range(3))
+                                                        for i in range(len(r["seeds"])))
     most = max(r["seeds_at_bar_in_every_engine"] for r in full)
     line = next(x for x in (SUMMARY / "summary.md").read_text().splitlines() if x.startswith("Best by"))
     named = line.split("`")[1]
@@ -62,6 +62,12 @@ def test_the_report_quotes_the_summary_table_verbatim():
     blocks = (SUMMARY / "summary.md").read_text().split("\n\n")
     tables = [b.strip() for b in blocks if b.startswith("| ")]
     assert len(tables) == 2  # every recipe, then the best recipe's seed 1 trained again
+    best = next(b for b in blocks if b.startswith("Best by"))
     report = (RESULTS / "report.md").read_text()
-    for t in tables:
+    for t in tables + [best]:
         assert t in report
+
+
+def test_a_missing_results_directory_is_named_not_a_traceback(make):
+    with pytest.raises(SystemExit, match="ablation-not-made"):
+        make._load("ablation-not-made", "ablation.json")

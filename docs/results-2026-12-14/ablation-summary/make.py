@@ -37,7 +37,10 @@ FIRST_STAGE_SETS = {(70, 49, 88): "set 1", (82, 55, 75): "set 2", (32, 88, 83): 
 
 
 def _load(rel: str, name: str) -> dict:
-    return json.loads((RESULTS / rel / name).read_text())
+    f = RESULTS / rel / name
+    if not f.is_file():  # a results directory renamed or not yet made: say which, not a bare traceback
+        sys.exit(f"make.py: missing {f} (every directory this summary reads is listed at the top of make.py)")
+    return json.loads(f.read_text())
 
 
 def ablation_rows() -> list[dict]:
@@ -189,6 +192,14 @@ def figure(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def best_line(best: dict, rows: list[dict]) -> str:
+    full = sum((r["seeds_at_bar_in_every_engine"] or 0) == len(r["seeds"]) for r in rows)
+    return (f"Best by the issue's criterion (seeds at >= {BAR} in every engine, then the worst seed's worst engine): "
+            f"`{best['recipe']}`, {best['seeds_at_bar_in_every_engine']} of {len(best['seeds'])} seeds, its seeds' "
+            f"worst engines {' / '.join(map(str, best['worst_engine_per_seed']))}. "
+            + (f"{full} rows have every seed at the bar." if full else "No row has every seed at the bar."))
+
+
 def main(out: Path = HERE) -> dict:
     """Writes out/summary.{json,md,png}; returns what summary.json holds."""
     measured = ablation_rows()
@@ -213,10 +224,7 @@ def main(out: Path = HERE) -> dict:
              "order); figure: `summary.png`. A `-` is an engine with no evaluation in the row's JSON (NOTES.md has "
              "Warp by hand for set 3's `staged` and `staged-averaged`: 87.3 and 89.7).", "",
              *table(rows), "",
-             f"Best by the issue's criterion (seeds at >= {BAR} in every engine, then the worst seed's worst engine): "
-             f"`{best['recipe']}`, {best['seeds_at_bar_in_every_engine']} of 3 seeds, its seeds' worst engines "
-             f"{' / '.join(map(str, best['worst_engine_per_seed']))}. No row has 3 of 3."
-             if all((r["seeds_at_bar_in_every_engine"] or 0) < 3 for r in rows) else "A row has 3 of 3.", "",
+             best_line(best, rows), "",
              "## The best recipe's seed 1, trained again on another machine", "",
              "Every row above is one training per seed. On the machine of sessions 29-32 (an AMD EPYC, family 25 "
              "model 17, AVX-512) the same code, packages, config and seeds trained to other runs. There, best-of-4's "
@@ -231,3 +239,5 @@ def main(out: Path = HERE) -> dict:
 
 if __name__ == "__main__":
     main()
+    print(next(x for x in (HERE / "summary.md").read_text().splitlines() if x.startswith("Best by")))
+    print(f"wrote {HERE / 'summary.md'}, summary.json and summary.png")
