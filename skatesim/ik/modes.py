@@ -7,14 +7,17 @@ starts restarts them in :meth:`SkateIKMode.reset` (a no-op for the table).
 Every mode runs in the array namespace of its input (``skatesim/arrays.py``): numpy
 arrays, or torch tensors on their device. The table and the cache's memo are then
 tensors there, and the live modes' Newton solves and warm starts stay there too.
+
+The table's cache file is verified when a :class:`TableIK` loads it, never trusted
+(``skatesim/ik/table_cache.py``): a file whose values, builder (description, box,
+solver settings, IK code) or format differ from what this process builds is rebuilt
+with a warning naming it.
 """
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import os
-import tempfile
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Sequence
@@ -26,9 +29,12 @@ from skatesim.description import Robot
 from skatesim.ik.chain import SkateKinematics, _matvec, chain_kinematics
 from skatesim.ik.lattice import SkateBox, build_table, check_refs, flat_index, lattice_index
 from skatesim.ik.solver import IKResult, SkateIK
+from skatesim.ik.table_cache import (TABLE_FORMAT, builder_sha256, default_cache_dir, describe_key, read_table,
+                                     write_table)
 from skatesim.systems import IK_MODES as MODES  # defined once, in systems
 
-TABLE_FORMAT = 2  # bump when the solution definition changes (invalidates disk tables)
+__all__ = ["MODES", "STALE_CHECK_POINTS", "TABLE_FORMAT", "CacheIK", "FunctionIK", "SkateIKMode", "TableIK",
+           "WarmStarts", "default_cache_dir", "make_ik"]
 STALE_CHECK_POINTS = 32  # lattice points per skate re-solved when a table is loaded from disk
 
 log = logging.getLogger("skatesim.ik")
@@ -163,20 +169,16 @@ class FunctionIK(SkateIKMode):
         return xp.copy(res.q)
 
 
-def _describe_key(robot: Robot, box: SkateBox, solver: SkateIK) -> str:
-    """What a table depends on: the whole description, the lattice, the solution definition."""
-    return "\n".join([f"format={TABLE_FORMAT}", repr(robot), repr(box),
-                      f"posture={solver.posture.tolist()!r}", f"tol={solver.tol!r}"])
-
-
-def default_cache_dir() -> Path:
-    """``$SKATESIM_CACHE/ik`` if set, else ``~/.cache/skatesim/ik``."""
-    root = os.environ.get("SKATESIM_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "skatesim") / "ik"
-
-
 class TableIK(SkateIKMode):
-    """Lookup in a table precomputed over the action lattice (built once, kept on disk)."""
+    """Lookup in a table precomputed over the action lattice (built once, kept on disk).
+
+    The file (``cache_dir/ik_table_<robot>_<key>.npz``) is named by the hash of what the
+    table depends on and holds the sha256 of its values and of their builder; at load
+    :func:`~skatesim.ik.table_cache.read_table` checks those, then a seeded sample of
+    lattice points is re-solved. Any difference rebuilds the table, with a warning naming
+    the file on the ``skatesim.ik`` logger, and rewrites it. ``loaded_from_disk`` says
+    whether the verified file was used.
+    """
 
     mode = "table"
 
@@ -186,8 +188,9 @@ class TableIK(SkateIKMode):
         solver_kw.setdefault("tol", 1e-12)
         solver_kw.setdefault("max_iters", 200)
         solver = SkateIK(robot, **solver_kw)
-        key = _describe_key(robot, self.box, solver)
+        key = describe_key(robot, self.box, solver)
         self.key = hashlib.sha256(key.encode()).hexdigest()[:20]
+        self.builder = builder_sha256(key)
         self.cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
         self.path = self.cache_dir / f"ik_table_{robot.name}_{self.key}.npz"
         self.loaded_from_disk = False
@@ -213,21 +216,10 @@ class TableIK(SkateIKMode):
         self._k_lo = np.asarray(self.box.k_lo, dtype=np.int64)
 
     def _load(self) -> np.ndarray | None:
-        """The table on disk, or None if there is none, it is another table's, or unreadable."""
-        if not self.path.exists():
-            return None
-        try:
-            with np.load(self.path) as f:
-                q, key = f["q"], str(f["key"])
-        except Exception as e:  # noqa: BLE001 - any unreadable file (truncated, flipped bytes) is rebuilt
-            log.warning("IK table %s cannot be read (%s: %s); rebuilding it", self.path, type(e).__name__, e)
-            return None
+        """The verified table on disk, or None (see :func:`~skatesim.ik.table_cache.read_table`)."""
         expect = (self.kin.n_skates,) + self.box.shape + (self.kin.n_joints,)
-        if key != self.key or q.shape != expect or not np.all(np.isfinite(q)):
-            log.warning("IK table %s holds another table (key, shape or non-finite values); rebuilding it",
-                        self.path)
-            return None
-        self.loaded_from_disk = True
+        q = read_table(self.path, self.key, self.builder, self.box, expect)
+        self.loaded_from_disk = q is not None
         return q
 
     def _solver_agrees(self, solver: SkateIK, tol: float = 1e-6) -> bool:
@@ -243,17 +235,8 @@ class TableIK(SkateIKMode):
         return bool(np.abs(q - q0).max() < tol)
 
     def _save(self) -> None:
-        """Atomic write (temp file + rename), so concurrent builders never see half a table."""
-        try:
-            self.cache_dir.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=self.cache_dir, suffix=".tmp")
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, q=self.table, key=np.array(self.key),
-                         box=np.array(json.dumps(self.box.__dict__)))
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, self.path)
-        except OSError:
-            pass  # a read-only cache only costs a rebuild next time
+        """Write the table and its hashes (atomic; see :func:`~skatesim.ik.table_cache.write_table`)."""
+        write_table(self.path, self.table, self.key, self.builder, self.box)
 
     def solve_limbs(self, refs: np.ndarray) -> np.ndarray:
         """Per-skate joint vectors (N, S, J), looked up (on torch: in the table's device copy)."""
