@@ -83,19 +83,20 @@ def _mesh(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     return 0
 
 
-def _resolve(source: Path, index: int, parser: argparse.ArgumentParser) -> tuple[Path, str]:
-    """The ``.npz`` to show and its default PNG stem."""
-    from skatesim.terrain.sets import read_index
+def _resolve(source: Path, index: int, parser: argparse.ArgumentParser):
+    """The terrain to show (one of a set: verified against its index) and its default PNG stem."""
+    from skatesim.terrain.sets import load_set_entry, load_terrain, read_index
 
-    if source.suffix == ".npz":
-        return source, source.stem
     try:
-        entries = read_index(source)["terrains"]
-    except ValueError as e:
+        if source.suffix == ".npz":
+            return load_terrain(source), source.stem
+        found = read_index(source)
+        entries = found["terrains"]
+        if not 0 <= index < len(entries):
+            parser.error(f"argument --index: {index} is out of range for a set of {len(entries)} terrains")
+        return load_set_entry(source, found, index), Path(entries[index]["file"]).stem
+    except (ValueError, OSError) as e:
         parser.error(str(e))
-    if not 0 <= index < len(entries):
-        parser.error(f"argument --index: {index} is out of range for a set of {len(entries)} terrains")
-    return source.parent / entries[index]["file"], Path(entries[index]["file"]).stem
 
 
 def render_terrain_png(terrain, out: str | Path, title: str = "") -> Path:
@@ -132,15 +133,12 @@ def render_terrain_png(terrain, out: str | Path, title: str = "") -> Path:
 
 
 def _show(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from skatesim.terrain.sets import load_terrain
-
     source = Path(args.source)
     if not source.is_file():
         parser.error(f"argument INDEX_OR_NPZ: no such file {str(source)!r}")
-    npz, stem = _resolve(source, args.index, parser)
+    terrain, stem = _resolve(source, args.index, parser)
     out = Path(args.out) if args.out else source.parent / f"{stem}.png"
     try:
-        terrain = load_terrain(npz)
         title = f"{stem}: A = {terrain.amplitude:.3f} m, P = {terrain.period:.3f} m, mu = {terrain.friction:.2f}"
         print(render_terrain_png(terrain, out, title=title))
     except (ValueError, OSError) as e:

@@ -15,9 +15,19 @@ Terrain k's randomness comes only from (seed, k), through
 ``count`` is, and one seed always gives the same set. Every file is written to
 a temporary file in the folder and moved into place with ``os.replace``, so a
 reader never sees a half-written file; the index is written last.
+
+A set is verified when it is loaded, not trusted: the index records each file's
+sha256 beside its metadata (shape, amplitude, friction, period, phase, seed,
+ranges), and :func:`load_terrain_set` refuses, naming the file, the field, the
+value the index records and the value found, a file that differs in any of them
+(edited, truncated, swapped under another's name). An index with no terrains, or
+one written before the hashes were recorded, is refused with the command that
+regenerates it (the same arguments give the same terrains).
 """
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import math
 import os
@@ -36,7 +46,7 @@ from skatesim.terrain.heightfield import (DEFAULT_PERIOD, DEFAULT_X_RANGE, DEFAU
                                           sinusoid_heightfield, terrain_mesh)
 
 INDEX_NAME = "index.json"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: each entry records its file's sha256
 MESH_FORMATS = ("stl", "obj")
 # The paper's evaluation family: A in [0, 0.2] m, mu in [0.5, 1].
 DEFAULT_AMPLITUDE = (0.0, 0.2)
@@ -86,27 +96,49 @@ def terrain_metadata(terrain: Terrain) -> dict:
     return meta
 
 
-def save_terrain(terrain: Terrain, path: str | os.PathLike) -> Path:
-    """Write one terrain as ``.npz`` (heights as float64, metadata as JSON text)."""
-    path = Path(path)
+def terrain_bytes(terrain: Terrain) -> bytes:
+    """One terrain as the bytes of its ``.npz`` (heights as float64, metadata as JSON text)."""
     arrays = {"metadata": np.array(json.dumps(terrain_metadata(terrain)))}
     if terrain.heights is not None:
         arrays["heights"] = np.asarray(terrain.heights, dtype=np.float64)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def save_terrain(terrain: Terrain, path: str | os.PathLike) -> Path:
+    """Write one terrain as ``.npz`` (:func:`terrain_bytes`), atomically."""
+    path = Path(path)
+    data = terrain_bytes(terrain)
     with _atomic(path) as f:
-        np.savez(f, **arrays)
+        f.write(data)
     return path
 
 
-def load_terrain(path: str | os.PathLike) -> Terrain:
-    """Read a terrain written by :func:`save_terrain` (no pickles are loaded)."""
+def _terrain_from(source) -> Terrain:
+    """The terrain in an open ``.npz`` source; a file whose heights disagree with its own
+    metadata (none for a sinusoid, another shape) is refused."""
+    with np.load(source, allow_pickle=False) as z:
+        meta = json.loads(str(z["metadata"]))
+        heights = np.array(z["heights"]) if "heights" in z.files else None
+    if not isinstance(meta, dict):
+        raise ValueError(f"its metadata is a {type(meta).__name__}, not an object")
+    if heights is None and meta["kind"] != "flat":
+        raise DescriptionError(f"it holds no 'heights' array, but its metadata says kind {meta['kind']!r}")
+    if heights is not None and "shape" in meta and list(heights.shape) != list(meta["shape"]):
+        raise DescriptionError(f"its 'heights' has shape {list(heights.shape)}, but its metadata says {meta['shape']}")
+    return Terrain(heights=heights, x_range=tuple(meta["x_range"]), y_range=tuple(meta["y_range"]),
+                   friction=meta["friction"], kind=meta["kind"], amplitude=meta["amplitude"],
+                   period=meta["period"], phase=tuple(meta["phase"]), seed=meta["seed"])
+
+
+def load_terrain(path: str | os.PathLike, data: bytes | None = None) -> Terrain:
+    """Read a terrain written by :func:`save_terrain` (no pickles are loaded), from ``path``
+    or from ``data``, that file's bytes already read. A file without ``heights`` (other than
+    flat ground) or whose ``heights`` disagree with its metadata's shape is refused."""
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["metadata"]))
-            heights = np.array(z["heights"]) if "heights" in z.files else None
-        return Terrain(heights=heights, x_range=tuple(meta["x_range"]), y_range=tuple(meta["y_range"]),
-                       friction=meta["friction"], kind=meta["kind"], amplitude=meta["amplitude"],
-                       period=meta["period"], phase=tuple(meta["phase"]), seed=meta["seed"])
+        return _terrain_from(path if data is None else io.BytesIO(data))
     except DescriptionError as e:
         raise DescriptionError(f"load_terrain: '{path}' holds an invalid terrain: {e}") from None
     except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
@@ -177,8 +209,11 @@ def generate_terrain_set(out_dir: str | os.PathLike, count: int, seed: int,
         terrain = sinusoid_heightfield(a_k, p, seed=seed_k, x_range=x_range, y_range=y_range,
                                        spacing=sp, friction=mu_k)
         stem = f"terrain_{k:03d}"
-        save_terrain(terrain, out / f"{stem}.npz")
-        entry = {"index": k, "file": f"{stem}.npz", **terrain_metadata(terrain)}
+        data = terrain_bytes(terrain)
+        with _atomic(out / f"{stem}.npz") as f:
+            f.write(data)
+        entry = {"index": k, "file": f"{stem}.npz", **terrain_metadata(terrain),
+                 "sha256": hashlib.sha256(data).hexdigest()}
         if mesh_format is not None:
             entry["mesh"] = write_mesh(terrain, out / f"{stem}.{mesh_format}").name
         entries.append(entry)
@@ -200,15 +235,17 @@ def write_mesh(terrain: Terrain, path: Path) -> Path:
 
 def mesh_terrain_set(index_path: str | os.PathLike, mesh_format: str = "stl",
                      progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """Write a mesh beside every terrain of an existing set and name it in the index."""
+    """Write a mesh beside every terrain of an existing set and name it in the index (every
+    terrain is verified against the index first: a tampered set gets no meshes)."""
     path = Path(index_path)
     index = read_index(path)
     entries = index["terrains"]
     arguments = dict(index.get("arguments", {}), mesh_format=mesh_format)
+    terrains = [load_set_entry(path, index, k) for k in range(len(entries))]  # all verified before any write
     written = []
-    for k, e in enumerate(entries):
+    for k, (e, terrain) in enumerate(zip(entries, terrains)):
         npz = path.parent / e["file"]
-        written.append(write_mesh(load_terrain(npz), npz.with_suffix(f".{mesh_format}")))
+        written.append(write_mesh(terrain, npz.with_suffix(f".{mesh_format}")))
         e["mesh"] = written[-1].name
         if progress is not None:
             progress(k + 1, len(entries))
@@ -236,7 +273,8 @@ def _prepare_folder(out: Path, arguments: dict, force: bool) -> list:
             old = read_index(index_path)
         except DescriptionError:
             old = {}
-        if old.get("arguments") == arguments and not old.get("complete", True):
+        if (old.get("arguments") == arguments and not old.get("complete", True)
+                and old.get("version") == FORMAT_VERSION):
             return list(old["terrains"])
     if not force:
         raise FileExistsError(f"{WHERE}: '{out}' already holds a terrain set ({len(old_files)} terrain files); "
@@ -248,7 +286,7 @@ def _prepare_folder(out: Path, arguments: dict, force: bool) -> list:
 
 
 def read_index(index_path: str | os.PathLike) -> dict:
-    """The parsed ``index.json`` of a terrain set, its structure checked."""
+    """The parsed ``index.json`` of a terrain set, its structure checked (at least one terrain)."""
     path = Path(index_path)
 
     def bad(why: str):
@@ -260,6 +298,8 @@ def read_index(index_path: str | os.PathLike) -> dict:
         bad(f"{type(e).__name__}: {e}")
     if not isinstance(index, dict) or not isinstance(index.get("terrains"), list):
         bad("'terrains' must be a list of entries")
+    if not index["terrains"]:
+        bad("'terrains' is empty (a set holds at least one terrain)")
     for k, e in enumerate(index["terrains"]):
         if not isinstance(e, dict) or not isinstance(e.get("file"), str) or not e["file"]:
             bad(f"terrains[{k}] must be an object with a 'file' name")
@@ -268,13 +308,62 @@ def read_index(index_path: str | os.PathLike) -> dict:
     return index
 
 
+def regenerate_command(index: dict, folder: Path) -> str:
+    """The command that writes the set ``index`` describes again into ``folder``."""
+    a = index.get("arguments") or {}
+    if not {"count", "seed", "amplitude", "friction", "period", "spacing"} <= set(a):
+        return f"skatesim terrain generate ... --force --out {folder} (with the arguments that made it)"
+    mesh = f" --mesh {a['mesh_format']}" if a.get("mesh_format") else ""
+    cmd = (f"skatesim terrain generate --count {a['count']} --seed {a['seed']} --amplitude {a['amplitude'][0]}:"
+           f"{a['amplitude'][1]} --period {a['period']} --friction {a['friction'][0]}:{a['friction'][1]} "
+           f"--spacing {a['spacing']}{mesh} --force --out {folder}")
+    if [a.get("x_range"), a.get("y_range")] not in ([list(DEFAULT_X_RANGE), list(DEFAULT_Y_RANGE)], [None, None]):
+        cmd = f"generate_terrain_set('{folder}', ..., x_range={a['x_range']}, y_range={a['y_range']}, force=True)"
+    return cmd
+
+
+def _field_mismatch(entry: dict, found: dict) -> tuple[str, object, object] | None:
+    """The first field (shape, amplitude, friction, then the rest) whose index value differs."""
+    order = ["shape", "amplitude", "friction"] + [k for k in found if k not in ("shape", "amplitude", "friction")]
+    for k in order:
+        if k in found and entry.get(k, "<absent>") != found[k]:
+            return k, entry.get(k, "<absent>"), found[k]
+    return None
+
+
+def load_set_entry(index_path: Path, index: dict, k: int) -> Terrain:
+    """Terrain k of a set, verified against its index entry: the file's metadata field by field
+    (shape, amplitude, friction first), then its sha256. A mismatch is a DescriptionError naming
+    the file, the field, what the index records and what the file holds."""
+    entry = index["terrains"][k]
+    path = index_path.parent / entry["file"]
+    regen = regenerate_command(index, index_path.parent)
+    if not isinstance(entry.get("sha256"), str):
+        raise DescriptionError(f"load_terrain_set: '{index_path}' records no sha256 of '{entry['file']}' (a set "
+                               f"written before skatesim verified its files); regenerate it: {regen}")
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise DescriptionError(f"load_terrain_set: '{path}' cannot be read ({type(e).__name__}: {e.strerror})") from None
+    terrain = load_terrain(path, data)
+    found = json.loads(json.dumps(terrain_metadata(terrain)))
+    found["sha256"] = hashlib.sha256(data).hexdigest()
+    bad = _field_mismatch(entry, found)
+    if bad is not None:
+        field, expected, got = bad
+        raise DescriptionError(f"load_terrain_set: '{path}' field '{field}' = {got!r}, but {index_path.name} records "
+                               f"{expected!r} (the file was changed, truncated or swapped; regenerate the set: {regen})")
+    return terrain
+
+
 def load_terrain_set(index_path: str | os.PathLike) -> list[Terrain]:
-    """All terrains of a set, in index order (files resolved next to the index);
-    a set whose generation did not finish is refused."""
+    """All terrains of a set, in index order (files resolved next to the index), each verified
+    against its index entry (:func:`load_set_entry`); a set whose generation did not finish,
+    with no terrains, or written without hashes is refused."""
     path = Path(index_path)
     index = read_index(path)
     if not index.get("complete", True):
         n = index.get("arguments", {}).get("count", "?")
         raise DescriptionError(f"load_terrain_set: '{path}' is an unfinished set ({len(index['terrains'])} of "
                                f"{n} terrains); run the same 'terrain generate' again to finish it")
-    return [load_terrain(path.parent / e["file"]) for e in index["terrains"]]
+    return [load_set_entry(path, index, k) for k in range(len(index["terrains"]))]
