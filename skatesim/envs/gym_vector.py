@@ -17,18 +17,31 @@ Semantics are those of ``SyncVectorEnv`` over N :class:`~skatesim.envs.gym_env.S
   ``SkateEnv`` reset with that seed; before any seed, env i's stream is seeded
   with ``seed + i`` of the config;
 - ``infos`` hold ``success``, ``fell``, ``diverged`` with Gymnasium's ``_key``
-  masks (false for envs that were autoreset in that step).
+  masks (false for envs that were autoreset in that step);
+- ``step`` before every env has been reset raises ``gymnasium.error.ResetNeeded`` (as
+  the ``OrderEnforcing`` single envs of a ``SyncVectorEnv`` do); ``reset`` and ``step``
+  after ``close`` raise ``gymnasium.error.ClosedEnvironmentError`` (as ``AsyncVectorEnv``).
+
+Made from an id, it refuses a ``task`` or ``system`` contradicting the id and kwargs
+that are no setting, like :class:`~skatesim.envs.gym_env.SkateEnv`. It pickles the way
+``SkateEnv`` does: the config and state, the simulator rebuilt on unpickling.
 """
 from __future__ import annotations
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
-from skatesim.envs.gym_env import gym_to_ternary
+from skatesim.envs.gym_env import (
+    check_env_kwargs,
+    core_from_snapshot,
+    core_snapshot,
+    gym_to_ternary,
+)
 
 INFO_KEYS = ("success", "fell", "diverged")
 
@@ -39,7 +52,8 @@ class SkateVectorEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 64, task: str = "skate-straight", system: str = "ss",
-                 backend: str = "mujoco", max_episode_steps: int | None = None, **config):
+                 backend: str = "mujoco", max_episode_steps: int | None = None,
+                 env_id: str | None = None, **config):
         """
         Args:
             num_envs: environments stepped together.
@@ -49,8 +63,15 @@ class SkateVectorEnv(VectorEnv):
             max_episode_steps: truncate episodes after this many steps (Gymnasium's
                 TimeLimit; the registered ids say 1000); the shorter of it and
                 ``episode_length`` applies.
+            env_id: the Gymnasium id it is made under (``make_vec`` passes it from the
+                registration); ``task`` and ``system`` must agree with it.
             **config: any other EnvConfig field (ik_mode, friction_range, ...).
+
+        Raises:
+            ValueError: a kwarg contradicting ``env_id``, one that is no setting, or a bad
+                value (one line naming it).
         """
+        check_env_kwargs(env_id or "SkateVectorEnv", env_id, task, system, config)
         if max_episode_steps is not None:
             length = config.get("episode_length", EnvConfig.episode_length)
             config["episode_length"] = min(int(length), int(max_episode_steps))
@@ -64,9 +85,16 @@ class SkateVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_names = self.core.layout.names
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._was_reset = np.zeros(self.num_envs, dtype=bool)  # step needs every env reset once
+
+    def _check_open(self, call: str) -> None:
+        """ClosedEnvironmentError naming ``call`` once :meth:`close` has run."""
+        if self.closed:
+            raise ClosedEnvironmentError(f"SkateVectorEnv: {call} after close(); make a new env")
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         """Start new episodes in every env (or those of ``options["reset_mask"]``)."""
+        self._check_open("reset()")
         n = self.num_envs
         seeds = [None] * n if seed is None else [seed + i for i in range(n)] if isinstance(seed, int) else list(seed)
         if len(seeds) != n:
@@ -83,10 +111,16 @@ class SkateVectorEnv(VectorEnv):
                 self.core.env_rngs[i] = np.random.default_rng(seeds[i])
         self.core.reset_envs(np.flatnonzero(mask))
         self._autoreset[mask] = False
+        self._was_reset |= mask
         return self.core.observe(), {}
 
     def step(self, actions):
-        """One control step of every env; envs that ended last step start anew instead."""
+        """One control step of every env; envs that ended last step start anew instead.
+        ResetNeeded while an env has never been reset."""
+        self._check_open("step()")
+        if not self._was_reset.all():
+            never = np.flatnonzero(~self._was_reset).tolist()
+            raise ResetNeeded(f"Cannot call step() before reset(): env(s) {never} were never reset")
         a = gym_to_ternary(actions, (self.num_envs, self.core.num_actions))
         obs, reward, terminated, truncated, info = self.core.step(a)
         restart = self._autoreset
@@ -106,3 +140,17 @@ class SkateVectorEnv(VectorEnv):
     def close_extras(self, **kwargs) -> None:
         """Release the backend (worker processes, PyBullet clients)."""
         self.core.close()
+
+    def __getstate__(self) -> dict:
+        """Everything but the simulator: the config and the core's state, per-env streams included."""
+        self._check_open("pickling")
+        state = {k: val for k, val in self.__dict__.items() if k != "core"}
+        state["_snapshot"] = core_snapshot(self.core)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Rebuild the simulator from the config and put the pickled state back."""
+        state = dict(state)
+        snapshot = state.pop("_snapshot")
+        self.__dict__.update(state)
+        self.core = core_from_snapshot(self.cfg, snapshot)
