@@ -14,8 +14,8 @@ import argparse
 import json
 import time
 
-from skatesim.train.amplitude import amplitude_sweep, amplitude_table, plot_amplitude_sweep
-from skatesim.train.reproduce import ReproduceConfig
+from skatesim.train.evaluation.amplitude import amplitude_sweep, amplitude_table, plot_amplitude_sweep
+from skatesim.train.experiments.reproduce import ReproduceConfig
 
 
 def main() -> None:

@@ -34,8 +34,8 @@ def _warm_worker(hold_s: float) -> str:
 
     import skatesim.backends.mujoco_batch  # noqa: F401
     import skatesim.backends.pybullet_batch  # noqa: F401
-    import skatesim.train.runner  # noqa: F401
-    import skatesim.train.sweep  # noqa: F401
+    import skatesim.train.ppo.runner  # noqa: F401
+    import skatesim.train.evaluation.sweep  # noqa: F401
 
     time.sleep(hold_s)
     return ray.get_runtime_context().get_node_id()
@@ -44,7 +44,7 @@ def _warm_worker(hold_s: float) -> str:
 def warm_workers(nodes: int) -> float:
     """Seconds to start one worker process per node with the project imported (what the
     first units on a fresh cluster pay); asserts each node got one."""
-    from skatesim.train.jobs import JobRunner, Unit
+    from skatesim.train.jobs.units import JobRunner, Unit
 
     t0 = time.perf_counter()
     out = JobRunner().run([Unit(f"warm-up {k}", _warm_worker, (2.0,)) for k in range(nodes)])
@@ -56,7 +56,7 @@ def startup_cost() -> dict:
     """Seconds for a local ray.init, and for the first unit (a fresh worker) to come back."""
     import ray
 
-    from skatesim.train.jobs import JobRunner, Unit
+    from skatesim.train.jobs.units import JobRunner, Unit
 
     t0 = time.perf_counter()
     runner = JobRunner(num_cpus=1).start()
@@ -103,11 +103,11 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
 
     from skatesim.envs.config import EnvConfig
-    from skatesim.train.config import TrainConfig
-    from skatesim.train.jobs import JobRunner
-    from skatesim.train.reproduce import ReproduceConfig, part_straight
-    from skatesim.train.runs import train_runs
-    from skatesim.train.sweep import grid, run_cells
+    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.jobs.units import JobRunner
+    from skatesim.train.experiments.reproduce import ReproduceConfig, part_straight
+    from skatesim.train.jobs.training import train_runs
+    from skatesim.train.evaluation.sweep import grid, run_cells
 
     res: dict = {"machine": "2 cores shared with other work: figures vary from run to run"}
     res["startup"] = startup_cost()

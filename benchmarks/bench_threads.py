@@ -26,7 +26,7 @@ from pathlib import Path
 POLICY = "pretrained:goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3"
 EVAL = """
 import json, sys, time
-from skatesim.train.evaluate import evaluate
+from skatesim.train.evaluation.evaluate import evaluate
 threads, episodes = int(sys.argv[1]), int(sys.argv[2])
 evaluate({policy!r}, episodes=episodes, stochastic=True, torch_threads=threads)
 t0 = time.perf_counter()

@@ -10,7 +10,7 @@ For each system (ss, fs-cs with the IK table, fs-js) and size N:
 - ``raw``: the same servo references replayed through the engine alone: on warp the
   captured control-step graph, launched back to back with one synchronise at the end
   (no state read-back); on MuJoCo the rollout of bench_env.py.
-Then PPO training steps/s end to end (``skatesim.train.runner.train`` on warp with
+Then PPO training steps/s end to end (``skatesim.train.ppo.runner.train`` on warp with
 ``--ppo-envs`` envs, ``--ppo-steps-per-env`` steps each per update, a few iterations).
 
 Goals on one H100 (issue 15): fs-cs env >= 200,000 env steps/s at 4096 envs and >= 70 %
@@ -103,8 +103,8 @@ def ppo_rate(num_envs: int, steps_per_env: int, iterations: int, device: str | N
     """PPO on warp end to end: env steps/s of ``train`` over ``iterations`` updates."""
     from dataclasses import replace
 
-    from skatesim.train.config import PPOConfig, TrainConfig
-    from skatesim.train.runner import train
+    from skatesim.train.ppo.config import PPOConfig, TrainConfig
+    from skatesim.train.ppo.training import train
 
     env = EnvConfig(backend="warp", device=device, num_envs=num_envs)
     cfg = TrainConfig(env=env, ppo=replace(PPOConfig(), steps_per_update=num_envs * steps_per_env),

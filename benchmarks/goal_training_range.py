@@ -23,17 +23,18 @@ import numpy as np
 
 
 def by_amplitude(result: dict, amplitudes: np.ndarray, edges: np.ndarray) -> list[str]:
-    from skatesim.train.evidence import successes_by_bin
+    from skatesim.train.report.evidence import successes_by_bin
 
     return [f"{k}/{n}" for k, n in successes_by_bin(result["per_episode"], amplitudes, edges)]
 
 
 def main() -> None:
     from skatesim.terrain import load_terrain_set
-    from skatesim.train.config import TrainConfig
-    from skatesim.train.evaluate import evaluate
-    from skatesim.train.reproduce import ReproduceConfig, goal_env_config, heldout_terrain_set
-    from skatesim.train.runner import latest_checkpoint, train
+    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.evaluation.evaluate import evaluate
+    from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config, heldout_terrain_set
+    from skatesim.train.ppo.training import train
+    from skatesim.train.runs.checkpoints import latest_checkpoint
 
     rc = ReproduceConfig()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

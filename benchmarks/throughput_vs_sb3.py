@@ -22,8 +22,8 @@ def main() -> None:
 
     import skatesim
     from skatesim.envs.config import EnvConfig
-    from skatesim.train.config import TrainConfig
-    from skatesim.train.runner import train
+    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.ppo.training import train
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", type=int, default=64)

@@ -26,9 +26,10 @@ import numpy as np
 def main() -> None:
     from skatesim.envs.config import EnvConfig
     from skatesim.openloop import run_openloop
-    from skatesim.train.config import TrainConfig
-    from skatesim.train.evaluate import evaluate
-    from skatesim.train.runner import load_checkpoint, train
+    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.evaluation.evaluate import evaluate
+    from skatesim.train.ppo.training import train
+    from skatesim.train.runs.checkpoints import load_checkpoint
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1_000_000)
@@ -79,8 +80,8 @@ def _time_split(n: int = 64, steps: int = 100) -> dict:
 
     from skatesim.envs.config import EnvConfig
     from skatesim.envs.vec_env import SkateVecEnv
-    from skatesim.train.config import TrainConfig
-    from skatesim.train.runner import SkateRunner
+    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.ppo.runner import SkateRunner
 
     cfg = TrainConfig(env=EnvConfig(num_envs=n))
     env = SkateVecEnv(cfg.env)

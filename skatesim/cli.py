@@ -15,7 +15,7 @@ import sys
 from skatesim import __version__
 from skatesim.backends.base import BACKENDS, SimulationError
 from skatesim.systems import IK_MODES, SYSTEMS
-from skatesim.train.rundir import RunDirLocked
+from skatesim.train.runs.rundir import RunDirLocked
 from skatesim.validation import positive_int_arg
 
 
@@ -96,7 +96,7 @@ def _with_flags(cfg, args, dests):
     """``cfg`` with the given train flags applied (then the --set assignments)."""
     from dataclasses import replace
 
-    from skatesim.train.config import apply_overrides
+    from skatesim.train.ppo.config import apply_overrides
 
     env, top = {}, {}
     for d in dests - {"steps_per_env"}:
@@ -134,8 +134,9 @@ def _train(args) -> int:
     from pathlib import Path
 
     from skatesim.envs.config import EnvConfig
-    from skatesim.train.config import TrainConfig
-    from skatesim.train.runner import read_config, train, write_config
+    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.ppo.training import train
+    from skatesim.train.runs.files import read_config, write_config
 
     flags = args.given & set(TRAIN_FIELDS)
     if args.resume:
@@ -168,7 +169,7 @@ def _train(args) -> int:
             if args.recipe and "steps" not in args.given:
                 flags.discard("steps")  # the recipe's own budget
         if args.recipe:  # before the flags and --set, which apply on top of it
-            from skatesim.train.recipes import apply_recipe
+            from skatesim.train.experiments.recipes import apply_recipe
 
             try:
                 base = apply_recipe(base, args.recipe, steps_given=False)
@@ -176,7 +177,7 @@ def _train(args) -> int:
                 raise CliError(str(e)) from None
         cfg = _with_flags(base, args, flags)
         if args.recipe and cfg.init_from is None:
-            from skatesim.train.recipes import RECIPES, candidate_seeds, second_stage_seeds
+            from skatesim.train.experiments.recipes import RECIPES, candidate_seeds, second_stage_seeds
 
             r = RECIPES[args.recipe]
             if r.start_from is not None:
@@ -209,7 +210,7 @@ def _train_to_stderr(train, *args, **kwargs) -> dict:
 
 def _eval(args) -> int:
     from skatesim.progress import Progress
-    from skatesim.train.evaluate import evaluate
+    from skatesim.train.evaluation.evaluate import evaluate
 
     bar = Progress("eval", args.episodes, "episodes", quiet=args.quiet)
     res = evaluate(args.checkpoint, backend=args.backend, episodes=args.episodes, terrains=args.terrains,
@@ -227,7 +228,7 @@ def _eval(args) -> int:
 
 def _eval_checkpoints(args) -> int:
     from skatesim.progress import Progress
-    from skatesim.train.checkpoint_curve import CurveSettings, checkpoint_curve, run_checkpoints
+    from skatesim.train.evaluation.checkpoint_curve import CurveSettings, checkpoint_curve, run_checkpoints
 
     total = sum(len(run_checkpoints(r, args.every, args.from_iteration)) for r in args.runs)
     bar = Progress("eval-checkpoints", total, "checkpoints", quiet=args.quiet)
@@ -242,8 +243,8 @@ def _eval_checkpoints(args) -> int:
 def _average(args) -> int:
     from pathlib import Path
 
-    from skatesim.train.rundir import atomic_torch_save
-    from skatesim.train.runner import averaged_checkpoint
+    from skatesim.train.runs.rundir import atomic_torch_save
+    from skatesim.train.ppo.averaging import averaged_checkpoint
 
     final = averaged_checkpoint(Path(args.run), args.average_from, args.every)
     its = final["infos"]["skatesim"]["averaged_iterations"]
@@ -271,7 +272,7 @@ def _export(args) -> int:
         raise CliError("--checkpoint only applies to --onnx (the scene and robot come from --system)")
     bar = Progress("export", len(targets), "files", quiet=args.quiet)
     if args.onnx:
-        from skatesim.train.export import describe_onnx, export_onnx
+        from skatesim.train.deploy.onnx_export import describe_onnx, export_onnx
 
         path = export_onnx(args.checkpoint, args.onnx, action_convention=args.action_convention)
         bar.update()
@@ -324,7 +325,7 @@ def _export_scene(robot, terrain_arg: str | None):
 
 def _play(args) -> int:
     from skatesim.progress import Progress
-    from skatesim.train.video import play
+    from skatesim.train.deploy.video import play
 
     if args.checkpoint and "system" in args.given:
         raise CliError("--system picks the open-loop gait's robot; with --checkpoint the policy's run fixes it")
@@ -336,7 +337,7 @@ def _play(args) -> int:
 
 
 def _view(args) -> int:
-    from skatesim.train.view import NoDisplayError, view
+    from skatesim.train.deploy.view import NoDisplayError, view
 
     try:
         view(args.checkpoint, backend=args.backend, seconds=args.seconds, stochastic=args.stochastic)
@@ -368,7 +369,7 @@ def _warp_warmup(args) -> int:
 
 
 def _reproduce(args) -> int:
-    from skatesim.train.reproduce import reproduce
+    from skatesim.train.experiments.reproduce import reproduce
 
     preset = "smoke" if args.smoke else "quick" if args.quick else args.preset
     print(reproduce(args.out, preset, backends=args.backends, report_only=args.report_only, jobs=args.jobs,
@@ -377,7 +378,7 @@ def _reproduce(args) -> int:
 
 
 def _ablation(args) -> int:
-    from skatesim.train.ablation import ablation, config_from_args
+    from skatesim.train.experiments.ablation import ablation, config_from_args
 
     cfg = config_from_args(args.variants, args.seeds, args.steps, args.backends, args.terrains, args.num_envs,
                            args.episode_length, args.jobs)
@@ -386,8 +387,8 @@ def _ablation(args) -> int:
 
 
 def _sweep(args) -> int:
-    from skatesim.train.jobs import JobRunner
-    from skatesim.train.sweep import sweep
+    from skatesim.train.jobs.units import JobRunner
+    from skatesim.train.evaluation.sweep import sweep
 
     knobs = {k: v for k, v in (("friction", args.friction), ("amplitude", args.amplitude),
                                ("mass", args.mass_scale), ("gain", args.gain_scale)) if v}
@@ -449,9 +450,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--backend", choices=BACKENDS, default="mujoco")
     t.add_argument("--steps", type=_positive_int, default=100_000,
                    help="env steps in total (rounded up to whole iterations; with --resume: extend the run to this; with --recipe: the recipe's budget unless given)")
-    from skatesim.train.recipes import RECIPES  # the help lists every recipe, not a copy that goes stale
+    from skatesim.train.experiments.recipes import RECIPES  # the help lists every recipe, not a copy that goes stale
 
-    t.add_argument("--recipe", default=None, help="a named variant of the paper's recipe (train/recipes.py): "
+    t.add_argument("--recipe", default=None, help="a named variant of the paper's recipe (train/experiments/recipes.py): "
                    + ", ".join(RECIPES))
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--num-envs", type=_positive_int, default=64)
@@ -560,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
     a = _command(sub, "ablation", "train recipes x seeds, evaluate each on the held-out terrains, write "
                  "DIR/ablation.md, .json, .png", _ablation)
     a.add_argument("--variants", default="paper,curriculum,randomised,perceptive,robust",
-                   help="comma-separated recipes (train/recipes.py)")
+                   help="comma-separated recipes (train/experiments/recipes.py)")
     a.add_argument("--seeds", default="0,1,2", help="comma-separated training seeds")
     a.add_argument("--steps", type=_positive_int, default=None,
                    help="env steps per run (default: each recipe's budget, the paper's 2 M unless it names one)")

@@ -57,7 +57,7 @@ def smoke_reproduction(tmp_path_factory):
     another (both CPU engines): its folder. The tests that read it must not change it (copy
     it first); the reproduction's parts name their runs by absolute path, so a copy's
     finished parts still read the runs here."""
-    from skatesim.train.reproduce import reproduce
+    from skatesim.train.experiments.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("smoke_reproduction") / "smoke"
     reproduce(out, "smoke", jobs=1)

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from skatesim.terrain import load_terrain_set
-from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate, run_name
-from skatesim.train.evidence import failure_breakdown, off_terrain_note, successes_by_bin
-from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
-from skatesim.train.recipes import RECIPES, candidate_seeds
-from skatesim.train.reproduce import ReproduceConfig, goal_env_config
+from skatesim.train.experiments.ablation import AMPLITUDE_EDGES, best_candidate, run_name
+from skatesim.train.report.evidence import failure_breakdown, off_terrain_note, successes_by_bin
+from skatesim.train.report.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
+from skatesim.train.experiments.recipes import RECIPES, candidate_seeds
+from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config
 
 SEEDS = (0, 1, 2)
 BAR = 95  # the successes of 100 in every engine and seed

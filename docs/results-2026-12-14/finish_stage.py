@@ -18,10 +18,10 @@ from pathlib import Path
 import torch
 
 from skatesim import pretrained
-from skatesim.train.ablation import AblationConfig, run_name
-from skatesim.train.jobs import JobRunner
-from skatesim.train.runner import checkpoint_path
-from skatesim.train.runs import train_runs
+from skatesim.train.experiments.ablation import AblationConfig, run_name
+from skatesim.train.jobs.units import JobRunner
+from skatesim.train.runs.checkpoints import checkpoint_path
+from skatesim.train.jobs.training import train_runs
 
 USAGE = "usage: python finish_stage.py RECIPE OUT ENGINE STEPS SEED:SECOND_STAGE_RUN [SEED:SECOND_STAGE_RUN ...]"
 ENGINES = ("mujoco", "pybullet", "warp")

@@ -10,10 +10,10 @@ where these sessions trained only the new ones (the others are reproducible runs
 import sys
 from pathlib import Path
 
-from skatesim.train.ablation import AblationConfig, run_name
-from skatesim.train.jobs import JobRunner
-from skatesim.train.runner import checkpoint_path
-from skatesim.train.runs import train_runs
+from skatesim.train.experiments.ablation import AblationConfig, run_name
+from skatesim.train.jobs.units import JobRunner
+from skatesim.train.runs.checkpoints import checkpoint_path
+from skatesim.train.jobs.training import train_runs
 
 USAGE = "usage: python second_stage.py RECIPE OUT SEED:FIRST_STAGE_RUN [SEED:FIRST_STAGE_RUN ...]"
 if len(sys.argv) < 4 or any(":" not in a or not a.split(":", 1)[0].isdigit() for a in sys.argv[3:]):

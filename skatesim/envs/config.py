@@ -49,7 +49,7 @@ class EnvConfig:
     gain_scale: float = 1.0
     # training randomisation (recipes 'randomised', 'robust'): per episode, each env's mass and
     # gain scale drawn uniformly from these (times mass_scale / gain_scale); None: not drawn.
-    # Evaluation (train/evaluate.py) runs the nominal dynamics.
+    # Evaluation (train/evaluation/evaluate.py) runs the nominal dynamics.
     mass_scale_range: tuple[float, float] | None = None
     gain_scale_range: tuple[float, float] | None = None
     # terrain curriculum (recipe 'curriculum'): with terrain_amplitude_range (lo, hi), episodes
@@ -63,7 +63,7 @@ class EnvConfig:
     goal: tuple[float, float] = DEFAULT_GOAL
     success_radius: float = 0.2
     # reward added on the step that reaches the goal (recipe 'staged-bonus'); 0: the paper's
-    # progress-only reward. Evaluation (train/evaluate.py) reports progress-only returns.
+    # progress-only reward. Evaluation (train/evaluation/evaluate.py) reports progress-only returns.
     success_bonus: float = 0.0
     # divergence guard: a state beyond these is treated as a diverged simulation
     max_base_speed: float = 50.0  # m/s
@@ -150,6 +150,15 @@ class EnvConfig:
     def replace(self, **changes) -> "EnvConfig":
         """A copy with the given fields changed."""
         return replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "EnvConfig":
+        """Rebuild a config from :meth:`to_dict`'s output (JSON lists back to tuples)."""
+        env = dict(d)
+        for k in ("friction_range", "shift_range", "terrain_amplitude_range", "goal"):
+            if env.get(k) is not None:
+                env[k] = tuple(env[k])
+        return cls(**env)
 
     def to_dict(self) -> dict:
         """The config as a plain (JSON-ready) dict."""

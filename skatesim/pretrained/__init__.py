@@ -84,12 +84,10 @@ def canonical_env_config(env_dict: dict) -> dict:
     import dataclasses
 
     from skatesim.envs.config import EnvConfig
-    from skatesim.train.config import TrainConfig
 
     known = {f.name for f in dataclasses.fields(EnvConfig)}
     kept = {k: v for k, v in env_dict.items() if k in known}
-    cfg = TrainConfig.from_dict({"env": kept, "ppo": {"hidden_dims": [64, 64]}}).env
-    return json.loads(json.dumps(cfg.to_dict()))
+    return json.loads(json.dumps(EnvConfig.from_dict(kept).to_dict()))
 
 
 def env_config_hash(env_dict: dict) -> str:
@@ -130,14 +128,6 @@ def checkpoint_dict(name: str, warn: bool = True) -> dict:
                           PretrainedMismatchWarning, stacklevel=3)
     nets = torch.load(d / WEIGHTS, weights_only=True, map_location="cpu")
     return {**nets, "iter": m["checkpoint_meta"]["iteration"], "infos": {"skatesim": m["checkpoint_meta"]}}
-
-
-def load(name: str, **env_overrides):
-    """``(policy, env)``: shipped policy ``name`` on a new environment of its training
-    config (with ``env_overrides``, e.g. ``backend="pybullet"``, ``num_envs=1``)."""
-    from skatesim.train.policy import load_policy
-
-    return load_policy(PREFIX + folder(name).name, **env_overrides)
 
 
 def total_size_bytes() -> int:

@@ -29,7 +29,7 @@ def _list(args) -> int:
 
 def _check(args) -> int:
     from skatesim import pretrained
-    from skatesim.train.pretrained_export import check
+    from skatesim.train.deploy.pretrained import check
 
     bad = 0
     for n in args.names or pretrained.names():
@@ -41,7 +41,7 @@ def _check(args) -> int:
 
 
 def _export(args) -> int:
-    from skatesim.train.pretrained_export import export_pretrained
+    from skatesim.train.deploy.pretrained import export_pretrained
 
     print(export_pretrained(args.run, args.name, commit=args.commit, description=args.description))
     return 0

@@ -18,7 +18,7 @@ RESULTS = HERE.parent
 sys.path.insert(0, str(RESULTS))
 from best_of_n import BAR  # noqa: E402
 
-from skatesim.train.recipes import RECIPES  # noqa: E402
+from skatesim.train.experiments.recipes import RECIPES  # noqa: E402
 
 ENGINES = ("mujoco", "pybullet", "warp")
 LABELS = {"mujoco": "MuJoCo", "pybullet": "PyBullet", "warp": "Warp (CPU)"}

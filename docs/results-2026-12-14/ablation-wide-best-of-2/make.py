@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from skatesim.train.ablation import AMPLITUDE_EDGES, best_candidate
-from skatesim.train.evidence import failure_breakdown, successes_by_bin
-from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
+from skatesim.train.experiments.ablation import AMPLITUDE_EDGES, best_candidate
+from skatesim.train.report.evidence import failure_breakdown, successes_by_bin
+from skatesim.train.report.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
 from skatesim.terrain import load_terrain_set
-from skatesim.train.reproduce import ReproduceConfig, goal_env_config
+from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config
 
 here, src = Path(__file__).parent, Path(sys.argv[1])
 V = "wide-staged-long-averaged-best-of-2"
@@ -63,4 +63,4 @@ L += ["", "The retrained `wide` first stages give " + " / ".join(map(str, firsts
       + " on the held-out terrains (MuJoCo, sampled), the same as session 19's."]
 (here / "results.md").write_text("\n".join(L) + "\n")
 
-fig_seed_engines(seeds, V, here)  # train/figures.py (session 24; the figure was drawn inline before)
+fig_seed_engines(seeds, V, here)  # train/report/figures.py (session 24; the figure was drawn inline before)

@@ -11,7 +11,7 @@ RUNS_DIR holds `runs/wide_sS` for each candidate seed S of best-of-4's seed 1 (t
 `heldout/index.json` and the `skatesim eval --json` outputs:
 
 - `val_wide_sS_mujoco`: each candidate on the 100 validation terrains (terrain seed 20000, evaluation
-  seed 20000, MuJoCo sampled: the recipe's own choice, `train/ablation.py`), and optionally
+  seed 20000, MuJoCo sampled: the recipe's own choice, `train/experiments/ablation.py`), and optionally
   `held_wide_sS_ENGINE`, the same on the held-out terrains (evaluation seed 0) in any of the engines
   (`mujoco_det`: MuJoCo deterministic);
 - `held_again_s1_mujoco`, `_mujoco_det`, `_pybullet` and `_warp`: the recipe's second stage from that choice
@@ -32,11 +32,11 @@ sys.path.insert(0, str(here.parent))
 from best_of_n import fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
-from skatesim.train.ablation import best_candidate, run_name  # noqa: E402
-from skatesim.train.evidence import failure_breakdown, off_terrain_note  # noqa: E402
-from skatesim.train.figures import SEED_ENGINE_COLUMNS  # noqa: E402
-from skatesim.train.recipes import RECIPES, candidate_seeds  # noqa: E402
-from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
+from skatesim.train.experiments.ablation import best_candidate, run_name  # noqa: E402
+from skatesim.train.report.evidence import failure_breakdown, off_terrain_note  # noqa: E402
+from skatesim.train.report.figures import SEED_ENGINE_COLUMNS  # noqa: E402
+from skatesim.train.experiments.recipes import RECIPES, candidate_seeds  # noqa: E402
+from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 RECIPE, SEED = "wide-staged-long-averaged-best-of-4", 1
 ENGINES = ("mujoco", "pybullet", "warp")

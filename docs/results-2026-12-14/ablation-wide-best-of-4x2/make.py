@@ -21,10 +21,10 @@ sys.path.insert(0, str(here.parent))
 from best_of_n import SEEDS, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
-from skatesim.train.ablation import best_worst_engine, second_stage_runs  # noqa: E402
-from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
-from skatesim.train.recipes import RECIPES, second_stage_seeds  # noqa: E402
-from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
+from skatesim.train.experiments.ablation import best_worst_engine, second_stage_runs  # noqa: E402
+from skatesim.train.report.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
+from skatesim.train.experiments.recipes import RECIPES, second_stage_seeds  # noqa: E402
+from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 RECIPE = "wide-staged-long-averaged-best-of-4x2"
 ENGINES = ("mujoco", "pybullet", "warp")

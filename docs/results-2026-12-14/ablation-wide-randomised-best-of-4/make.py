@@ -19,9 +19,9 @@ sys.path.insert(0, str(here.parent))
 from best_of_n import SEEDS, beside_table, fail_table, fig_beside_best_of_4, how_it_fails, seed_row  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
-from skatesim.train.ablation import run_name  # noqa: E402
-from skatesim.train.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
-from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
+from skatesim.train.experiments.ablation import run_name  # noqa: E402
+from skatesim.train.report.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
+from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 RECIPE = "wide-staged-long-averaged-randomised-best-of-4"
 ENGINES = ("mujoco", "pybullet", "warp")

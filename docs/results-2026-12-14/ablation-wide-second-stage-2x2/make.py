@@ -26,9 +26,9 @@ sys.path.insert(0, str(here.parent))
 from best_of_n import rate_cell  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
-from skatesim.train.ablation import AMPLITUDE_EDGES  # noqa: E402
-from skatesim.train.evidence import failure_breakdown, successes_by_bin  # noqa: E402
-from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
+from skatesim.train.experiments.ablation import AMPLITUDE_EDGES  # noqa: E402
+from skatesim.train.report.evidence import failure_breakdown, successes_by_bin  # noqa: E402
+from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 ENGINES = ("mujoco", "mujoco_det", "pybullet", "warp")
 # eval name -> (run directory under RUNS_DIR/runs, label). From `wide_s3001`: the start first, then the corners

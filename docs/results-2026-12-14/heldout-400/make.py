@@ -22,9 +22,9 @@ sys.path.insert(0, str(HERE.parent))
 from best_of_n import BAR, chance_of_bar, wilson  # noqa: E402
 
 from skatesim.terrain import load_terrain_set  # noqa: E402
-from skatesim.train.ablation import AMPLITUDE_EDGES  # noqa: E402
-from skatesim.train.evidence import failure_breakdown, off_terrain_note, successes_by_bin  # noqa: E402
-from skatesim.train.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
+from skatesim.train.experiments.ablation import AMPLITUDE_EDGES  # noqa: E402
+from skatesim.train.report.evidence import failure_breakdown, off_terrain_note, successes_by_bin  # noqa: E402
+from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 POLICIES = {"seed0": "seed 0 (`wide-staged-long-averaged-best-of-4_s0`, trained again)",
             "seed1": "seed 1 (`wide-staged-long-averaged_s1`, trained again)",

@@ -1,0 +1,54 @@
+"""Play a policy (or the open-loop gait) and write an MP4 rendered by MuJoCo offscreen."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 10.0, stochastic: bool = False,
+         system: str = "ss", width: int = 640, height: int = 480, seed: int = 0, progress=None) -> dict:
+    """Render ``seconds`` of one episode; without a checkpoint, the open-loop gait on ``system``
+    (fs-js plays it as the joint targets IK gives). ``progress(done, total)`` after each frame."""
+    import imageio.v2 as imageio
+
+    from skatesim.backends.mujoco_render import SceneRenderer
+    from skatesim.envs.batch import SkateBatchEnv
+    from skatesim.envs.config import EnvConfig
+    from skatesim.train.evaluation.evaluate import gait_controller, policy_controller
+
+    if checkpoint is not None:
+        from skatesim.train.ppo.policy import load_policy
+        from skatesim.train.runs.checkpoints import checkpoint_path
+
+        policy, vec = load_policy(checkpoint_path(checkpoint), num_envs=1, backend=backend, seed=seed)
+        env = vec.core
+        control = policy_controller(policy, stochastic, seed=seed)
+    else:
+        env = SkateBatchEnv(EnvConfig(system=system, backend=backend, num_envs=1, seed=seed))
+        control = gait_controller()
+    fps = int(round(1.0 / env.control_dt))
+    renderer = SceneRenderer(env.scene, width, height)
+    obs = env.reset(seed=seed)
+    frames = []
+    steps = int(round(seconds / env.control_dt))
+    x0 = float(env.state.base_pos[0, 0])
+    for t in range(steps):
+        kind, value = control(env, obs, t)
+        obs, *_ = env.step(value) if kind == "actions" else env.step_targets(value)
+        frames.append(renderer.render(env.state, env.sim.shift[0], env.sim.amplitude_scale[0]))
+        if progress is not None:
+            progress(t + 1, steps)
+    x1 = float(env.state.base_pos[0, 0])
+    renderer.close()
+    env.close()
+    out = {"frames": len(frames), "seconds": len(frames) / fps, "fps": fps, "distance_x_m": x1 - x0,
+           "pixel_std": float(np.std(np.stack(frames[:: max(1, len(frames) // 20)])))}
+    if video is not None:
+        video = Path(video)
+        video.parent.mkdir(parents=True, exist_ok=True)
+        tmp = video.with_name(f".{video.stem}.tmp{video.suffix}")
+        imageio.mimwrite(tmp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)
+        tmp.replace(video)
+        out["video"] = str(video)
+    return out

@@ -1,0 +1,1 @@
+"""Evaluating policies: episodes on any engine, checkpoint curves, sweeps of knobs, the amplitude sweep."""

@@ -1,0 +1,357 @@
+"""Cross-engine evaluation at scale: checkpoints x engines x knob values (x a terrain set),
+one row per cell, each cell a fixed number of seeded episodes.
+
+A cell is evaluated by one or more units (``jobs.py``): a cell on a terrain set is cut
+into slices of ``shard_size`` terrains, each slice a unit; terrain k always gets seed
+``seed + k``, so the table is the same whatever the slicing, the number of machines
+or the order in which units finish; a killed sweep keeps its finished cells and shards
+(``run_cells``'s ``done_dir``) and evaluates only the rest. Checkpoints and terrain sets go to the units
+through the object store (one ``put`` each). A cell whose unit keeps failing (an
+unreadable checkpoint, say) is a row with its ``error``; the other cells complete.
+
+Knobs (``KNOBS``) are set per environment on the built batch, nothing is recompiled:
+friction and terrain amplitude through the backend's terrain parameters, total mass
+and servo gains through its dynamics parameters (``EnvConfig.mass_scale``,
+``gain_scale``).
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Outcome, Unit, unit_resources
+from skatesim.train.report.results import Record
+
+
+@dataclass(frozen=True)
+class Knob:
+    """A mismatch setting: its EnvConfig overrides for one value, with and without a terrain set."""
+
+    name: str
+    label: str  # axis label, with unit
+
+    def overrides(self, value: float, on_terrain_set: bool) -> dict:
+        """The EnvConfig fields this knob sets to ``value``."""
+        if self.name == "friction":
+            return {"friction_range": (value, value)}
+        if self.name == "amplitude":
+            # on a terrain set each terrain is scaled to the amplitude; alone, the policy's
+            # own sinusoid is made at it (amplitude 0 as a flat-looking 1 um sinusoid)
+            return ({"terrain_amplitude_range": (value, value)} if on_terrain_set else
+                    {"terrain_amplitude": max(value, 1e-6), "terrain_amplitude_range": None})
+        return {f"{self.name}_scale": value}
+
+
+KNOBS = {k.name: k for k in (Knob("friction", "friction mu"), Knob("amplitude", "terrain amplitude (m)"),
+                             Knob("mass", "total mass scale"), Knob("gain", "servo gain scale"))}
+
+
+def check_knobs(knobs: dict[str, list[float]]) -> None:
+    """A clear error for an unknown knob or a value it cannot take."""
+    for name, values in knobs.items():
+        if name not in KNOBS:
+            raise ValueError(f"unknown knob '{name}'; choose from {tuple(KNOBS)}")
+        for v in values:
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and (v >= 0 if name == "amplitude" else v > 0)):
+                raise ValueError(f"{name} values must be {'>= 0' if name == 'amplitude' else 'positive'} and finite, "
+                                 f"got {v!r}")
+
+
+METRICS = ("episodes", "mean_return", "mean_forward_speed_mps", "success_rate", "successes", "fell_rate")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One row of a sweep: a policy evaluated on one engine at one knob value."""
+
+    kind: str  # the record kind of its row ("sweep"; reproduce also uses "matrix", "heldout", "goal")
+    policy: str  # label of the policy
+    trained_on: str | None
+    checkpoint: str  # key of its checkpoint in the sweep's inputs
+    engine: str
+    knob: str | None = None
+    value: float | None = None
+    episodes: int = 10  # on a terrain set: one per terrain, the first ``episodes`` terrains
+    seed: int = 0
+    stochastic: bool = False
+    terrains: str | None = None  # key of a terrain set in the sweep's inputs
+    keep_episodes: bool = False  # per-episode rows in the metrics
+    overrides: tuple = ()  # (EnvConfig field, value) pairs set before the knob (e.g. another system)
+
+    def key(self) -> str:
+        """A stable name for the cell (its finished-cell file)."""
+        return hashlib.sha1(json.dumps(asdict(self), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def grid(policies, engines, knobs: dict[str, list[float]] | None = None, kind: str = "sweep", **cell) -> list[Cell]:
+    """Cells for every (label, trained on, checkpoint key) policy x engine x knob value,
+    in that order; no knobs: one cell per policy x engine."""
+    settings = [(k, v) for k, values in (knobs or {}).items() for v in values] or [(None, None)]
+    return [Cell(kind, label, trained, ck, engine, knob, value, **cell)
+            for label, trained, ck in policies for engine in engines for knob, value in settings]
+
+
+def evaluate_shard(cell: Cell, checkpoint: bytes, terrains, first: int, threads: int | None) -> dict:
+    """Evaluate one cell's episodes (``terrains``, a slice of a terrain set starting at
+    terrain ``first``, or None) on this worker, MuJoCo on ``threads`` threads (None: as they are)
+    and the policy on one torch thread; returns the evaluation summary with per-episode rows."""
+    from skatesim.train.evaluation.evaluate import evaluate
+
+    engine = {}
+    if threads is not None:  # a unit holds one CPU: one MuJoCo thread, no worker processes (torch: evaluate's 1)
+        engine = {"num_workers": 1, **({"num_threads": threads} if cell.engine == "mujoco" else {})}
+    knob = {} if cell.knob is None else KNOBS[cell.knob].overrides(cell.value, terrains is not None)
+    with tempfile.TemporaryDirectory(prefix="skatesim-cell-") as tmp:
+        path = Path(tmp) / "model.pt"
+        path.write_bytes(checkpoint)
+        try:
+            return evaluate(path, backend=cell.engine, episodes=cell.episodes if terrains is None else len(terrains),
+                            terrains=terrains, stochastic=cell.stochastic, seed=cell.seed,
+                            overrides={**dict(cell.overrides), **engine, **(knob if terrains is None else {})},
+                            terrain_overrides=knob if terrains is not None else None, terrain_offset=first)
+        except Exception as e:  # name the checkpoint as the sweep knows it, not the scratch copy
+            raise type(e)(str(e).replace(str(path), cell.checkpoint)) from None
+
+
+def merge_shards(cell: Cell, parts: list[dict]) -> dict:
+    """One cell's summary from its shards' summaries (episodes in terrain order)."""
+    from skatesim.train.evaluation.evaluate import Episode, summarise
+
+    eps = [Episode.from_dict(e) for p in parts for e in p["per_episode"]]
+    out = summarise(eps, parts[0]["task"])
+    if not cell.keep_episodes:
+        out.pop("per_episode")
+    return {**{k: v for k, v in parts[0].items() if k in ("system", "task", "deterministic", "seed")}, **out}
+
+
+def _slices(cell: Cell, num_terrains: int | None, shard_size: int) -> list[tuple[int, int]]:
+    if cell.terrains is None:
+        return [(0, cell.episodes)]
+    n = min(cell.episodes, num_terrains)
+    k = -(-n // shard_size)  # as few shards as shard_size allows, their sizes within one of each other
+    return [(n * i // k, n * (i + 1) // k) for i in range(k)]
+
+
+def _shard_file(done_dir: Path, cell: Cell, a: int, b: int) -> Path:
+    return done_dir / "shards" / f"{cell.key()}_{a}-{b}.json"
+
+
+def _plan(cells, checkpoints, runner, terrain_sets, shard_size, done_dir):
+    """Records already known (kept cells, unreadable checkpoints), the units for the rest,
+    and the shards a killed sweep kept (kept[c][k]: shard k's summary); owner[i] is unit
+    i's (cell, shard, its shard file or None)."""
+    records: list[Record | None] = [None] * len(cells)
+    refs: dict = {}  # checkpoint bytes and terrain slices, each put in the object store once
+    units, owner, kept = [], [], {}
+    threads = None if runner.in_process else 1  # in process: leave the threads as they are
+    for c, cell in enumerate(cells):
+        mark = done_dir / f"{cell.key()}.json" if done_dir else None
+        if mark is not None and mark.is_file():
+            records[c] = Record.from_dict(json.loads(mark.read_text()))
+            continue
+        if cell.checkpoint not in refs:
+            data = _read_bytes(checkpoints[cell.checkpoint])
+            refs[cell.checkpoint] = data if isinstance(data, str) else runner.put(data)
+        if isinstance(refs[cell.checkpoint], str):  # the driver could not even read it
+            records[c] = _record(cell, error=refs[cell.checkpoint])
+            continue
+        terrains = terrain_sets[cell.terrains] if cell.terrains else None
+        slices = _slices(cell, None if terrains is None else len(terrains), shard_size)
+        kept[c] = [None] * len(slices)
+        # every shard of a cell is priced at the cell's mean shard: the stable costliest-first
+        # order then keeps a cell's shards together, so cells complete one after another (a
+        # small last shard priced by its size waited behind every other cell's, and no cell
+        # was done until the very end)
+        shard_cost = sum(b - a for a, b in slices) / max(len(slices), 1) * ENGINE_STEP_COST.get(cell.engine, 1.0)
+        for k, (a, b) in enumerate(slices):
+            shard = _shard_file(done_dir, cell, a, b) if done_dir is not None and len(slices) > 1 else None
+            if shard is not None and shard.is_file():  # finished before the sweep was killed
+                kept[c][k] = json.loads(shard.read_text())
+                continue
+            if terrains is not None and (cell.terrains, a, b) not in refs:
+                refs[(cell.terrains, a, b)] = runner.put(terrains[a:b])
+            chunk = None if terrains is None else refs[(cell.terrains, a, b)]
+            units.append(Unit(f"{cell.policy} on {cell.engine} {cell.knob or ''}={cell.value} [{a}:{b}]",
+                              evaluate_shard, (cell, refs[cell.checkpoint], chunk, a, threads),
+                              cost=shard_cost, **unit_resources(cell.engine)))
+            owner.append((c, k, shard))
+    return records, units, owner, kept
+
+
+def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner, terrain_sets: dict | None = None,
+              shard_size: int = 16, done_dir=None, on_record=None) -> list[Record]:
+    """One record per cell, in the cells' order (errors as rows with ``metrics['error']``).
+    ``checkpoints`` maps a cell's key to a checkpoint file; ``terrain_sets`` to lists of
+    Terrain. With ``done_dir``, finished cells are kept there and not run again, and so
+    are the finished shards of a cell the sweep was killed in (``done_dir/shards``, removed
+    once their cell's file is written): a killed evaluation resumes where it stopped.
+    ``on_record(c, record)`` sees each cell's record as it completes."""
+    done_dir = Path(done_dir) if done_dir else None
+    records, units, owner, parts = _plan(cells, checkpoints, runner, terrain_sets or {}, shard_size, done_dir)
+    from skatesim.train.runs.rundir import atomic_write_bytes  # here: importing sweep stays light for the workers
+
+    left = {c: 0 for c in parts}  # a cell's units still out
+    for c, _, _ in owner:
+        left[c] += 1
+    errors: dict[int, str] = {}
+
+    def complete(c: int) -> None:
+        rec = _record(cells[c], error=errors.get(c), summary=None if c in errors else merge_shards(cells[c], parts[c]))
+        records[c] = rec
+        if on_record is not None:
+            on_record(c, rec)
+        if done_dir is not None:
+            done_dir.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(done_dir / f"{cells[c].key()}.json", json.dumps(rec.to_dict()).encode())
+            for f in (done_dir / "shards").glob(f"{cells[c].key()}_*.json"):  # the cell's file holds them now
+                f.unlink()
+
+    def arrived(i: int, outcome: Outcome) -> None:
+        c, k, shard = owner[i]
+        parts[c][k] = outcome.value
+        if outcome.error is not None:
+            errors.setdefault(c, outcome.error)
+        elif shard is not None:  # kept, so that a killed sweep does not evaluate this shard again
+            shard.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(shard, json.dumps(outcome.value).encode())
+        left[c] -= 1
+        if left[c] == 0:
+            complete(c)
+
+    for c, n in left.items():
+        if n == 0:  # every shard kept: killed after its last shard, before its cell's file
+            complete(c)
+
+    def progress(done_units: int, eta: float) -> str:
+        from skatesim.train.jobs.units import _fmt_eta
+
+        finished = sum(r is not None for r in records)
+        failed = sum(1 for r in records if r is not None and "error" in r.metrics)
+        return (f"{finished}/{len(cells)} cells done" + (f" ({failed} failed)" if failed else "")
+                + f" ({done_units}/{len(units)} shards), ETA {_fmt_eta(eta)}")
+
+    if units:
+        runner.run(units, on_result=arrived, raise_errors=False, progress=progress)
+    return records
+
+
+def _read_bytes(path) -> bytes | str:
+    """A checkpoint's bytes (a run directory means its latest checkpoint), or the error text."""
+    from skatesim.train.runs.checkpoints import checkpoint_path
+
+    try:
+        return Path(checkpoint_path(path)).read_bytes()
+    except (OSError, ValueError) as e:
+        return f"{type(e).__name__}: {e}"
+
+
+def _record(cell: Cell, error: str | None = None, summary: dict | None = None) -> Record:
+    metrics = {"error": error} if error is not None else {
+        k: v for k, v in summary.items() if k in METRICS or k == "per_episode"}
+    return Record(cell.kind, cell.policy, cell.trained_on, cell.engine, cell.knob, cell.value, metrics)
+
+
+def trained_on(checkpoint) -> str | None:
+    """The engine a checkpoint was trained in (None when it cannot be read)."""
+    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.runs.checkpoints import checkpoint_path
+    from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint
+
+    try:
+        return TrainConfig.from_dict(checkpoint_meta(load_checkpoint(checkpoint_path(checkpoint)))["config"]).env.backend
+    except Exception:  # noqa: BLE001 - its cells will carry the error
+        return None
+
+
+# -- the sweep's files, written by the driver ---------------------------------------------
+CSV_FIELDS = ("policy", "trained_on", "evaluated_on", "knob", "value") + METRICS + ("error",)
+
+
+def write_sweep(out, records: list[Record]) -> dict[str, Path]:
+    """``out/sweep.csv``, ``out/sweep.json`` and the heat map ``out/sweep.png``, each written atomically."""
+    from skatesim.train.runs.rundir import atomic_write_bytes
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
+    w.writeheader()
+    for r in records:
+        w.writerow({"policy": r.policy, "trained_on": r.trained_on, "evaluated_on": r.evaluated_on, "knob": r.knob,
+                    "value": r.value, **{k: r.metrics.get(k, "") for k in METRICS + ("error",)}})
+    paths = {"csv": out / "sweep.csv", "json": out / "sweep.json", "png": out / "sweep.png"}
+    atomic_write_bytes(paths["csv"], buf.getvalue().encode())
+    atomic_write_bytes(paths["json"], json.dumps([r.to_dict() for r in records], indent=1).encode())
+    atomic_write_bytes(paths["png"], heat_map(records))
+    return paths
+
+
+def heat_map(records: list[Record]) -> bytes:
+    """PNG bytes: per knob, (policy, engine) rows x knob values, coloured by speed and, for
+    skate-to-goal policies, success rate; failed cells are marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    knobs = list(dict.fromkeys(r.knob for r in records))
+    metrics = [m for m in ("mean_forward_speed_mps", "success_rate") if any(m in r.metrics for r in records)]
+    metrics = metrics or ["mean_forward_speed_mps"]
+    fig, axes = plt.subplots(len(knobs), len(metrics), squeeze=False,
+                             figsize=(4 + 1.2 * len(metrics) * 3, 1.5 + 2.5 * len(knobs)))
+    for row, knob in enumerate(knobs):
+        rs = [r for r in records if r.knob == knob]
+        ylabels = list(dict.fromkeys(f"{r.policy} on {r.evaluated_on}" for r in rs))
+        values = sorted({r.value for r in rs}, key=lambda v: -math.inf if v is None else v)
+        for col, metric in enumerate(metrics):
+            ax = axes[row, col]
+            M = np.full((len(ylabels), len(values)), np.nan)
+            for r in rs:
+                v = r.metrics.get(metric)
+                if v is not None:
+                    M[ylabels.index(f"{r.policy} on {r.evaluated_on}"), values.index(r.value)] = v
+            im = ax.imshow(M, cmap="viridis", aspect="auto")
+            for r in rs:
+                i, j = ylabels.index(f"{r.policy} on {r.evaluated_on}"), values.index(r.value)
+                text = "error" if "error" in r.metrics else "" if np.isnan(M[i, j]) else f"{M[i, j]:.2f}"
+                ax.text(j, i, text, ha="center", va="center", color="w", fontsize=8)
+            ax.set_xticks(range(len(values)), ["-" if v is None else f"{v:g}" for v in values])
+            ax.set_yticks(range(len(ylabels)), ylabels, fontsize=8)
+            ax.set_xlabel(KNOBS[knob].label if knob in KNOBS else "no knob")
+            ax.set_title(metric)
+            fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def sweep(checkpoints: list[str], engines: list[str], knobs: dict[str, list[float]], out, episodes: int = 10,
+          seed: int = 0, stochastic: bool = False, terrains=None, runner: JobRunner | None = None,
+          shard_size: int = 16) -> list[Record]:
+    """Evaluate every checkpoint on every engine at every knob value; writes the table to ``out``."""
+    from skatesim.terrain import load_terrain_set
+
+    check_knobs(knobs)
+    terrain_sets = {}
+    if terrains is not None:
+        index = Path(terrains)
+        terrain_sets["set"] = load_terrain_set(index / "index.json" if index.is_dir() else index)
+        episodes = min(episodes, len(terrain_sets["set"])) if episodes else len(terrain_sets["set"])
+    policies = [(str(ck), trained_on(ck), str(ck)) for ck in checkpoints]
+    cells = grid(policies, engines, knobs, episodes=episodes, seed=seed, stochastic=stochastic,
+                 terrains="set" if terrains is not None else None)
+    runner = runner or JobRunner(what="cells")
+    with runner:
+        records = run_cells(cells, {str(ck): str(ck) for ck in checkpoints}, runner, terrain_sets, shard_size)
+    write_sweep(out, records)
+    return records
+

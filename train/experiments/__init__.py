@@ -1,0 +1,1 @@
+"""Experiments: the paper's reproduction (full, quick and smoke presets), the ablation, named recipes."""

@@ -1,0 +1,1 @@
+"""Reports: typed result records, the evidence derived from them, the claims table, figures and markdown."""
