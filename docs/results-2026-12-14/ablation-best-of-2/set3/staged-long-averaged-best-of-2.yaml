@@ -1,0 +1,14 @@
+description: >-
+  'staged-long-averaged' continuing the better of two of the paper's first stages (seeds s and s +
+  1000), the one with more successes on 100 validation terrains (seed 20000, never the held-out
+  ones): one first stage in three ends weak, and set 4's (31 held-out) stayed weak through
+  'staged-long-averaged' (43), so pay a second first stage (2 M steps) to skip such a one
+ppo:
+  entropy_coef: 0.0
+env:
+  terrain_amplitude: 0.2
+  terrain_amplitude_range: [0.0, 0.2]
+total_steps: 2000000
+average_from: 0.5
+start_from: paper
+first_stage_candidates: 2

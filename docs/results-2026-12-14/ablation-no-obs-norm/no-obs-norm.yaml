@@ -1,0 +1,4 @@
+description: >-
+  the paper's recipe without the observation normaliser (what the normaliser buys)
+ppo:
+  obs_normalization: false
