@@ -18,7 +18,7 @@ import torch
 from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import PPOConfig, TrainConfig
 from skatesim.train.runs.checkpoints import load_checkpoint
-from skatesim.train.runs.files import write_config
+from skatesim.train.ppo.config_io import write_config
 
 pytestmark = pytest.mark.slow
 KILLS = 10

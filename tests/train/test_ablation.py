@@ -52,7 +52,7 @@ def test_the_table_has_one_row_per_variant_with_every_column(ablated):
 
 def test_the_numbers_are_a_direct_evaluation_of_the_cell(ablated):
     from skatesim.train.evaluation.evaluate import evaluate, evaluate_gait
-    from skatesim.train.experiments.reproduce import goal_env_config
+    from skatesim.train.experiments.presets import goal_env_config
 
     out, table = ablated
     robust = table["rows"][1]
@@ -121,7 +121,7 @@ def test_a_second_stage_trains_from_its_first_stages_final_policy_and_counts_bot
     """``staged`` continues ``paper``'s run of the same seed: its config names that run's final
     checkpoint, and its row's steps and wall-clock are both stages' sums."""
     from skatesim.train.runs.checkpoints import checkpoint_path
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     out = tmp_path / "staged"
     assert main(["ablation", "--variants", "paper,staged", "--seeds", "3", "--steps", "64", "--terrains", "1",
@@ -144,7 +144,7 @@ def test_a_second_stage_named_alone_trains_its_first_stage_but_gives_it_no_row(t
     """``--variants staged`` trains ``paper``'s run too (staged continues it), but evaluates and
     tabulates only ``staged``: one row, whose cost still counts both stages."""
     from skatesim.train.runs.checkpoints import checkpoint_path
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     out = tmp_path / "alone"
     assert main(["ablation", "--variants", "staged", "--seeds", "3", "--steps", "64", "--terrains", "1",
@@ -184,7 +184,7 @@ def test_a_best_of_2_second_stage_trains_both_first_stages_and_continues_the_one
     from skatesim.train.experiments.ablation import VALIDATION_EVAL_SEED, best_candidate
     from skatesim.train.evaluation.evaluate import evaluate
     from skatesim.train.runs.checkpoints import checkpoint_path
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     out = tmp_path / "best"
     assert main(["ablation", "--variants", "paper,staged-long-averaged-best-of-2", "--seeds", "3", "--steps", "64",
@@ -232,7 +232,7 @@ def test_a_second_stage_with_two_candidates_keeps_the_one_whose_worst_engine_on_
     from skatesim.train.evaluation.evaluate import evaluate
     from skatesim.train.experiments.recipes import RECIPES
     from skatesim.train.runs.checkpoints import checkpoint_path
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     monkeypatch.setitem(RECIPES, "staged-x2", replace(RECIPES["staged"], name="staged-x2", second_stage_candidates=2))
     out = tmp_path / "x2"

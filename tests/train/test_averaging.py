@@ -86,7 +86,7 @@ def test_a_run_killed_before_averaging_averages_on_resume(averaged_run, tmp_path
 def test_an_averaged_run_extended_continues_from_its_trained_weights_not_the_average(averaged_run, tmp_path):
     """--resume --steps on a finished averaged run: updates 4-5 follow update 3 exactly as in a
     6-update run, and the new average covers the new second half (iterations 3-5)."""
-    from skatesim.train.runs.files import read_config, write_config
+    from skatesim.train.ppo.config_io import read_config, write_config
 
     whole = tmp_path / "whole"
     train(TrainConfig(env=EnvConfig(**SMALL), total_steps=6 * 2048, save_interval=1, average_from=0.5), whole,
@@ -113,7 +113,7 @@ def test_averaging_names_the_checkpoints_it_lacks(averaged_run, tmp_path):
 def test_a_config_written_before_averaging_existed_reads_as_unaveraged(averaged_run, tmp_path):
     import yaml
 
-    from skatesim.train.runs.files import ConfigError, read_config
+    from skatesim.train.ppo.config_io import ConfigError, read_config
 
     data = yaml.safe_load((averaged_run / "config.yaml").read_text())
     del data["average_from"]

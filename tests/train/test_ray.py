@@ -134,7 +134,7 @@ def test_training_units_come_back_in_order_and_are_not_trained_again(cluster, tm
 @pytest.mark.slow
 def test_smoke_reproduction_on_ray_gives_the_numbers_it_gives_in_process(cluster, smoke_reproduction, tmp_path):
     from skatesim.train.experiments.reproduce import reproduce
-    from skatesim.train.report.results import Results
+    from skatesim.train.evaluation.results import Results
 
     _two_nodes(cluster)
     reproduce(tmp_path / "ray", "smoke")
@@ -368,7 +368,7 @@ def test_a_second_stage_named_by_a_relative_path_trains_on_workers_in_another_di
     continuing a relative ``init_from`` still finds its source, and records it absolutely."""
     from dataclasses import replace
 
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     monkeypatch.delenv(SCRATCH_ENV, raising=False)
     monkeypatch.chdir(tmp_path)  # after the cluster started: its workers' directory is another

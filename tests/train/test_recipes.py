@@ -26,7 +26,7 @@ def test_a_recipe_differs_from_the_paper_only_where_it_says(name):
 
 def test_train_recipe_flag_applies_it_and_bad_names_are_one_line(tmp_path, capsys):
     from skatesim.cli import main
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     out = tmp_path / "wide"
     assert main(["train", "--recipe", "wide", "--steps", "64", "--num-envs", "4", "--quiet", "--out", str(out)]) == 0
@@ -39,7 +39,7 @@ def test_train_recipe_flag_applies_it_and_bad_names_are_one_line(tmp_path, capsy
 def test_a_second_stage_recipe_needs_the_run_it_continues(tmp_path, capsys):
     from skatesim.cli import main
     from skatesim.train.runs.checkpoints import checkpoint_path
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     with pytest.raises(SystemExit) as e:
         main(["train", "--recipe", "staged", "--steps", "64", "--num-envs", "4", "--out", str(tmp_path / "x")])
@@ -73,7 +73,7 @@ def test_a_best_of_n_recipe_without_its_first_stage_names_the_candidate_seeds(re
 
 def test_a_wide_first_stage_continues_only_into_a_run_with_its_networks(tmp_path, capsys):
     from skatesim.cli import main
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     first = tmp_path / "wide"
     assert main(["train", "--recipe", "wide", "--steps", "64", "--num-envs", "4", "--quiet", "--out", str(first)]) == 0

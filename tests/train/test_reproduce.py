@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from skatesim.cli import main
-from skatesim.train.report.results import Results
+from skatesim.train.evaluation.results import Results
 
 
 @pytest.mark.slow  # the shared smoke reproduction: about a minute
@@ -196,8 +196,8 @@ def test_results_file_round_trips_records_and_config(tmp_path):
     """Records written by reproduce come back equal; config tuples come back as tuples."""
     from dataclasses import asdict
 
-    from skatesim.train.experiments.reproduce import ReproduceConfig
-    from skatesim.train.report.results import Record
+    from skatesim.train.experiments.presets import ReproduceConfig
+    from skatesim.train.evaluation.results import Record
 
     rc = ReproduceConfig.preset("smoke")
     recs = (Record("sweep", "goal_fs-cs", "mujoco", "pybullet", "friction", 0.5, {"speed": 0.1, "success": None}),
@@ -219,14 +219,14 @@ def test_reproduce_config_refuses_a_bad_field_and_names_it(field, value):
     """A bad size fails when the config is made, naming the field: 0 is not "the default"."""
     from dataclasses import replace
 
-    from skatesim.train.experiments.reproduce import ReproduceConfig
+    from skatesim.train.experiments.presets import ReproduceConfig
 
     with pytest.raises(ValueError, match=f"ReproduceConfig: field '{field}' = "):
         replace(ReproduceConfig.preset("smoke"), **{field: value})
 
 
 def test_reproduce_config_presets_are_valid_and_sequences_become_tuples():
-    from skatesim.train.experiments.reproduce import ReproduceConfig
+    from skatesim.train.experiments.presets import ReproduceConfig
 
     for name in ("smoke", "quick", "full", "gpu"):
         assert ReproduceConfig.preset(name).name == name
@@ -239,7 +239,8 @@ def test_gpu_preset_builds_valid_full_size_warp_configs(tmp_path):
     and the PPO batch grown with them (8 steps per env, mini-batches of the paper's 512);
     part 5's CPU engines at the paper's 64 envs and PPO. Built, not run."""
     from skatesim.train.ppo.config import PPOConfig
-    from skatesim.train.experiments.reproduce import ReproduceConfig, engine_jobs, goal_env_config, straight_jobs
+    from skatesim.train.experiments.presets import ReproduceConfig, goal_env_config
+    from skatesim.train.experiments.reproduce import engine_jobs, straight_jobs
 
     rc, full = ReproduceConfig.preset("gpu"), ReproduceConfig.preset("full")
     assert (rc.straight_steps, rc.goal_steps, rc.seeds, rc.episode_length) == (
@@ -277,7 +278,7 @@ def test_gpu_preset_is_a_cli_choice_and_device_overrides_it():
 
 def _three_engine_results():
     """Synthetic part-5 records for mujoco, pybullet and warp: 2 policies x 3 x 3 matrix cells."""
-    from skatesim.train.report.results import Record
+    from skatesim.train.evaluation.results import Record
 
     engines = ("mujoco", "pybullet", "warp")
     speed = {"mujoco": 1.0, "pybullet": 0.8, "warp": 0.9}
@@ -298,7 +299,7 @@ def test_three_engine_matrix_report_has_every_ordered_pair(tmp_path):
 
     from skatesim.train.report.evidence import engine_success_loss, engine_transfer_losses
     from skatesim.train.report.markdown import write_report
-    from skatesim.train.experiments.reproduce import ReproduceConfig
+    from skatesim.train.experiments.presets import ReproduceConfig
 
     engines, recs = _three_engine_results()
     cfg = {**asdict(ReproduceConfig.preset("gpu")), "backends": engines}

@@ -30,7 +30,7 @@ from skatesim.train.ppo.logger import SkateLogger
 from skatesim.train.ppo.runner import SkateRunner
 from skatesim.train.ppo.training import train
 from skatesim.train.runs.checkpoints import CheckpointError, load_checkpoint
-from skatesim.train.runs.files import ConfigError, read_config, write_config
+from skatesim.train.ppo.config_io import ConfigError, read_config, write_config
 
 # 64 env steps per iteration, episodes of 20 control steps: iterations take a second
 TINY = TrainConfig(env=EnvConfig(num_envs=4, episode_length=20), ppo=PPOConfig(steps_per_update=64),

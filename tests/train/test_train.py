@@ -295,7 +295,7 @@ def test_training_runs_on_its_configured_torch_threads_and_restores_the_count_af
 
 def test_torch_threads_do_not_change_the_trained_weights(ss_run, tmp_path):
     """ss_run trained on the default one thread; the same config on two threads ends on the same weights."""
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     cfg = read_config(ss_run / "config.yaml")
     assert cfg.torch_threads == 1
@@ -308,7 +308,7 @@ def test_torch_threads_do_not_change_the_trained_weights(ss_run, tmp_path):
 
 def test_a_config_written_before_torch_threads_existed_reads_as_torch_default(ss_run, tmp_path):
     """Runs written before the setting trained on torch's default thread count in process."""
-    from skatesim.train.runs.files import read_config
+    from skatesim.train.ppo.config_io import read_config
 
     old = tmp_path / "config.yaml"
     old.write_text("".join(line for line in (ss_run / "config.yaml").read_text().splitlines(keepends=True)

@@ -360,7 +360,9 @@ def ablation_markdown(table: dict) -> str:
         f = r["failures"]
         quart = " / ".join(f"{q['mean']:.1f}/{q['terrains']}" for q in r["by_amplitude_quartile"])
         cells = [r["variant"], _pm(r["stochastic"]), _pm(r["deterministic"]), quart,
-                 f"{f['fell']}{off_terrain_note(f)} / {f['timed_out']}; {f['past']}, {f['short']}, {f['beside']}",
+                 f"{f['fell']}{off_terrain_note(f)} / {f['timed_out']}"
+                 + (f" / {f['diverged']} diverged" if f.get("diverged") else "")
+                 + f"; {f['past']}, {f['short']}, {f['beside']}",
                  "n/a" if f.get("near_miss") is None else str(f["near_miss"])]
         cells += [_pm(r["other_engines"][e]) for e in others]
         cells += [f"{r['train_steps']['mean']:,.0f}", f"{r['train_wall_clock_s']['mean']:,.0f}"]

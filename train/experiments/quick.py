@@ -22,7 +22,6 @@ on ``processes`` worker processes (one core each), longest first; each leaves
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import time
@@ -32,12 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from skatesim import pretrained
+from skatesim.train.report.sources import (FSCS, FSJS, GOAL, GOAL_PYBULLET, SS, TRANSFER, read_curve, shipped)
 
-SS, FSCS, FSJS = "straight_ss_mujoco_paper", "straight_fs-cs_mujoco_paper", "straight_fs-js_mujoco_paper"
-TRANSFER, GOAL = "transfer_ss-to-fs-cs_mujoco_paper", "goal_fs-cs_mujoco_paper"
-GOAL_PYBULLET = "goal_fs-cs_pybullet_paper"  # the same recipe trained in PyBullet (the full run's part 5)
-TRAINED_NOW = "trained now"
-SHIPPED = "shipped policy, evaluated now"
 
 
 @dataclass(frozen=True)
@@ -59,12 +54,6 @@ class QuickConfig:
     amplitude_episodes: int = 3
     timing_iterations: int = 4  # per system, for the throughput rows (the first is not timed)
     processes: int = 2
-
-
-def full_run_source() -> str:
-    """'curve from the full run of <date>, commit <sha>', from the shipped ss manifest."""
-    m = pretrained.manifest(SS)
-    return f"curve from the full run of {m['exported'][:10]}, commit {(m['commit'] or '?')[:7]}"
 
 
 # ---- the tasks (top-level functions: each runs in a worker process of its own) ----
@@ -92,7 +81,7 @@ def task_ss_live(out: str, qc: dict) -> dict:
                        "wall_clock_s": meta["wall_clock_s"], "return": r["mean_return"], **_speed(r)})
     gait = evaluate_gait(cfg.env.replace(seed=0), episodes=qc["speed_episodes"])
     return {"run_dir": str(run), "train_session_s": wall, "checkpoints": points, "gait": _speed(gait),
-            "curve": _read_curve(run / "progress.csv")}
+            "curve": read_curve(run / "progress.csv")}
 
 
 def _speed(r: dict) -> dict:
@@ -114,7 +103,7 @@ def task_timing(out: str, qc: dict) -> dict:
         d = Path(out) / "timing" / label.replace(" ", "").replace("(", "-").replace(")", "")
         shutil.rmtree(d, ignore_errors=True)
         train(cfg, d, quiet=True)
-        c = _read_curve(d / "progress.csv")  # per iteration after the first: no start-up in the rates
+        c = read_curve(d / "progress.csv")  # per iteration after the first: no start-up in the rates
         rates[label] = (np.diff(c["env_steps"]) / np.diff(c["wall_clock_s"])).tolist()
     return {"steps_per_s_per_iteration": rates, "iterations": qc["timing_iterations"]}
 
@@ -169,7 +158,7 @@ def task_goal_policy(out: str, qc: dict, backend: str, policy: str = GOAL) -> di
 def task_goal_gait(out: str, qc: dict) -> dict:
     """The open-loop gait on the same held-out terrains (MuJoCo)."""
     from skatesim.train.evaluation.evaluate import evaluate_gait
-    from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config
+    from skatesim.train.experiments.presets import ReproduceConfig, goal_env_config
 
     cfg = goal_env_config(ReproduceConfig.preset("full"), "mujoco").replace(seed=0, num_threads=1)
     r = evaluate_gait(cfg, episodes=qc["goal_terrains"], terrains=_heldout(out, qc))
@@ -193,15 +182,6 @@ def _brief(r: dict) -> dict:
     return out
 
 
-def _read_curve(path: Path) -> dict:
-    import csv
-
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return {k: [float(r[k]) if r[k] not in ("", "nan") else math.nan for r in rows]
-            for k in ("iteration", "env_steps", "wall_clock_s", "mean_return", "mean_length", "steps_per_s")}
-
-
 # the task list: (name, function, extra args, rough cost in seconds on one core for ordering,
 # the shipped policies it needs)
 def tasks() -> list[tuple[str, object, tuple, float, tuple[str, ...]]]:
@@ -216,11 +196,6 @@ def tasks() -> list[tuple[str, object, tuple, float, tuple[str, ...]]]:
             ("amplitude_mujoco", task_amplitude, ("mujoco",), 45, (SS,)), ("timing", task_timing, (), 40, ()),
             ("straight_pybullet", task_straight, ("pybullet",), 30, (SS,)), ("transfer", task_transfer, (), 20, (SS,)),
             ("straight_mujoco", task_straight, ("mujoco",), 15, (SS,))]
-
-
-def shipped(name: str) -> bool:
-    """Whether this build ships policy ``name``."""
-    return name in pretrained.names()
 
 
 def _run_task(out: str, name: str, fn, args: tuple, qc: dict, parent: int) -> tuple[str, dict, float]:

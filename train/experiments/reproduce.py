@@ -20,175 +20,23 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 
-from skatesim import validation as v
 from skatesim.envs.config import EnvConfig
-from skatesim.train.ppo.config import PPOConfig, TrainConfig
+from skatesim.train.ppo.config import TrainConfig
 from skatesim.train.runs.rundir import every, hold_run_dir
 from skatesim.train.jobs.units import JobRunner, Unit, unit_resources
-from skatesim.train.report.results import GOAL_CONTROLLERS, Record, Results
+from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Record, Results
 from skatesim.train.runs.checkpoints import latest_checkpoint
 from skatesim.train.runs.rundir import atomic_write_bytes
 from skatesim.train.jobs.training import train_runs
 from skatesim.train.evaluation.sweep import METRICS, Cell, grid, run_cells
+from skatesim.train.experiments.presets import (HELDOUT_EVAL_SEED, MATRIX_EVAL_SEED, SKATES_TRACE_SEED, SWEEP_EVAL_SEED,
+                                               TRANSFER_EVAL_SEED, ReproduceConfig, goal_env_config)
 
-
-def _or(value, default):
-    """An optional field's value, ``default`` where it is None (a checked field is never 0)."""
-    return default if value is None else value
-
-
-@dataclass(frozen=True)
-class ReproduceConfig:
-    """Sizes of every part; the presets are ``smoke``, ``quick``, ``full`` and ``gpu``.
-
-    ``train_backend`` is the engine of parts 1-4 (MuJoCo; Warp on ``device`` for ``gpu``).
-    Runs on the Warp backend use ``warp_num_envs`` environments and the PPO batch
-    settings ``warp_steps_per_update`` / ``warp_num_mini_batches`` (None: the CPU runs'
-    ``num_envs`` and the paper's ``PPOConfig``); every other PPO and env setting is the
-    same on every engine."""
-
-    name: str = "full"
-    seeds: tuple[int, ...] = (0, 1, 2)
-    straight_steps: int = 1_000_000
-    ik_mode_steps: int = 1_000_000  # fs-cs function / cache runs (one seed)
-    transfer_steps: int = 200_000
-    goal_steps: int = 2_000_000
-    # part 3 trains the paper's recipe once per seed: one seed's count is not the recipe's
-    # result (issue 18); the first seed's run is the one parts 4-5 reuse and the report details
-    goal_seeds: tuple[int, ...] = (0, 1, 2)
-    goal_terrains: int = 100
-    goal_terrain_seed: int = 10_000  # held out: training uses terrain_seed 0
-    engine_straight_steps: int = 1_000_000
-    engine_goal_steps: int = 2_000_000
-    engine_eval_episodes: int = 50
-    sweep_frictions: tuple[float, ...] = (0.3, 0.5, 0.75, 1.0, 1.2)
-    sweep_amplitudes: tuple[float, ...] = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25)
-    sweep_episodes: int = 10
-    num_envs: int = 64
-    episode_length: int = 1000  # control steps, training and evaluation (the paper's 1000)
-    backends: tuple[str, ...] = ("mujoco", "pybullet")
-    # processes per PyBullet batch in process (None: one per core); results do not depend on it
-    pybullet_workers: int | None = None
-    train_backend: str = "mujoco"
-    device: str | None = None  # Warp device of the warp runs ("cuda:0"; None: Warp's preferred one)
-    warp_num_envs: int | None = None
-    warp_steps_per_update: int | None = None
-    warp_num_mini_batches: int | None = None
-    # PPO transitions per update of the CPU engines' runs (None: the paper's 2048); only
-    # "smoke" sets it, to run its one-iteration trainings in a quarter of the time
-    steps_per_update: int | None = None
-    # CPUs of the local Ray instance that runs every unit (a training run, an evaluation
-    # shard), one CPU each (None: every core); 1: no Ray, one unit after another in
-    # this process, each using every core for physics
-    jobs: int | None = None
-
-    def __post_init__(self):
-        # every field is checked here, so a preset edited by hand or a replace() with a bad
-        # value fails at once, naming the field, instead of a 0 silently meaning "the default"
-        from skatesim.backends.base import BACKENDS
-
-        where = "ReproduceConfig"
-        if not isinstance(self.name, str) or not self.name:
-            v.fail(where, "name", self.name, "must be a non-empty string")
-        for name in ("seeds", "goal_seeds"):
-            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name),
-                                                            lambda x, n=name: v.integer(where, n, x, minimum=0)))
-        for name in ("straight_steps", "ik_mode_steps", "transfer_steps", "goal_steps", "goal_terrains",
-                     "engine_straight_steps", "engine_goal_steps", "engine_eval_episodes", "sweep_episodes",
-                     "num_envs", "episode_length"):
-            object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
-        object.__setattr__(self, "goal_terrain_seed", v.integer(where, "goal_terrain_seed", self.goal_terrain_seed,
-                                                                minimum=0))
-        for name, open_min in (("sweep_frictions", True), ("sweep_amplitudes", False)):  # mu > 0, amplitude >= 0
-            def in_range(x, n=name, o=open_min):
-                return v.number(where, n, x, minimum=0.0, open_min=o)
-            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name), in_range))
-        object.__setattr__(self, "backends", v.distinct_items(where, "backends", self.backends,
-                                                              lambda b: v.choice(where, "backends", b, BACKENDS)))
-        v.choice(where, "train_backend", self.train_backend, BACKENDS)
-        if self.device is not None and (not isinstance(self.device, str) or not self.device):
-            v.fail(where, "device", self.device, "must be None or a Warp device name such as 'cuda:0' or 'cpu'")
-        for name in ("pybullet_workers", "warp_num_envs", "warp_steps_per_update", "warp_num_mini_batches",
-                     "steps_per_update", "jobs"):  # None means "the default"; 0 is an error, not a default
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
-
-    @property
-    def processes(self) -> int:
-        """Units run at once on this machine."""
-        return int(self.jobs or os.cpu_count() or 1)
-
-    @property
-    def workers(self) -> int:
-        """Worker processes for PyBullet batches (default: one per core)."""
-        return int(self.pybullet_workers or os.cpu_count() or 1)
-
-    def env_kw(self, backend: str) -> dict:
-        """EnvConfig fields that depend on the engine a run trains on: backend, the number
-        of environments, the Warp device."""
-        if backend != "warp":
-            return {"backend": backend, "num_envs": self.num_envs}
-        return {"backend": backend, "num_envs": _or(self.warp_num_envs, self.num_envs), "device": self.device}
-
-    def ppo(self, backend: str) -> PPOConfig:
-        """The PPO settings of a run on ``backend``: the paper's, but for the batch sizes of
-        a Warp run where the preset sets them (see :meth:`preset`, "gpu") and the CPU
-        engines' ``steps_per_update`` where it is set ("smoke")."""
-        base = PPOConfig()
-        if backend != "warp":
-            return replace(base, steps_per_update=_or(self.steps_per_update, base.steps_per_update))
-        return replace(base, steps_per_update=_or(self.warp_steps_per_update, base.steps_per_update),
-                       num_mini_batches=_or(self.warp_num_mini_batches, base.num_mini_batches))
-
-    @classmethod
-    def preset(cls, name: str) -> "ReproduceConfig":
-        """The named sizes: "full" (the paper's), "quick", "smoke" or "gpu".
-
-        "gpu" is "full" (the paper's steps, seeds, network, discrete actions, eps and
-        1000-step episodes) with parts 1-4 trained on the Warp backend on ``cuda:0`` with
-        4096 environments per run, and part 5 over (warp, mujoco, pybullet): a 3 x 3
-        matrix, the CPU engines' runs at the paper's 64 environments. Two PPO batch
-        settings change with the number of environments, because rsl_rl's rollout is
-        (steps per env) x (envs): the paper's 2048 transitions per update would be
-        half a step per env at 4096 envs (rounded up to 1: every return bootstrapped
-        from the critic after one step). So each env takes 8 steps per update
-        (``warp_steps_per_update`` = 32,768 transitions), and the mini-batches grow by
-        the same factor, 4 -> 64 (``warp_num_mini_batches``), which keeps the paper's
-        mini-batch of 512 transitions and its number of gradient steps per env step
-        (4 epochs x 64 mini-batches per 32,768 steps = 4 x 4 per 2,048), so the
-        learning rate and clip range keep their meaning. 1 M steps are then 30 updates
-        instead of 488, each 16x larger."""
-        if name == "full":
-            return cls()
-        if name == "quick":
-            # 300-step episodes so that short runs still complete episodes (curves have points)
-            return cls(name="quick", seeds=(0, 1), goal_seeds=(0, 1), straight_steps=49_152, ik_mode_steps=24_576,
-                       transfer_steps=20_480, goal_steps=102_400, goal_terrains=10, engine_straight_steps=30_720,
-                       engine_goal_steps=20_480, engine_eval_episodes=4, sweep_frictions=(0.3, 0.75, 1.2),
-                       sweep_amplitudes=(0.0, 0.1, 0.25), sweep_episodes=2, num_envs=32, episode_length=300)
-        if name == "smoke":
-            return cls(name="smoke", seeds=(0,), goal_seeds=(0, 1), straight_steps=1024, ik_mode_steps=512, transfer_steps=512,
-                       goal_steps=1024, goal_terrains=2, engine_straight_steps=512, engine_goal_steps=512,
-                       engine_eval_episodes=1, sweep_frictions=(0.5, 1.0), sweep_amplitudes=(0.0, 0.2),
-                       sweep_episodes=1, num_envs=8, episode_length=50,
-                       steps_per_update=512)  # 64 steps per env: one 50-step episode each per update
-        if name == "gpu":
-            return cls(name="gpu", train_backend="warp", device="cuda:0", backends=("warp", "mujoco", "pybullet"),
-                       warp_num_envs=4096, warp_steps_per_update=32_768, warp_num_mini_batches=64)
-        raise ValueError(f"unknown preset '{name}'; choose smoke, quick, full or gpu")
-
-
-# named seeds: each evaluation draws its own stream, whatever ran before it
-TRANSFER_EVAL_SEED = 77  # part 2: the ss policy evaluated on ss and on fs-cs
-SKATES_TRACE_SEED = 5  # part 4: the sampled fs-cs policy whose skates are traced
-MATRIX_EVAL_SEED = 11  # part 5: the train-engine x eval-engine matrix
-SWEEP_EVAL_SEED = 21  # part 5: the friction / amplitude mismatch sweep
-HELDOUT_EVAL_SEED = 0  # parts 3 and 5: the held-out terrains (per-terrain seeds follow from it)
 
 
 def _done(out: Path, part: str) -> dict | None:
@@ -250,12 +98,6 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict, runner: JobRun
     return {"source": str(src), "ss_policy_on_ss_return": on_ss["mean_return"],
             "ss_policy_on_fscs_return_before_training": on_fs["mean_return"],
             "run_dir": str(out / "transfer" / "ss_to_fs-cs"), "final_mean_return": s["mean_return"]}
-
-
-def goal_env_config(rc: ReproduceConfig, backend: str) -> EnvConfig:
-    """Part 3's (and part 5's) skate-to-goal training environment: the paper's terrain."""
-    return EnvConfig.for_task("skate-to-goal", system="fs-cs", ik_mode="table", episode_length=rc.episode_length,
-                              **rc.env_kw(backend))
 
 
 def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:

@@ -47,7 +47,7 @@ def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previ
     (the driver's host name, the run directory there): on that host the run trains in place
     (resuming its checkpoints) and no bytes come back; elsewhere, or with ``SKATESIM_SCRATCH``
     set, it trains in a scratch directory, resuming ``previous`` (a packed run directory)."""
-    from skatesim.train.runs.files import write_config
+    from skatesim.train.ppo.config_io import write_config
 
     scratch = os.environ.get(SCRATCH_ENV) or None
     if home is not None and not scratch and socket.gethostname() == home[0]:

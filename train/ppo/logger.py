@@ -2,21 +2,19 @@
 rsl_rl's TensorBoard scalars per iteration."""
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import math
+import threading
 import time
 from collections import deque
 from pathlib import Path
-from typing import TYPE_CHECKING
-
 import numpy as np
 import torch
 from rsl_rl.utils.logger import Logger
 
-from skatesim.train.runs.files import CSV_FIELDS
-
-if TYPE_CHECKING:
-    from skatesim.train.ppo.runner import SkateRunner
+from skatesim.train.runs.progress import CSV_FIELDS
 
 EPISODE_STATS = ("return", "length", "success", "fell")  # the CSV's running means, last 100 episodes
 
@@ -28,12 +26,56 @@ def _fmt_eta(seconds: float) -> str:
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
+def _event_writers(writer) -> list:
+    """The tensorboard EventFileWriters behind a SummaryWriter (none for another writer)."""
+    return [fw.event_writer for fw in (getattr(writer, "all_writers", None) or {}).values()
+            if hasattr(fw, "event_writer")]
+
+
+def writer_failure(writer) -> tuple[BaseException, str] | None:
+    """(exception, event file) of a TensorBoard writer thread that died writing its file, else None."""
+    for ew in _event_writers(writer):
+        worker = getattr(getattr(ew, "_async_writer", None), "_worker", None)
+        if getattr(worker, "exception", None) is not None:
+            return worker.exception, getattr(ew, "_file_name", ew.get_logdir())
+    return None
+
+
+@contextlib.contextmanager
+def tensorboard_errors(logger: Logger):
+    """Turn a TensorBoard write failure, raised in the block or left by the writer's thread,
+    into one OSError naming the event file (the CLI prints it as one line)."""
+    try:
+        yield
+        failed = writer_failure(logger.writer)
+    except Exception as e:  # noqa: BLE001 - whatever the writer raised, as one line
+        failed = writer_failure(logger.writer) or (e, getattr(logger, "log_dir", None) or "the TensorBoard log")
+    if failed is not None:
+        e, where = failed
+        raise OSError(getattr(e, "errno", None) or errno.EIO, f"TensorBoard event file could not be written "
+                      f"({type(e).__name__}: {' '.join(str(e).split())})", str(where)) from None
+
+
+def quiet_writer_threads() -> None:
+    """Keep a dying TensorBoard writer thread from printing its traceback: its failure reaches
+    the user once, from :func:`tensorboard_errors`. Other threads' failures print as before."""
+    previous = threading.excepthook
+    if getattr(previous, "skatesim_quiet", False):
+        return
+
+    def hook(args):
+        if type(args.thread).__name__ != "_AsyncWriterThread":
+            previous(args)
+    hook.skatesim_quiet = True
+    threading.excepthook = hook
+
+
 class SkateLogger(Logger):
     """rsl_rl's Logger with skatesim's output: per iteration a progress.csv row,
     one progress line and the TensorBoard scalars, no console block; no git diff
     of the library's own install (the run's config.yaml records what made it)."""
 
-    def __init__(self, runner: "SkateRunner", log_dir: str | None, quiet: bool, label: str):
+    def __init__(self, runner, log_dir: str | None, quiet: bool, label: str):
         super().__init__(log_dir=log_dir, cfg=runner.cfg, env_cfg=runner.env.cfg, num_envs=runner.env.num_envs,
                          is_distributed=runner.is_distributed, gpu_world_size=runner.gpu_world_size,
                          gpu_global_rank=runner.gpu_global_rank, device=runner.device)
@@ -49,6 +91,19 @@ class SkateLogger(Logger):
 
     def _store_code_state(self) -> list[str]:
         return []
+
+    def init_logging_writer(self) -> None:
+        """rsl_rl's TensorBoard writer, its failures (a full disk) as one OSError naming the file."""
+        quiet_writer_threads()
+        with tensorboard_errors(self):
+            super().init_logging_writer()
+
+    def stop_logging_writer(self) -> None:
+        """Flush the TensorBoard file (rsl_rl leaves a SummaryWriter to its thread): a failure is raised here."""
+        super().stop_logging_writer()
+        if self.writer is not None and hasattr(self.writer, "flush"):
+            with tensorboard_errors(self):
+                self.writer.flush()
 
     def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float,
             loss_dict: dict, learning_rate: float, action_std: torch.Tensor, rnd_weight=None, **_) -> None:
@@ -84,7 +139,8 @@ class SkateLogger(Logger):
         except OSError as e:  # a full disk: one line naming the file (a partial row is dropped on resume)
             raise OSError(e.errno, e.strerror, str(self.csv_path)) from None
         self.last_row = row
-        self._scalars(it, loss_dict, learning_rate, action_std, rate, mean)
+        with tensorboard_errors(self):
+            self._scalars(it, loss_dict, learning_rate, action_std, rate, mean)
         if not self.quiet:
             eta = (total_it - it - 1) * elapsed / max(it + 1 - self.session_first_it, 1)
             succ = f" | success {row['success_rate']:.2f}" if goal_task else ""

@@ -10,7 +10,8 @@ from skatesim.train.ppo.config import TrainConfig
 from skatesim.train.ppo.runner import SkateRunner, policy_device, torch_threads
 from skatesim.train.runs.checkpoints import (check_compatible, check_same_networks, checkpoint_meta, checkpoint_path,
                                             checkpoints_newest_first, load_checkpoint, load_resume_checkpoint)
-from skatesim.train.runs.files import CSV_FIELDS, last_row, read_config, truncate_csv, write_config
+from skatesim.train.ppo.config_io import read_config, write_config
+from skatesim.train.runs.progress import CSV_FIELDS, last_row, truncate_csv
 from skatesim.train.runs.provenance import record_environment
 from skatesim.train.runs.rundir import atomic_write_bytes, hold_run_dir
 from skatesim.train.runs.rng import seed_everything

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from skatesim.envs.config import EnvConfig
-from skatesim.train.report.results import GOAL_CONTROLLERS, Results, typed
+from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Results, typed
 
 PARTS = ("straight", "transfer", "goal", "skates", "engines", "amplitude")
 
@@ -97,6 +97,7 @@ def failure_breakdown(episodes: list[dict], cfg: EnvConfig) -> dict:
     near = None if any(c is None for c in closest) else sum(c < NEAR_MISS_RADII * r for c in closest)
     off = [e.get("off_terrain") for e in failed]
     return {"failures": len(failed), "fell": sum(bool(e["fell"]) for e in failed),
+            "diverged": sum(bool(e.get("diverged")) for e in failed),  # the core reset a blown-up simulation
             "off_terrain": None if any(o is None for o in off) else sum(off),
             "timed_out": sum(e["length"] >= cfg.episode_length and not e["fell"] for e in failed),
             "past": int((x > gx + r).sum()), "short": int((x < gx - r).sum()),

@@ -7,22 +7,16 @@ from pathlib import Path
 import numpy as np
 
 from skatesim.envs.config import EnvConfig
-from skatesim.train.report.results import Results
+from skatesim.train.runs.figures import pyplot, save_figure
+from skatesim.train.evaluation.results import Results
 
 
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return pyplot()
 
 
 def _save(fig, plt, out: Path, fname: str) -> str:
-    fig.tight_layout()
-    fig.savefig(out / fname, dpi=120)
-    plt.close(fig)
+    save_figure(fig, out / fname)
     return fname
 
 
@@ -153,6 +147,12 @@ def fig_skates(sk: dict, out: Path) -> str:
     return _save(fig, plt, out, "skates_policy_vs_gait.png")
 
 
+def _value(metrics: dict, key: str) -> float:
+    """A metric for a plot; NaN where absent or None (a cell whose every episode diverged has no speed)."""
+    v = metrics.get(key)
+    return np.nan if v is None else v
+
+
 def fig_engines(results: Results, backends, out: Path) -> list[str]:
     """Part 5's train-engine x eval-engine matrices, and the friction / amplitude sweeps."""
     plt = _plt()
@@ -161,7 +161,7 @@ def fig_engines(results: Results, backends, out: Path) -> list[str]:
     fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4), squeeze=False)
     for ax, g in zip(axes[0], groups):
         metric = "success_rate" if g.startswith("goal") else "mean_forward_speed_mps"
-        M = np.array([[matrix.get((g, tr, ev), {}).get(metric, np.nan) for ev in backends] for tr in backends])
+        M = np.array([[_value(matrix.get((g, tr, ev), {}), metric) for ev in backends] for tr in backends])
         im = ax.imshow(M, cmap="viridis")
         for i in range(len(backends)):
             for j in range(len(backends)):
@@ -178,7 +178,7 @@ def fig_engines(results: Results, backends, out: Path) -> list[str]:
             ax = axes[row, col]
             for tr in backends:
                 for ev in backends:
-                    pts = sorted((float(r.value), r.metrics[val])
+                    pts = sorted((float(r.value), _value(r.metrics, val))
                                  for r in results.rows("sweep", policy=g, trained_on=tr, evaluated_on=ev, knob=knob))
                     if pts:
                         ax.plot(*zip(*pts), "o-", label=f"trained {tr}, eval {ev}")

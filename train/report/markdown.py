@@ -12,7 +12,7 @@ from skatesim.train.report.claims import fmt, judge_claims
 from skatesim.train.report.evidence import (Evidence, engine_transfer_losses, failure_breakdown, goal_env, goal_rows,
                                      goal_seed_rows, off_terrain_note, training_groups, training_stats)
 from skatesim.train.report.figures import fig_curves, fig_engines, fig_goal, fig_goal_seeds, fig_skates
-from skatesim.train.report.results import Results
+from skatesim.train.evaluation.results import Results
 
 PENDING = "*Not finished yet: run the same `skatesim reproduce` command again to complete this part.*"
 
@@ -160,11 +160,12 @@ def _section_engines(L, res: Results, out: Path) -> None:
     L += [f"![{f}]({f})" for f in fig_engines(res, res.config["backends"], out)]
     L.append("")
     _table(L, ("policy", "trained on", "evaluated on", "mean return", "forward speed (m/s)", "success rate",
-               "fell rate"))
+               "fell rate", "diverged"))
     for r in res.rows("matrix"):
         v = r.metrics
         L.append(f"| {r.policy} | {r.trained_on} | {r.evaluated_on} | {v['mean_return']:.2f} | "
-                 f"{v['mean_forward_speed_mps']:.2f} | {fmt(v.get('success_rate'))} | {v['fell_rate']:.2f} |")
+                 f"{fmt(v['mean_forward_speed_mps'])} | {fmt(v.get('success_rate'))} | {v['fell_rate']:.2f} | "
+                 f"{v.get('diverged', 0)} |")
     losses = engine_transfer_losses(res, res.config["backends"])
     if losses:
         L += ["", "Transfer loss for every ordered pair of engines (the figure in the training engine minus the "
@@ -178,9 +179,10 @@ def _section_engines(L, res: Results, out: Path) -> None:
         L += [f"| {r.policy}_{r.trained_on} | {r.evaluated_on} | {r.metrics['successes']}/{r.metrics['episodes']} | "
               f"{r.metrics['fell_rate']:.2f} |" for r in res.rows("heldout")]
     L.append("")
-    _table(L, ("policy / trained on", "evaluated on", "knob", "value", "speed (m/s)", "success"))
+    _table(L, ("policy / trained on", "evaluated on", "knob", "value", "speed (m/s)", "success", "diverged"))
     L += [f"| {r.policy}_{r.trained_on} | {r.evaluated_on} | {r.knob} | {r.value} | "
-          f"{r.metrics['mean_forward_speed_mps']:.2f} | {fmt(r.metrics.get('success_rate'))} |" for r in res.rows("sweep")]
+          f"{fmt(r.metrics['mean_forward_speed_mps'])} | {fmt(r.metrics.get('success_rate'))} | "
+          f"{r.metrics.get('diverged', 0)} |" for r in res.rows("sweep")]
 
 
 

@@ -10,8 +10,8 @@ import numpy as np
 from skatesim import pretrained
 from skatesim.train.evaluation.amplitude import CLAIM as AMPLITUDE_CLAIM
 from skatesim.train.evaluation.amplitude import amplitude_claim, amplitude_table, plot_amplitude_sweep
-from skatesim.train.experiments.quick import (FSCS, FSJS, GOAL, GOAL_PYBULLET, SHIPPED, SS, TRAINED_NOW, TRANSFER, full_run_source,
-                                  shipped)
+from skatesim.train.report.sources import (FSCS, FSJS, GOAL, GOAL_PYBULLET, SHIPPED, SS, TRAINED_NOW, TRANSFER,
+                                          full_run_source, shipped)
 
 UNDECIDED = "undecided at this size"
 ENGINE_CLAIM = "project goal: the goal policy loses <= 15 success points in the other engine"
@@ -73,7 +73,7 @@ def engine_verdict(matrix: list[dict], limit: float = 15.0) -> str:
 
 
 def _full_curve(name: str) -> dict:
-    from skatesim.train.experiments.quick import _read_curve
+    from skatesim.train.report.sources import read_curve as _read_curve
 
     return _read_curve(pretrained.curve_path(name))
 

@@ -1,10 +1,8 @@
-"""A run's plain-text files: ``config.yaml`` (the TrainConfig, read back strictly) and
-``progress.csv`` (one row per iteration; a row a kill cut short is dropped)."""
+"""A run's ``config.yaml``: the TrainConfig dumped as YAML, and read back strictly (every
+setting present and known: a missing one would silently become today's default)."""
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 from pathlib import Path
 
 import yaml
@@ -13,10 +11,6 @@ from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import PPOConfig, TrainConfig
 from skatesim.train.runs.rundir import atomic_write_bytes
 from skatesim.validation import plain
-
-
-CSV_FIELDS = ("iteration", "env_steps", "wall_clock_s", "mean_return", "mean_length", "success_rate",
-              "fell_rate", "diverged_resets", "steps_per_s")
 
 
 class ConfigError(ValueError):
@@ -49,7 +43,10 @@ def read_config(path) -> TrainConfig:
     there and known: a missing one would silently become today's default."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as e:  # a binary file: say which, not only the codec's complaint
+        raise ConfigError(f"{path}: not a text file (byte {e.start} is not UTF-8: {e.reason}); "
+                          "expected the config.yaml a run writes") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML ({' '.join(str(e).split())})") from None
     if data is None:
@@ -76,43 +73,3 @@ def _check_keys(path: Path, data, cls, prefix: str) -> None:
             raise ConfigError(f"{path}: missing key '{prefix}{k}'")
         if k in _SECTIONS and cls is TrainConfig:
             _check_keys(path, data[k], _SECTIONS[k], f"{k}.")
-
-
-def read_csv_rows(path: Path) -> list[dict]:
-    """Complete rows only: a line a kill cut short (no newline, or fields missing) is dropped."""
-    if not path.is_file():
-        return []
-    lines = path.read_text().split("\n")
-    complete = lines[:-1]  # the text after the last newline is a partial row (or empty)
-    rows = []
-    for r in csv.DictReader(complete):
-        if None in r or any(r.get(f) is None for f in CSV_FIELDS):
-            continue
-        try:
-            int(r["iteration"])
-        except ValueError:
-            continue
-        rows.append(r)
-    return rows
-
-
-def truncate_csv(path: Path, last_iteration: int) -> None:
-    rows = [r for r in read_csv_rows(path) if int(r["iteration"]) <= last_iteration]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    atomic_write_bytes(path, buf.getvalue().encode())
-
-
-def last_row(csv_path: Path) -> dict:
-    rows = read_csv_rows(csv_path)
-    if not rows:
-        return {}
-
-    def num(v):
-        try:
-            return int(v) if v.lstrip("-").isdigit() else float(v)
-        except ValueError:
-            return v
-    return {k: num(v) for k, v in rows[-1].items()}
