@@ -77,6 +77,9 @@ Terrain
 """
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pybullet as pb
 
@@ -514,6 +517,28 @@ class PybulletBatch(Backend):
             R, p = self.body_frame(env_id, body)
             out.append((R @ quat_to_matrix(s.quat), p + R @ np.array(s.pos)))
         return out
+
+    def engine_snapshot(self) -> list[bytes]:
+        """Each client's Bullet world as ``saveBullet`` bytes: with the state of
+        :meth:`get_physics_state` it also holds the contact solver's warm start, so a rebuilt
+        batch that loads it (:meth:`restore_engine_snapshot`) continues bit for bit. About
+        50 kB per env; pickled Gymnasium envs carry it, checkpoints do not."""
+        with tempfile.TemporaryDirectory() as tmp:  # saveBullet only writes to a file
+            paths = [Path(tmp, f"{k}.bullet") for k in range(self.num_envs)]
+            for cid, path in zip(self.clients, paths):
+                pb.saveBullet(str(path), physicsClientId=cid)
+            return [path.read_bytes() for path in paths]
+
+    def restore_engine_snapshot(self, worlds: list[bytes]) -> None:
+        """Load :meth:`engine_snapshot`'s worlds into this batch's clients (a batch of the same
+        scene and size, after :meth:`set_physics_state`)."""
+        if len(worlds) != self.num_envs:
+            raise SimulationError(f"engine snapshot holds {len(worlds)} worlds for {self.num_envs} envs")
+        with tempfile.TemporaryDirectory() as tmp:  # a scratch file for restoreState to read, then gone
+            for k, (cid, world) in enumerate(zip(self.clients, worlds)):
+                path = Path(tmp, f"{k}.bullet")
+                path.write_bytes(world)
+                pb.restoreState(fileName=str(path), physicsClientId=cid)
 
     def close(self):
         """Disconnect every client."""

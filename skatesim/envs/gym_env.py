@@ -14,10 +14,11 @@ After :meth:`SkateEnv.close`, ``reset``, ``step``, ``render`` and pickling raise
 
 Pickling, as Gymnasium's MuJoCo envs allow: ``pickle.dumps(env)`` keeps the config
 and the state (:meth:`SkateBatchEnv.get_state`, the live IK modes' warm starts and
-memo, the Gymnasium random streams), never the simulator; unpickling builds a new
-simulator from the config and puts the state back, so the copy continues as the
-original would: bit for bit on MuJoCo (its full physics state is restored), on
-PyBullet up to the contact solver's warm start, which PyBullet does not expose.
+memo, the Gymnasium random streams, on PyBullet each client's ``saveBullet`` world),
+never the simulator; unpickling builds a new simulator from the config and puts the
+state back, so the copy continues bit for bit as the original would, on MuJoCo and
+PyBullet alike (a vector env on PyBullet worker processes, ``num_workers`` > 1, carries
+no world files: its copy agrees up to the contact solver's warm start).
 """
 from __future__ import annotations
 
@@ -61,9 +62,12 @@ def core_snapshot(core: SkateBatchEnv) -> dict:
     """What a rebuilt core needs to continue exactly where ``core`` is: its
     :meth:`~SkateBatchEnv.get_state`, the per-env random streams (the vector env's) and a
     live IK mode (``ik_mode`` 'function' or 'cache'), whose warm starts and memo steer later
-    solves. The table IK is rebuilt from its disk cache instead (it is the same table)."""
+    solves, and on PyBullet each client's world file (its contact warm start). The table IK
+    is rebuilt from its disk cache instead (it is the same table)."""
     ik = getattr(core.actions, "ik", None)
-    return {"core": core.get_state(),
+    # PyBullet's own world file adds the contact solver's warm start (MuJoCo's state is complete)
+    engine = getattr(core.sim, "engine_snapshot", None)
+    return {"core": core.get_state(), "engine": None if engine is None else engine(),
             "env_rngs": None if core.env_rngs is None else [g.bit_generator.state for g in core.env_rngs],
             "ik": ik if ik is not None and ik.mode != "table" else None}
 
@@ -72,6 +76,8 @@ def core_from_snapshot(cfg: EnvConfig, snapshot: dict) -> SkateBatchEnv:
     """A new core (and simulator) built from ``cfg``, holding the state of :func:`core_snapshot`."""
     core = SkateBatchEnv(cfg, auto_reset=False)
     core.set_state(snapshot["core"])
+    if snapshot["engine"] is not None:
+        core.sim.restore_engine_snapshot(snapshot["engine"])
     if snapshot["env_rngs"] is not None:
         core.env_rngs = [np.random.default_rng() for _ in snapshot["env_rngs"]]
         for g, state in zip(core.env_rngs, snapshot["env_rngs"]):

@@ -1,7 +1,7 @@
 """The Gymnasium surface's contract beyond Gymnasium's own checks: ids refuse kwargs that
 contradict them or that they would ignore, the vector env enforces reset-before-step and
 refuses work after close like Gymnasium's vector envs, and a pickled env continues its
-episode as the original does (bit for bit on MuJoCo), on real physics."""
+episode bit for bit as the original does, on real MuJoCo and PyBullet physics."""
 import pickle
 
 import gymnasium as gym
@@ -127,15 +127,14 @@ def _continue_both(env, copy, rng, steps):
 
 CONTINUE = [(i, {}) for i in env_ids()] + [
     (i, {"ik_mode": mode}) for i in env_ids() if "FSCS" in i for mode in ("function", "cache")]
-
-
 CONTINUE_IDS = [f"{i.split('/')[1]}-{k.get('ik_mode', 'default')}" for i, k in CONTINUE]
 
 
+@pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 @pytest.mark.parametrize("env_id, kwargs", CONTINUE, ids=CONTINUE_IDS)
-def test_mujoco_env_unpickled_mid_episode_continues_bit_for_bit(env_id, kwargs):
+def test_env_unpickled_mid_episode_continues_bit_for_bit(env_id, kwargs, engine):
     # a short episode limit: the continuation passes a truncation and a fresh episode
-    env = gym.make(env_id, episode_length=25, **kwargs)
+    env = gym.make(env_id, backend=engine, episode_length=25, **kwargs)
     env.reset(seed=5)
     env.action_space.seed(3)
     rng = np.random.default_rng(0)
@@ -149,26 +148,9 @@ def test_mujoco_env_unpickled_mid_episode_continues_bit_for_bit(env_id, kwargs):
     copy.close()
 
 
-@pytest.mark.parametrize("env_id", ["skatesim/SkateStraight-FSCS-v0", "skatesim/SkateStraight-FSJS-v0"])
-def test_pybullet_env_unpickled_mid_episode_continues_on_flat_ground(env_id):
-    # PyBullet gives no access to its contact solver's warm start, so a rebuilt one starts
-    # without it: on flat ground that changes the continuation below 1e-6
-    env = gym.make(env_id, backend="pybullet")
-    env.reset(seed=5)
-    rng = np.random.default_rng(0)
-    _continue_both(env, env, rng, 15)
-    copy = pickle.loads(pickle.dumps(env))
-    original, unpickled = _continue_both(env, copy, rng, 30)
-    for t, (a, b) in enumerate(zip(original, unpickled)):
-        np.testing.assert_allclose(a[0], b[0], atol=1e-6, err_msg=f"step {t}")
-        if len(a) == 5:  # a step, not a reset: the same flags, the reward to 1e-6
-            assert abs(a[1] - b[1]) < 1e-6 and a[2:] == b[2:], f"step {t}: {a[1:]} != {b[1:]}"
-    env.close()
-    copy.close()
-
-
-def test_vector_env_unpickled_continues_bit_for_bit_through_autoresets():
-    env = _vector(3, episode_length=8, friction_range=(0.5, 1.0))
+@pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
+def test_vector_env_unpickled_continues_bit_for_bit_through_autoresets(engine):
+    env = _vector(3, backend=engine, episode_length=8, friction_range=(0.5, 1.0))
     env.reset(seed=2)
     rng = np.random.default_rng(0)
     for _ in range(5):
