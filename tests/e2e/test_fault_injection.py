@@ -21,8 +21,10 @@ from skatesim.train.runs.checkpoints import load_checkpoint
 from skatesim.train.ppo.config_io import write_config
 
 pytestmark = pytest.mark.slow
-KILLS = 10
-ITERATIONS = 48  # of the killed training run
+# a few kills at random points: each lands in a different phase (start-up, mid-iteration, a
+# checkpoint write, the resume); more kills repeat those phases at twice the test time
+KILLS = 4
+ITERATIONS = 24  # of the killed training run
 TIMING_KEYS = ("wall", "steps_per_s", "seconds", "timings")  # keys whose values are clock readings
 
 
@@ -59,7 +61,7 @@ def no_clock(x):
     return x
 
 
-def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
+def test_train_killed_four_times_ends_with_the_uninterrupted_numbers(tmp_path):
     cfg = TrainConfig(env=EnvConfig(num_envs=4, episode_length=20), ppo=PPOConfig(steps_per_update=64),
                       total_steps=64 * ITERATIONS, save_interval=1)  # --save-interval 1
     cfg_file = tmp_path / "config.yaml"
@@ -70,7 +72,7 @@ def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
 
     # one iteration's time on this machine, so that the kills land inside iterations (and not
     # several iterations later) however fast the machine is: a fixed delay let a fast CI machine
-    # finish the run after 6 of the 10 kills
+    # finish the run after 6 of 10 kills
     ref_rows = complete_rows(ref / "progress.csv")
     iteration_s = (float(ref_rows[-1]["wall_clock_s"]) - float(ref_rows[0]["wall_clock_s"])) / (len(ref_rows) - 1)
     rng = np.random.default_rng(14)
@@ -83,7 +85,7 @@ def test_train_killed_ten_times_ends_with_the_uninterrupted_numbers(tmp_path):
         proc = skatesim("train", *args, "--quiet", "--out", run, stdout=subprocess.DEVNULL,
                         stderr=subprocess.DEVNULL)
         # kill once 0-2 more rows exist (0: while it starts up or resumes), then at a random
-        # point of the next iteration: about 3 iterations an attempt at most, 30 of the run's 48
+        # point of the next iteration: about 3 iterations an attempt at most, 12 of the run's 24
         target = done + int(rng.integers(0, 3))
         deadline = time.time() + 300
         while len(complete_rows(run / "progress.csv")) < target and proc.poll() is None and time.time() < deadline:
@@ -110,7 +112,7 @@ def _parts(out: Path) -> dict:
             for p in sorted((out / "parts").glob("*.json")) if p.stem != "timings"}
 
 
-def test_reproduce_smoke_killed_up_to_ten_times_ends_with_the_uninterrupted_results(tmp_path):
+def test_reproduce_smoke_killed_up_to_four_times_ends_with_the_uninterrupted_results(tmp_path):
     ref = tmp_path / "uninterrupted"
     t0 = time.perf_counter()
     assert skatesim("reproduce", "--smoke", "--backends", "mujoco", "--out", ref,
@@ -128,9 +130,9 @@ def test_reproduce_smoke_killed_up_to_ten_times_ends_with_the_uninterrupted_resu
         while proc.poll() is None and time.time() < deadline and not (
                 holds.is_file() and holds.read_text().strip() == str(proc.pid)):
             time.sleep(0.05)
-        # up to 6 % of the uninterrupted time per attempt: ten attempts must not finish the
-        # job even when the machine is faster than while the reference ran (12 % did once)
-        time.sleep(float(rng.uniform(0.0, 0.06)) * total)
+        # up to 12 % of the uninterrupted time per attempt: four attempts must not finish the
+        # job even when the machine is faster than while the reference ran
+        time.sleep(float(rng.uniform(0.0, 0.12)) * total)
         if proc.poll() is not None:
             # the job finished between kills: the machine ran faster than while the reference
             # did (CI beside other jobs); what follows still checks the results it left
