@@ -29,7 +29,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import math
 import os
 import shutil
 import tempfile
@@ -344,15 +343,17 @@ def load_set_entry(index_path: Path, index: dict, k: int) -> Terrain:
     try:
         data = path.read_bytes()
     except OSError as e:
-        raise DescriptionError(f"load_terrain_set: '{path}' cannot be read ({type(e).__name__}: {e.strerror})") from None
+        why = f"{type(e).__name__}: {e.strerror}"
+        raise DescriptionError(f"load_terrain_set: '{path}' cannot be read ({why})") from None
     terrain = load_terrain(path, data)
     found = json.loads(json.dumps(terrain_metadata(terrain)))
     found["sha256"] = hashlib.sha256(data).hexdigest()
     bad = _field_mismatch(entry, found)
     if bad is not None:
         field, expected, got = bad
-        raise DescriptionError(f"load_terrain_set: '{path}' field '{field}' = {got!r}, but {index_path.name} records "
-                               f"{expected!r} (the file was changed, truncated or swapped; regenerate the set: {regen})")
+        raise DescriptionError(f"load_terrain_set: '{path}' field '{field}' = {got!r}, but {index_path.name} "
+                               f"records {expected!r} (the file was changed, truncated or swapped; regenerate "
+                               f"the set: {regen})")
     return terrain
 
 

@@ -156,6 +156,8 @@ def export_pretrained(run_dir, name: str, commit: str | None = None, description
          "source_checkpoint": str(ck), "exported": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
          "machine": f"{platform.machine()}, {platform.python_version()}",
          "trained_with": trained_with,
+         # every load checks policy.pt against it (skatesim.pretrained.verified_weights)
+         pretrained.WEIGHTS_HASH: pretrained.file_sha256(out / pretrained.WEIGHTS),
          "expects": {"robot": _robot(env["system"]), "robot_description_sha256":
                      pretrained.robot_description_hash(env["system"]),
                      "env_config_sha256": pretrained.env_config_hash(env_now), "env_config": env_now},
