@@ -127,6 +127,16 @@ def sinusoid_heightfield(amplitude: float, period: float = DEFAULT_PERIOD, seed:
                    amplitude=a, period=p, phase=phase, seed=seed)
 
 
+def terrain_of_amplitude(amplitude: float, seed: int = 0, **kwargs) -> Terrain:
+    """Flat ground for amplitude 0, else the seeded sinusoid (:func:`sinusoid_heightfield`,
+    ``kwargs`` passed on): what a command given "an amplitude in m" builds. A non-finite or
+    negative amplitude is refused (DescriptionError naming it), never read as flat ground."""
+    a = _number("terrain_of_amplitude", "amplitude", amplitude, minimum=0)
+    if a == 0:
+        return flat_terrain(kwargs.get("friction", 1.0))
+    return sinusoid_heightfield(a, seed=seed, **kwargs)
+
+
 def flat_terrain(friction: float = 1.0) -> Terrain:
     """Flat ground at z = 0 (no grid: backends use an infinite plane)."""
     return Terrain(heights=None, friction=_number("flat_terrain", "friction", friction, minimum=0, open_min=True),

@@ -10,7 +10,7 @@ import pytest
 
 from skatesim.description import DescriptionError
 from skatesim.terrain import (generate_terrain_set, load_terrain, load_terrain_set, sinusoid_height,
-                              sinusoid_heightfield)
+                              sinusoid_heightfield, terrain_of_amplitude)
 from skatesim.terrain.cli import main as terrain_main
 
 COUNT = 3
@@ -174,6 +174,8 @@ def test_non_finite_or_negative_amplitudes_are_refused_everywhere(amplitude, tmp
         sinusoid_heightfield(amplitude, seed=0)
     with pytest.raises(DescriptionError, match="amplitude"):
         sinusoid_height(0.0, 0.0, amplitude)
+    with pytest.raises(DescriptionError, match="terrain_of_amplitude: argument 'amplitude'"):
+        terrain_of_amplitude(amplitude)
     for pair in (amplitude, (amplitude, 0.2), (0.0, amplitude)):
         with pytest.raises(DescriptionError, match="amplitude"):
             generate_terrain_set(tmp_path / "g", 1, 0, amplitude=pair, spacing=0.5)
@@ -183,3 +185,9 @@ def test_non_finite_or_negative_amplitudes_are_refused_everywhere(amplitude, tmp
         err = capsys.readouterr().err.strip().splitlines()
         assert ex.value.code == 2 and "amplitude" in err[-1], text
     assert not (tmp_path / "g").exists() and not (tmp_path / "c").exists()
+
+
+def test_an_amplitude_of_0_is_flat_ground_and_a_positive_one_the_seeded_sinusoid():
+    assert terrain_of_amplitude(0.0).is_flat and terrain_of_amplitude(0, friction=0.7).friction == 0.7
+    t = terrain_of_amplitude(0.1)
+    assert np.array_equal(t.heights, sinusoid_heightfield(0.1, seed=0).heights) and t.amplitude == 0.1
