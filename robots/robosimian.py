@@ -33,8 +33,8 @@ import math
 
 import numpy as np
 
-from skatesim.description import (Actuator, Body, Geom, Inertial, Joint, Robot, Site,
-                                  quat_from_matrix, quat_from_rpy, quat_mul)
+from skatesim.description import Actuator, Body, Geom, Inertial, Joint, Robot, Site
+from skatesim.rotations import quat_from_matrix, quat_from_rpy, quat_mul
 
 PI = math.pi
 FLIP = (0.0, 1.0, 0.0, 0.0)  # quaternion of Rx(pi): URDF torso frame -> z-up body frame

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from skatesim.arrays import array_namespace, is_tensor
-from skatesim.description import Robot, quat_to_matrix
+from skatesim.description import Robot
+from skatesim.rotations import quat_to_matrix
 
 _EYE3 = np.eye(3)
 

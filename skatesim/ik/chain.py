@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from skatesim.arrays import array_namespace, is_tensor
-from skatesim.description import Robot, quat_to_matrix
+from skatesim.description import Robot
+from skatesim.rotations import quat_to_matrix
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

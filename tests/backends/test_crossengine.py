@@ -15,7 +15,8 @@ from skatesim.backends.base import make_backend
 from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.backends.pybullet_batch import PybulletBatch, armature_augmentation
 from skatesim.crosscheck import G, free_fall, slope_acceleration
-from skatesim.description import Scene, quat_to_matrix
+from skatesim.description import Scene
+from skatesim.rotations import quat_to_matrix
 from skatesim.kinematics import ForwardKinematics
 from skatesim.robots import load_robot
 from skatesim.terrain import analytic_height, interpolation_bound

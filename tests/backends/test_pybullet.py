@@ -171,8 +171,8 @@ def test_joint_limits_hold_and_speeds_are_not_clamped(robots):
 
 
 def test_matrix_to_quaternion_round_trip():
-    from skatesim.description import quat_from_matrix
-    from skatesim.description import quat_to_matrix
+    from skatesim.rotations import quat_from_matrix
+    from skatesim.rotations import quat_to_matrix
 
     rng = np.random.default_rng(0)
     for q in [*rng.normal(size=(200, 4)), [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 1, 1, 0]]:
