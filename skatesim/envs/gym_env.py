@@ -32,7 +32,7 @@ from gymnasium.error import ClosedEnvironmentError
 from skatesim import validation as v
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
-from skatesim.envs.registration import check_id_kwargs
+from skatesim.envs.registration import resolve_id_kwargs
 
 CONFIG_FIELDS = frozenset(f.name for f in fields(EnvConfig))
 
@@ -47,15 +47,18 @@ def gym_to_ternary(action, shape: tuple[int, ...]) -> np.ndarray:
     return a.astype(np.int64) - 1
 
 
-def check_env_kwargs(where: str, env_id: str | None, task: str, system: str, config: dict) -> None:
-    """Refuse what a Gymnasium env would otherwise build wrongly or drop silently: a
-    ``task``/``system`` contradicting ``env_id``, and a kwarg that is no EnvConfig
-    field (one-line ValueError naming ``where`` and the kwarg)."""
-    check_id_kwargs(env_id, task, system)
+def env_settings(where: str, env_id: str | None, task: str | None, system: str | None,
+                 config: dict) -> tuple[str, str]:
+    """The ``(task, system)`` a Gymnasium env builds (from its id where not given), after
+    refusing what it would otherwise build wrongly or drop silently: a ``task``/``system``
+    contradicting ``env_id``, and a kwarg that is no EnvConfig field (one-line ValueError
+    naming ``where`` and the kwarg)."""
+    task, system = resolve_id_kwargs(env_id, task, system)
     for name, value in config.items():
         if name not in CONFIG_FIELDS:
             v.fail(where, name, value, "is not a setting of this env (see EnvConfig's fields)",
                    kind="kwarg")
+    return task, system
 
 
 def core_snapshot(core: SkateBatchEnv) -> dict:
@@ -95,13 +98,13 @@ class SkateEnv(gym.Env):
     ``ClosedEnvironmentError``."""
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, task: str = "skate-straight", system: str = "ss", backend: str = "mujoco",
+    def __init__(self, task: str | None = None, system: str | None = None, backend: str = "mujoco",
                  render_mode: str | None = None, width: int = 480, height: int = 360,
                  env_id: str | None = None, **config):
         """
         Args:
-            task: "skate-straight" or "skate-to-goal".
-            system: "ss", "fs-cs" or "fs-js".
+            task: "skate-straight" or "skate-to-goal" (None: the id's, else skate-straight).
+            system: "ss", "fs-cs" or "fs-js" (None: the id's, else ss).
             backend: "mujoco" (default) or "pybullet".
             render_mode: None or "rgb_array" (MuJoCo offscreen, whatever the backend).
             env_id: the Gymnasium id the env is made under (``gym.make`` passes it from the
@@ -118,7 +121,7 @@ class SkateEnv(gym.Env):
         where = env_id or "SkateEnv"
         if render_mode not in (None, "rgb_array"):
             v.fail(where, "render_mode", render_mode, "must be None or 'rgb_array'", kind="kwarg")
-        check_env_kwargs(where, env_id, task, system, config)
+        task, system = env_settings(where, env_id, task, system, config)
         if config.get("num_envs", 1) != 1:
             v.fail(where, "num_envs", config["num_envs"], "is not used by a single env; "
                    f"gymnasium.make_vec({env_id or 'ID'!r}, num_envs=N) makes N", kind="kwarg")

@@ -37,9 +37,9 @@ from gymnasium.vector.utils import batch_space
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
 from skatesim.envs.gym_env import (
-    check_env_kwargs,
     core_from_snapshot,
     core_snapshot,
+    env_settings,
     gym_to_ternary,
 )
 
@@ -51,14 +51,14 @@ class SkateVectorEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 64, task: str = "skate-straight", system: str = "ss",
+    def __init__(self, num_envs: int = 64, task: str | None = None, system: str | None = None,
                  backend: str = "mujoco", max_episode_steps: int | None = None,
                  env_id: str | None = None, **config):
         """
         Args:
             num_envs: environments stepped together.
-            task: "skate-straight" or "skate-to-goal".
-            system: "ss", "fs-cs" or "fs-js".
+            task: "skate-straight" or "skate-to-goal" (None: the id's, else skate-straight).
+            system: "ss", "fs-cs" or "fs-js" (None: the id's, else ss).
             backend: "mujoco" (default) or "pybullet" (``num_workers=K`` for K processes).
             max_episode_steps: truncate episodes after this many steps (Gymnasium's
                 TimeLimit; the registered ids say 1000); the shorter of it and
@@ -71,7 +71,7 @@ class SkateVectorEnv(VectorEnv):
             ValueError: a kwarg contradicting ``env_id``, one that is no setting, or a bad
                 value (one line naming it).
         """
-        check_env_kwargs(env_id or "SkateVectorEnv", env_id, task, system, config)
+        task, system = env_settings(env_id or "SkateVectorEnv", env_id, task, system, config)
         if max_episode_steps is not None:
             length = config.get("episode_length", EnvConfig.episode_length)
             config["episode_length"] = min(int(length), int(max_episode_steps))

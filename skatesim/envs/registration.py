@@ -7,7 +7,7 @@ Each id ``skatesim/{task}-{system}-v0`` fixes a task and a system. Its registere
 kwargs carry them and the id itself (``env_id``), because Gymnasium merges the
 caller's kwargs over the registered ones before the env sees them: the env compares
 ``task`` and ``system`` with its ``env_id`` and refuses a contradiction (see
-:func:`check_id_kwargs`), so ``gym.make("skatesim/SkateStraight-SS-v0",
+:func:`resolve_id_kwargs`), so ``gym.make("skatesim/SkateStraight-SS-v0",
 system="fs-js")`` is an error, not an fs-js env under an ss name.
 """
 from __future__ import annotations
@@ -46,22 +46,22 @@ def id_settings(name: str) -> dict[str, str]:
     v.fail("skatesim env", "env_id", name, f"is not a skatesim id; choose one of {env_ids()}")
 
 
-def check_id_kwargs(name: str | None, task: str, system: str) -> None:
-    """Refuse a ``task`` or ``system`` that contradicts the id ``name`` (None: made
-    without an id, nothing to compare) with a one-line ValueError naming the id, the
-    kwarg and the id that does have that setting."""
-    if name is None:
-        return
-    fixed = id_settings(name)
+def resolve_id_kwargs(name: str | None, task: str | None, system: str | None) -> tuple[str, str]:
+    """The ``(task, system)`` an env made under id ``name`` builds: each given one must
+    agree with the id (a one-line ValueError names the id, the kwarg and the id that has
+    that setting), a missing one (None) comes from the id. Without an id (None) the
+    defaults are skate-straight and ss."""
     given = {"task": task, "system": system}
+    fixed = id_settings(name) if name is not None else {"task": "skate-straight", "system": "ss"}
     for field in ID_FIELDS:
-        if given[field] != fixed[field]:
-            wanted = {**fixed, field: given[field]}
-            try:
-                hint = f"; make {env_id(**wanted)} instead"
-            except KeyError:  # not a task or system at all: EnvConfig would name the choices
-                hint = ""
-            v.fail(name, field, given[field], f"contradicts the id, whose {field} is {fixed[field]!r}{hint}")
+        if name is None or given[field] is None or given[field] == fixed[field]:
+            continue
+        try:
+            hint = f"; make {env_id(**{**fixed, field: given[field]})} instead"
+        except KeyError:  # not a task or system at all: no id to point to
+            hint = ""
+        v.fail(name, field, given[field], f"contradicts the id, whose {field} is {fixed[field]!r}{hint}")
+    return tuple(fixed[f] if given[f] is None else given[f] for f in ID_FIELDS)
 
 
 def register_all() -> None:

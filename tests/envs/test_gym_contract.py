@@ -41,9 +41,12 @@ def test_an_id_refuses_a_task_or_system_that_contradicts_it(kwarg, value, other_
     _one_line_error(make, SS, f"'{kwarg}'", repr(value), other_id)
 
 
-def test_an_id_takes_kwargs_that_agree_with_it():
+def test_an_id_takes_kwargs_that_agree_with_it_and_fills_in_the_rest():
     env = gym.make("skatesim/SkateToGoal-FSJS-v0", task="skate-to-goal", system="fs-js")
     assert env.unwrapped.cfg.system == "fs-js" and env.unwrapped.cfg.task == "skate-to-goal"
+    env.close()
+    env = SkateEnv(env_id="skatesim/SkateToGoal-FSCS-v0")
+    assert (env.cfg.task, env.cfg.system) == ("skate-to-goal", "fs-cs")
     env.close()
 
 
