@@ -36,18 +36,17 @@ from gymnasium.vector.utils import batch_space
 
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
-from skatesim.envs.gym_env import (
-    core_from_snapshot,
-    core_snapshot,
-    env_settings,
-    gym_to_ternary,
-)
+from skatesim.envs.gym_env import core_from_snapshot, core_snapshot, env_settings, gym_to_ternary
 
 INFO_KEYS = ("success", "fell", "diverged")
 
 
 class SkateVectorEnv(VectorEnv):
-    """``num_envs`` skating environments behind Gymnasium's VectorEnv API."""
+    """``num_envs`` skating environments behind Gymnasium's VectorEnv API.
+
+    ``step`` needs every env reset first (``ResetNeeded``); after ``close`` every call but
+    ``close`` raises ``ClosedEnvironmentError``. Picklable: a copy rebuilds its simulator
+    and continues as the original, per-env random streams included."""
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
