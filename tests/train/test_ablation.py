@@ -268,7 +268,14 @@ def test_best_worst_engine_keeps_the_candidate_whose_worst_engine_is_best_and_a_
     assert best_worst_engine(names, {"mujoco": [95, 99], "pybullet": [99, 95]}) == ([95, 95], "x_s1")
 
 
-def test_seeds_that_are_each_others_second_stage_candidates_are_refused_by_name():
+def test_seeds_that_are_each_others_second_stage_candidates_are_refused_by_name(monkeypatch):
+    from pathlib import Path
+
+    from skatesim.train.experiments.recipes import RECIPES, read_recipe
+
+    name = "wide-staged-long-averaged-best-of-4x2"  # an ablation row: its file is next to its results
+    row = Path(__file__).resolve().parents[2] / "docs" / "results-2026-12-14" / "ablation-wide-best-of-4x2"
+    monkeypatch.setitem(RECIPES, name, read_recipe(row / f"{name}.yaml"))
     with pytest.raises(ValueError, match=r"'seeds' = '0,1000' include 1000, the training seed of seed 0's "
                                          r"second-stage candidate of 'wide-staged-long-averaged-best-of-4x2'"):
         AblationConfig(variants=("wide-staged-long-averaged-best-of-4x2",), seeds=(0, 1000))

@@ -2,6 +2,7 @@
 import json
 import shutil
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 import torch
@@ -10,11 +11,17 @@ from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.averaging import averaged_iterations
 from skatesim.train.runs.checkpoints import AVERAGED_NAME
 from skatesim.train.ppo.config import TrainConfig
-from skatesim.train.experiments.recipes import recipe_config
+from skatesim.train.experiments.recipes import RECIPES, recipe_config
 from skatesim.train.ppo.training import train
 from skatesim.train.runs.checkpoints import CheckpointError, checkpoint_path, load_checkpoint
 
 SMALL = dict(num_envs=16, episode_length=100)
+RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results-2026-12-14"
+
+
+def _recipe(name: str):
+    """A shipped recipe's name, or an ablation row's file next to its results."""
+    return name if name in RECIPES else next(RESULTS.rglob(f"{name}.yaml"))
 
 
 @pytest.fixture(scope="module")
@@ -156,7 +163,7 @@ def test_average_command_names_a_run_without_checkpoints(tmp_path, capsys):
 
 
 def test_staged_averaged_is_staged_with_its_second_half_averaged():
-    staged, averaged = recipe_config("staged"), recipe_config("staged-averaged")
+    staged, averaged = recipe_config("staged"), recipe_config(_recipe("staged-averaged"))
     assert averaged.average_from == 0.5 and staged.average_from is None
     assert averaged.ppo == staged.ppo and averaged.env == staged.env and averaged.total_steps == staged.total_steps
     last = averaged.iterations - 1
@@ -167,14 +174,14 @@ def test_staged_averaged_is_staged_with_its_second_half_averaged():
 
 
 def test_staged_3m_averaged_is_staged_long_averaged_with_a_3m_stage():
-    long, longer = recipe_config("staged-long-averaged"), recipe_config("staged-3m-averaged")
+    long, longer = recipe_config("staged-long-averaged"), recipe_config(_recipe("staged-3m-averaged"))
     assert longer.total_steps == 3_000_000 and longer.average_from == 0.5
     assert replace(longer, total_steps=2_000_000) == long  # its first 2 M steps are staged-long-averaged's
     assert len(averaged_iterations(longer.iterations - 1, longer.save_interval, longer.average_from)) == 30
 
 
 def test_staged_long_averaged_late_is_the_same_runs_averaged_over_the_last_quarter():
-    long, late = recipe_config("staged-long-averaged"), recipe_config("staged-long-averaged-late")
+    long, late = recipe_config("staged-long-averaged"), recipe_config(_recipe("staged-long-averaged-late"))
     assert replace(late, average_from=0.5) == long  # the same runs: only the window differs
     assert averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)[:2] == [750, 775]
     assert len(averaged_iterations(late.iterations - 1, late.save_interval, late.average_from)) == 11
@@ -183,19 +190,17 @@ def test_staged_long_averaged_late_is_the_same_runs_averaged_over_the_last_quart
 @pytest.mark.parametrize("single, n", [("staged-long-averaged", 2), ("wide-staged-long-averaged", 2),
                                        ("wide-staged-long-averaged", 3), ("wide-staged-long-averaged", 4)])
 def test_a_best_of_n_recipe_is_its_single_first_stage_recipe_choosing_among_n_first_stages(single, n):
-    from skatesim.train.experiments.recipes import RECIPES, candidate_seeds
+    from skatesim.train.experiments.recipes import candidate_seeds
 
-    one, best = recipe_config(single), recipe_config(f"{single}-best-of-{n}")
+    one, best = recipe_config(_recipe(single)), recipe_config(_recipe(f"{single}-best-of-{n}"))
     assert best == one  # the same second stage: where its own first stage wins, the runs are shared
-    assert RECIPES[f"{single}-best-of-{n}"].start_from == RECIPES[single].start_from
-    assert candidate_seeds(RECIPES[f"{single}-best-of-{n}"], 3) == tuple(3 + 1000 * k for k in range(n))
-    assert candidate_seeds(RECIPES[single], 3) == (3,)
+    assert RECIPES[_recipe(f"{single}-best-of-{n}")].start_from == RECIPES[_recipe(single)].start_from
+    assert candidate_seeds(RECIPES[_recipe(f"{single}-best-of-{n}")], 3) == tuple(3 + 1000 * k for k in range(n))
+    assert candidate_seeds(RECIPES[_recipe(single)], 3) == (3,)
 
 
 def test_wide_staged_long_averaged_is_staged_long_averaged_on_a_wide_first_stages_networks():
-    from skatesim.train.experiments.recipes import RECIPES
-
-    long, wide = recipe_config("staged-long-averaged"), recipe_config("wide-staged-long-averaged")
+    long, wide = recipe_config("staged-long-averaged"), recipe_config(_recipe("wide-staged-long-averaged"))
     assert wide.ppo.hidden_dims == recipe_config("wide").ppo.hidden_dims == (256, 256)
     assert replace(wide, ppo=replace(wide.ppo, hidden_dims=long.ppo.hidden_dims)) == long
-    assert RECIPES["wide-staged-long-averaged"].start_from == "wide"
+    assert RECIPES[_recipe("wide-staged-long-averaged")].start_from == "wide"

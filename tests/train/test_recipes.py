@@ -1,9 +1,18 @@
 """Named recipes change only the fields they name (issue 18: variants as configs, not forks)."""
+from pathlib import Path
 
 import pytest
 
 from skatesim.train.ppo.config import TrainConfig
 from skatesim.train.experiments.recipes import RECIPES, recipe_config
+
+RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results-2026-12-14"
+# the ablation rows these tests use, in the files next to their results
+BEST_OF_4 = "wide-staged-long-averaged-best-of-4"
+RANDOMISED_BEST_OF_4 = (RESULTS / "ablation-wide-randomised-best-of-4"
+                        / "wide-staged-long-averaged-randomised-best-of-4.yaml")
+BEST_OF_4X2 = RESULTS / "ablation-wide-best-of-4x2" / "wide-staged-long-averaged-best-of-4x2.yaml"
+SECOND_STAGE_2X2 = RESULTS / "ablation-wide-second-stage-2x2"
 
 
 def _flat(cfg: TrainConfig) -> dict:
@@ -58,7 +67,7 @@ def test_a_second_stage_recipe_needs_the_run_it_continues(tmp_path, capsys):
 
 @pytest.mark.parametrize("recipe, says", [
     ("staged-long-averaged-best-of-2", ("best of 2 such runs (seeds 4, 1004)", "skatesim ablation")),
-    ("wide-staged-long-averaged-best-of-4x2", ("best of 4 such runs (seeds 4, 1004, 2004, 3004)",
+    (str(BEST_OF_4X2), ("best of 4 such runs (seeds 4, 1004, 2004, 3004)",
                                                "2 second stages from it (seeds 4, 1004)", "worst engine")),
 ])
 def test_a_best_of_n_recipe_without_its_first_stage_names_the_candidate_seeds(recipe, says, tmp_path, capsys):
@@ -84,21 +93,23 @@ def test_a_wide_first_stage_continues_only_into_a_run_with_its_networks(tmp_path
     assert e.value.code == 2 and "hidden layers [256, 256], but this run's have [64, 64]" in err
     assert "--set ppo.hidden_dims=[256, 256]" in err and not (tmp_path / "staged" / "config.yaml").exists()
     out = tmp_path / "wide-staged"
-    assert main(["train", "--recipe", "wide-staged-long-averaged", "--steps", "64", "--num-envs", "4",
+    assert main(["train", "--recipe", str(RESULTS / "ablation-variants" / "wide-staged-long-averaged.yaml"),
+                 "--steps", "64", "--num-envs", "4",
                  "--init-from", str(first), "--quiet", "--out", str(out)]) == 0
     cfg = read_config(out / "config.yaml")
     assert cfg.ppo.hidden_dims == (256, 256) and cfg.init_from == str(first) and cfg.average_from == 0.5
 
 
 def test_the_randomised_second_stage_is_best_of_4s_with_randomised_dynamics():
-    from skatesim.train.experiments.recipes import RANDOMISED, candidate_seeds
+    from skatesim.train.experiments.recipes import candidate_seeds
 
-    base = _flat(recipe_config("wide-staged-long-averaged-best-of-4"))
-    rand = _flat(recipe_config("wide-staged-long-averaged-randomised-best-of-4"))
+    randomised = RECIPES["randomised"].env  # its ranges: mass and gain scales, friction
+    base = _flat(recipe_config(BEST_OF_4))
+    rand = _flat(recipe_config(RANDOMISED_BEST_OF_4))
     changed = {k for k in base if base[k] != rand[k]}
-    assert changed == {f"env.{k}" for k in RANDOMISED}
-    assert {k: tuple(rand[f"env.{k}"]) for k in RANDOMISED} == RANDOMISED
-    r = RECIPES["wide-staged-long-averaged-randomised-best-of-4"]
+    assert changed == {f"env.{k}" for k in randomised}
+    assert {k: tuple(rand[f"env.{k}"]) for k in randomised} == randomised
+    r = RECIPES[RANDOMISED_BEST_OF_4]
     assert r.start_from == "wide" and candidate_seeds(r, 1) == (1, 1001, 2001, 3001)
 
 
@@ -108,8 +119,9 @@ def test_the_randomised_second_stage_is_best_of_4s_with_randomised_dynamics():
     ("wide-continued-no-entropy-long-averaged", {"env.terrain_amplitude", "env.terrain_amplitude_range"}),
 ])
 def test_a_wide_second_stage_corner_undoes_only_its_changes(corner, changes):
-    both, one = _flat(recipe_config("wide-staged-long-averaged")), _flat(recipe_config(corner))
+    both = _flat(recipe_config(RESULTS / "ablation-variants" / "wide-staged-long-averaged.yaml"))
+    one = _flat(recipe_config(SECOND_STAGE_2X2 / f"{corner}.yaml"))
     assert {k for k in both if both[k] != one[k]} == changes
     wide = _flat(recipe_config("wide"))  # an undone change takes the first stage's value back
     assert {k: one[k] for k in changes} == {k: wide[k] for k in changes}
-    assert RECIPES[corner].start_from == "wide"
+    assert RECIPES[SECOND_STAGE_2X2 / f"{corner}.yaml"].start_from == "wide"

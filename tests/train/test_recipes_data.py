@@ -107,7 +107,7 @@ def _write(tmp_path, text: str) -> Path:
     ("description: x\nppo: {hidden_dims: 256}\n", "'ppo.hidden_dims' = 256 must be a list"),
     ("description: x\nppo: {obs_normalization: 1}\n", "'ppo.obs_normalization' = 1 must be true or false"),
     ("description: x\ntotal_steps: 2.5e6\n", "'total_steps' = 2500000.0 must be an integer"),
-    ("description: x\ntotal_steps: 0\n", "'total_steps' = 0 must be an integer >= 1"),
+    ("description: x\ntotal_steps: 0\n", "'total_steps' = 0 must be an integer in [1, "),
     ("description: x\naverage_from: 1.0\n", "'average_from' = 1.0 must lie in [0, 1)"),
     ("description: x\nenv: {terrain_amplitude: -0.1}\n", "field 'terrain_amplitude' = -0.1 must be >= 0"),
     ("description: x\nppo: {schedule: cosine}\n", "schedule 'cosine' is not one of"),
