@@ -18,7 +18,7 @@ from skatesim.terrain import load_terrain_set
 from skatesim.train.experiments.ablation import AMPLITUDE_EDGES, best_candidate, run_name
 from skatesim.train.report.evidence import failure_breakdown, off_terrain_note, successes_by_bin
 from skatesim.train.report.figures import SEED_ENGINE_COLUMNS, fig_seed_engines
-from skatesim.train.experiments.recipes import RECIPES, candidate_seeds
+from skatesim.train.experiments.recipes import candidate_seeds, read_recipe
 from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config
 
 SEEDS = (0, 1, 2)
@@ -128,7 +128,7 @@ def make(here: Path, prev_dir: Path, src: Path, n: int, session: str, prev_sessi
     recipe = f"wide-staged-long-averaged-best-of-{n}"
     count = lambda name: json.loads((src / f"{name}.json").read_text())  # noqa: E731
     prev = json.loads((prev_dir / "results.json").read_text())
-    rec = RECIPES[recipe]
+    rec = read_recipe(here / f"{recipe}.yaml")  # the recipe file beside its results
     cand_seeds = {s: candidate_seeds(rec, s) for s in SEEDS}
     candidates = {s: [run_name(rec.start_from, c) for c in cand_seeds[s]] for s in SEEDS}
     new = [candidates[s][-1] for s in SEEDS]  # the previous directory has every candidate but the last

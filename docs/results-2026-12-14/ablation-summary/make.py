@@ -18,7 +18,7 @@ RESULTS = HERE.parent
 sys.path.insert(0, str(RESULTS))
 from best_of_n import BAR  # noqa: E402
 
-from skatesim.train.experiments.recipes import RECIPES  # noqa: E402
+from skatesim.train.experiments.recipes import read_recipe  # noqa: E402
 
 ENGINES = ("mujoco", "pybullet", "warp")
 LABELS = {"mujoco": "MuJoCo", "pybullet": "PyBullet", "warp": "Warp (CPU)"}
@@ -82,7 +82,7 @@ def best_of_rows(stage_steps: tuple[int, int]) -> list[dict]:
     out = []
     for rel in BEST_OF_DIRS:
         d = _load(rel, "results.json")
-        rec = RECIPES[d["recipe"]]
+        rec = read_recipe(RESULTS / rel / f"{d['recipe']}.yaml")  # the recipe file beside its results
         seeds = d["seeds"]
         known = [r for r in seeds if "failures" in r]
         seconds = f", then the better of {rec.second_stage_candidates} second stages" * (rec.second_stage_candidates > 1)

@@ -35,7 +35,7 @@ from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.experiments.ablation import best_candidate, run_name  # noqa: E402
 from skatesim.train.report.evidence import failure_breakdown, off_terrain_note  # noqa: E402
 from skatesim.train.report.figures import SEED_ENGINE_COLUMNS  # noqa: E402
-from skatesim.train.experiments.recipes import RECIPES, candidate_seeds  # noqa: E402
+from skatesim.train.experiments.recipes import candidate_seeds, read_recipe  # noqa: E402
 from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 RECIPE, SEED = "wide-staged-long-averaged-best-of-4", 1
@@ -51,7 +51,7 @@ for d, key in (("ablation-wide-best-of-2", "first_stages_heldout_reproduced"),
                ("ablation-wide-best-of-3", "new_first_stages_heldout"), ("ablation-wide-best-of-4", "new_first_stages_heldout")):
     doc_held.update(json.loads((here.parent / d / "results.json").read_text())[key])
 doc_row = documented["seeds"][SEED]
-rec = RECIPES[RECIPE]
+rec = read_recipe(here / f"{RECIPE}.yaml")  # the recipe file beside its results
 names = [run_name(rec.start_from, c) for c in candidate_seeds(rec, SEED)]
 needed = [src / f"{n}.json" for n in [f"val_{x}_mujoco" for x in names]
           + [f"held_again_s1_{e}" for e in (*ENGINES, "mujoco_det")]]

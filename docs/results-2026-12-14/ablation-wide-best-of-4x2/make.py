@@ -23,7 +23,7 @@ from best_of_n import SEEDS, seed_row  # noqa: E402
 from skatesim.terrain import load_terrain_set  # noqa: E402
 from skatesim.train.experiments.ablation import best_worst_engine, second_stage_runs  # noqa: E402
 from skatesim.train.report.figures import SEED_ENGINE_COLUMNS, fig_seed_engines  # noqa: E402
-from skatesim.train.experiments.recipes import RECIPES, second_stage_seeds  # noqa: E402
+from skatesim.train.experiments.recipes import read_recipe, second_stage_seeds  # noqa: E402
 from skatesim.train.experiments.reproduce import ReproduceConfig, goal_env_config  # noqa: E402
 
 RECIPE = "wide-staged-long-averaged-best-of-4x2"
@@ -36,7 +36,7 @@ choices, seeds = [], []
 for s, old in zip(SEEDS, prev["seeds"]):
     names = second_stage_runs(RECIPE, s)
     by_engine = {e: [json.loads((src / f"v2_s{c}_{e}.json").read_text())["successes"]
-                     for c in second_stage_seeds(RECIPES[RECIPE], s)] for e in ENGINES}
+                     for c in second_stage_seeds(read_recipe(here / f"{RECIPE}.yaml"), s)] for e in ENGINES}
     fewest, chosen = best_worst_engine(names, by_engine)
     choices.append({"seed": s, "first_stage": old["from"], "candidates": names, "validation_successes": by_engine,
                     "fewest": fewest, "chosen": chosen})
