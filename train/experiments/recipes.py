@@ -63,6 +63,8 @@ def _typed(where: str, key: str, value, hint):
             return None
         [hint] = [a for a in args if a is not type(None)]
         args = typing.get_args(hint)
+    if typing.get_origin(hint) is typing.Literal:
+        return v.choice(where, key, value, args)
     if typing.get_origin(hint) is tuple:
         n = None if args[-1] is Ellipsis else len(args)
         if not isinstance(value, (list, tuple)) or (n is not None and len(value) != n) or not value:
@@ -80,7 +82,7 @@ def _typed(where: str, key: str, value, hint):
         if not isinstance(value, str):
             v.fail(where, key, value, "must be text")
         return value
-    raise TypeError(f"{where}: field '{key}' has a type recipes cannot set ({hint})")
+    v.fail(where, key, value, f"is a field a recipe cannot set (of type {hint})")
 
 
 def _fields(where: str, section: str, given, owner) -> dict:
@@ -171,6 +173,20 @@ def is_recipe_file(spec) -> bool:
     return isinstance(spec, Path) or str(spec).endswith(SUFFIXES)
 
 
+def _check_stage(r: Recipe, book: dict[str, Recipe]) -> None:
+    """A second stage continues a recipe of ``book`` that starts from scratch."""
+    if r.start_from is None:
+        return
+    where = f"recipe {r.source or r.name}"
+    first = book.get(r.start_from)
+    if first is None:
+        v.fail(where, "start_from", r.start_from,
+               f"must name a shipped recipe ({', '.join(sorted({x.name for x in book.values()}))})")
+    if first.start_from is not None:
+        v.fail(where, "start_from", r.start_from, f"is itself a second stage (of '{first.start_from}'); "
+               "a second stage continues a first stage")
+
+
 class RecipeBook(MutableMapping):
     """The recipes by name (shipped names and their aliases, read from ``skatesim/recipes/`` on
     first use, then any set here); a key that is a YAML file's path reads that file."""
@@ -190,22 +206,10 @@ class RecipeBook(MutableMapping):
                         if n in shipped:
                             raise ValueError(f"recipe {r.source}: name '{n}' is also {shipped[n].source}'s")
                         shipped[n] = r
+            for r in shipped.values():
+                _check_stage(r, shipped)
             self._shipped = shipped
-            for r in {id(r): r for r in shipped.values()}.values():
-                self._check_stage(r)
         return {**self._shipped, **self._extra}
-
-    def _check_stage(self, r: Recipe) -> None:
-        """A second stage continues a shipped first stage (one that starts from scratch)."""
-        if r.start_from is None:
-            return
-        where = f"recipe {r.source or r.name}"
-        first = {**(self._shipped or {}), **self._extra}.get(r.start_from)
-        if first is None:
-            v.fail(where, "start_from", r.start_from, f"must name a shipped recipe ({', '.join(self.names())})")
-        if first.start_from is not None:
-            v.fail(where, "start_from", r.start_from, f"is itself a second stage (of '{first.start_from}'); "
-                   "a second stage continues a first stage")
 
     def names(self) -> list[str]:
         """The shipped recipes' own names (no aliases), sorted."""
@@ -216,12 +220,11 @@ class RecipeBook(MutableMapping):
         if not is_recipe_file(key):
             return book[key]
         r = read_recipe(key)
-        self._check_stage(r)
+        _check_stage(r, book)
         return r
 
     def __setitem__(self, key: str, recipe: Recipe) -> None:
-        self._load()
-        self._check_stage(recipe)
+        _check_stage(recipe, self._load())
         self._extra[key] = recipe
 
     def __delitem__(self, key: str) -> None:
