@@ -19,6 +19,7 @@ from skatesim.train.ppo.config import TrainConfig
 from skatesim.train.jobs.units import JobRunner
 from skatesim.train.jobs.training import SCRATCH_ENV, train_runs
 from skatesim.train.evaluation.sweep import grid, run_cells, sweep
+from skatesim.train.evaluation.sweep_table import write_sweep
 
 NODE = {"num_cpus": 1, "num_gpus": 0, "object_store_memory": 80 * 1024**2}  # no GPU, even on a GPU machine
 
@@ -95,8 +96,13 @@ def test_removing_a_node_mid_sweep_completes_every_cell_exactly_once(cluster, ch
 def test_unreadable_checkpoint_is_a_row_with_its_error_and_the_rest_completes(cluster, checkpoints, tmp_path):
     bad = tmp_path / "model_0.pt"
     bad.write_bytes(b"not a checkpoint")
-    rows = sweep([checkpoints[0], str(bad)], ["mujoco"], {"friction": [0.5, 1.0]}, tmp_path / "out", episodes=2,
-                 runner=JobRunner())
+    with pytest.raises(ValueError, match="cannot be read"):  # sweep itself refuses it before a unit is sent
+        sweep([checkpoints[0], str(bad)], ["mujoco"], {"friction": [0.5, 1.0]}, tmp_path / "out", episodes=2,
+              runner=JobRunner())
+    specs = [checkpoints[0], str(bad)]
+    cells = grid([(ck, "mujoco", ck) for ck in specs], ["mujoco"], {"friction": [0.5, 1.0]}, episodes=2)
+    rows = run_cells(cells, {ck: ck for ck in specs}, JobRunner())
+    write_sweep(tmp_path / "out", rows)
     assert len(rows) == 4
     good, failed = rows[:2], rows[2:]
     assert all("error" not in r.metrics and r.metrics["episodes"] == 2 for r in good)

@@ -5,9 +5,14 @@ A cell is evaluated by one or more units (``jobs.py``): a cell on a terrain set 
 into slices of ``shard_size`` terrains, each slice a unit; terrain k always gets seed
 ``seed + k``, so the table is the same whatever the slicing, the number of machines
 or the order in which units finish; a killed sweep keeps its finished cells and shards
-(``run_cells``'s ``done_dir``) and evaluates only the rest. Checkpoints and terrain sets go to the units
-through the object store (one ``put`` each). A cell whose unit keeps failing (an
-unreadable checkpoint, say) is a row with its ``error``; the other cells complete.
+(``run_cells``'s ``done_dir``) and evaluates only the rest. ``sweep`` takes every checkpoint
+argument ``skatesim eval`` takes (a file, a run directory, a shipped folder, ``pretrained:NAME``)
+and reads and checks each once in the driver (``resolve_checkpoints``): one it cannot read is an
+error before Ray starts. Checkpoints and terrain sets go to the units as bytes through the
+object store (one ``put`` each). A cell whose unit keeps failing is a row with its ``error``;
+the other cells complete, the table counts the failed cells, and a sweep whose every cell
+failed raises. Knob values are refused when repeated (``check_knobs``). Each row carries its
+diverged episodes (``diverged``, ``divergence_reasons``), and its speed is over the others.
 
 Knobs (``KNOBS``) are set per environment on the built batch, nothing is recompiled:
 friction and terrain amplitude through the backend's terrain parameters, total mass
@@ -16,9 +21,7 @@ and servo gains through its dynamics parameters (``EnvConfig.mass_scale``,
 """
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import math
 import tempfile
@@ -26,7 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Outcome, Unit, unit_resources
-from skatesim.train.report.results import Record
+from skatesim.train.evaluation.results import Record
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,8 @@ KNOBS = {k.name: k for k in (Knob("friction", "friction mu"), Knob("amplitude", 
 
 
 def check_knobs(knobs: dict[str, list[float]]) -> None:
-    """A clear error for an unknown knob or a value it cannot take."""
+    """A clear error for an unknown knob, a value it cannot take, or a value given twice
+    (refused, not merged: a repeated value is a typo more often than a wish for twice the cells)."""
     for name, values in knobs.items():
         if name not in KNOBS:
             raise ValueError(f"unknown knob '{name}'; choose from {tuple(KNOBS)}")
@@ -61,9 +65,14 @@ def check_knobs(knobs: dict[str, list[float]]) -> None:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and (v >= 0 if name == "amplitude" else v > 0)):
                 raise ValueError(f"{name} values must be {'>= 0' if name == 'amplitude' else 'positive'} and finite, "
                                  f"got {v!r}")
+        repeated = sorted({float(v) for v in values if sum(float(w) == float(v) for w in values) > 1})
+        if repeated:
+            raise ValueError(f"{name} values {list(values)} repeat {', '.join(f'{v:g}' for v in repeated)}: "
+                             "give each value once")
 
 
-METRICS = ("episodes", "mean_return", "mean_forward_speed_mps", "success_rate", "successes", "fell_rate")
+METRICS = ("episodes", "mean_return", "mean_forward_speed_mps", "success_rate", "successes", "fell_rate", "diverged",
+           "divergence_reasons")
 
 
 @dataclass(frozen=True)
@@ -241,14 +250,36 @@ def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner,
     return records
 
 
-def _read_bytes(path) -> bytes | str:
-    """A checkpoint's bytes (a run directory means its latest checkpoint), or the error text."""
-    from skatesim.train.runs.checkpoints import checkpoint_path
+def _read_bytes(source) -> bytes | str:
+    """A checkpoint's bytes (``source``: bytes a driver resolved, or anything
+    ``checkpoint_bytes`` takes), or the error text."""
+    from skatesim.train.runs.checkpoints import checkpoint_bytes
 
+    if isinstance(source, bytes):
+        return source
     try:
-        return Path(checkpoint_path(path)).read_bytes()
+        return checkpoint_bytes(source)[0]
     except (OSError, ValueError) as e:
         return f"{type(e).__name__}: {e}"
+
+
+def resolve_checkpoints(specs) -> dict[str, tuple[bytes, str]]:
+    """Each checkpoint argument (what ``skatesim eval`` takes: a file, a run directory, a
+    shipped folder, ``pretrained:NAME``) read and checked once, in the driver: its (bytes,
+    trained-on engine), by the argument as given. An argument that names nothing readable,
+    or one given twice, is an error here, before any unit is sent."""
+    from skatesim.train.runs.checkpoints import checkpoint_bytes
+
+    out: dict[str, tuple[bytes, str]] = {}
+    for spec in map(str, specs):
+        if spec in out:
+            raise ValueError(f"--checkpoints names '{spec}' twice: give each checkpoint once")
+        try:
+            data, meta = checkpoint_bytes(spec)
+        except (OSError, ValueError) as e:
+            raise type(e)(f"sweep: checkpoint '{spec}': {e}") from None
+        out[spec] = (data, meta["config"]["env"]["backend"])
+    return out
 
 
 def _record(cell: Cell, error: str | None = None, summary: dict | None = None) -> Record:
@@ -257,101 +288,28 @@ def _record(cell: Cell, error: str | None = None, summary: dict | None = None) -
     return Record(cell.kind, cell.policy, cell.trained_on, cell.engine, cell.knob, cell.value, metrics)
 
 
-def trained_on(checkpoint) -> str | None:
-    """The engine a checkpoint was trained in (None when it cannot be read)."""
-    from skatesim.train.ppo.config import TrainConfig
-    from skatesim.train.runs.checkpoints import checkpoint_path
-    from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint
-
-    try:
-        return TrainConfig.from_dict(checkpoint_meta(load_checkpoint(checkpoint_path(checkpoint)))["config"]).env.backend
-    except Exception:  # noqa: BLE001 - its cells will carry the error
-        return None
-
-
-# -- the sweep's files, written by the driver ---------------------------------------------
-CSV_FIELDS = ("policy", "trained_on", "evaluated_on", "knob", "value") + METRICS + ("error",)
-
-
-def write_sweep(out, records: list[Record]) -> dict[str, Path]:
-    """``out/sweep.csv``, ``out/sweep.json`` and the heat map ``out/sweep.png``, each written atomically."""
-    from skatesim.train.runs.rundir import atomic_write_bytes
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
-    w.writeheader()
-    for r in records:
-        w.writerow({"policy": r.policy, "trained_on": r.trained_on, "evaluated_on": r.evaluated_on, "knob": r.knob,
-                    "value": r.value, **{k: r.metrics.get(k, "") for k in METRICS + ("error",)}})
-    paths = {"csv": out / "sweep.csv", "json": out / "sweep.json", "png": out / "sweep.png"}
-    atomic_write_bytes(paths["csv"], buf.getvalue().encode())
-    atomic_write_bytes(paths["json"], json.dumps([r.to_dict() for r in records], indent=1).encode())
-    atomic_write_bytes(paths["png"], heat_map(records))
-    return paths
-
-
-def heat_map(records: list[Record]) -> bytes:
-    """PNG bytes: per knob, (policy, engine) rows x knob values, coloured by speed and, for
-    skate-to-goal policies, success rate; failed cells are marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    knobs = list(dict.fromkeys(r.knob for r in records))
-    metrics = [m for m in ("mean_forward_speed_mps", "success_rate") if any(m in r.metrics for r in records)]
-    metrics = metrics or ["mean_forward_speed_mps"]
-    fig, axes = plt.subplots(len(knobs), len(metrics), squeeze=False,
-                             figsize=(4 + 1.2 * len(metrics) * 3, 1.5 + 2.5 * len(knobs)))
-    for row, knob in enumerate(knobs):
-        rs = [r for r in records if r.knob == knob]
-        ylabels = list(dict.fromkeys(f"{r.policy} on {r.evaluated_on}" for r in rs))
-        values = sorted({r.value for r in rs}, key=lambda v: -math.inf if v is None else v)
-        for col, metric in enumerate(metrics):
-            ax = axes[row, col]
-            M = np.full((len(ylabels), len(values)), np.nan)
-            for r in rs:
-                v = r.metrics.get(metric)
-                if v is not None:
-                    M[ylabels.index(f"{r.policy} on {r.evaluated_on}"), values.index(r.value)] = v
-            im = ax.imshow(M, cmap="viridis", aspect="auto")
-            for r in rs:
-                i, j = ylabels.index(f"{r.policy} on {r.evaluated_on}"), values.index(r.value)
-                text = "error" if "error" in r.metrics else "" if np.isnan(M[i, j]) else f"{M[i, j]:.2f}"
-                ax.text(j, i, text, ha="center", va="center", color="w", fontsize=8)
-            ax.set_xticks(range(len(values)), ["-" if v is None else f"{v:g}" for v in values])
-            ax.set_yticks(range(len(ylabels)), ylabels, fontsize=8)
-            ax.set_xlabel(KNOBS[knob].label if knob in KNOBS else "no knob")
-            ax.set_title(metric)
-            fig.colorbar(im, ax=ax)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return buf.getvalue()
-
-
 def sweep(checkpoints: list[str], engines: list[str], knobs: dict[str, list[float]], out, episodes: int = 10,
           seed: int = 0, stochastic: bool = False, terrains=None, runner: JobRunner | None = None,
           shard_size: int = 16) -> list[Record]:
-    """Evaluate every checkpoint on every engine at every knob value; writes the table to ``out``."""
+    """Evaluate every checkpoint on every engine at every knob value; writes the table to ``out``.
+    Every input is checked before a unit is sent (or Ray started); a sweep in which every cell
+    failed raises (after writing its table), one in which some failed says how many on stderr."""
     from skatesim.terrain import load_terrain_set
+    from skatesim.train.evaluation.sweep_table import check_failures, write_sweep
 
     check_knobs(knobs)
+    resolved = resolve_checkpoints(checkpoints)
     terrain_sets = {}
     if terrains is not None:
         index = Path(terrains)
         terrain_sets["set"] = load_terrain_set(index / "index.json" if index.is_dir() else index)
         episodes = min(episodes, len(terrain_sets["set"])) if episodes else len(terrain_sets["set"])
-    policies = [(str(ck), trained_on(ck), str(ck)) for ck in checkpoints]
+    policies = [(spec, engine, spec) for spec, (_, engine) in resolved.items()]
     cells = grid(policies, engines, knobs, episodes=episodes, seed=seed, stochastic=stochastic,
                  terrains="set" if terrains is not None else None)
     runner = runner or JobRunner(what="cells")
     with runner:
-        records = run_cells(cells, {str(ck): str(ck) for ck in checkpoints}, runner, terrain_sets, shard_size)
-    write_sweep(out, records)
+        records = run_cells(cells, {spec: data for spec, (data, _) in resolved.items()}, runner, terrain_sets,
+                            shard_size)
+    check_failures(records, write_sweep(out, records)["md"])
     return records
-
