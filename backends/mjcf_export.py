@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.atomic import write_all
 from skatesim.backends.mujoco_compile import _terrain_normalised, build_spec
 from skatesim.description import Scene
 
@@ -24,27 +25,28 @@ SCENE_FILE = "scene.xml"
 
 
 def write_mjcf(scene: Scene, out_dir) -> Path:
-    """Write ``out_dir/scene.xml`` (and the height field's ``.bin``); returns the XML path."""
+    """Write ``out_dir/scene.xml`` (and the height field's ``.bin``); returns the XML path.
+    Every file is made in memory first and all are written together (``skatesim.atomic.write_all``):
+    a failed write (a full disk) leaves ``out_dir`` as it was and names the path."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     spec = build_spec(scene)
     spec.compile()  # to_xml needs a compiled spec
     root = ET.fromstring(spec.to_xml())
     _full_precision(root, spec)  # before the hfield loop below reads nrow, ncol
+    files: dict[Path, bytes] = {}
     for hf in root.iter("hfield"):
         nrow, ncol = int(hf.get("nrow")), int(hf.get("ncol"))
         norm, _, _ = _terrain_normalised(scene.terrain)
         data = np.ascontiguousarray(norm, dtype=np.float32).reshape(nrow, ncol)
         name = f"{hf.get('name')}.bin"
-        with open(out / name, "wb") as f:
-            f.write(np.array([nrow, ncol], dtype=np.int32).tobytes())
-            f.write(data.tobytes())
+        files[out / name] = np.array([nrow, ncol], dtype=np.int32).tobytes() + data.tobytes()
         del hf.attrib["elevation"]
         del hf.attrib["nrow"], hf.attrib["ncol"]  # the file says them
         hf.set("file", name)
     path = out / SCENE_FILE
     ET.indent(root)
-    path.write_text(ET.tostring(root, encoding="unicode") + "\n")
+    files[path] = (ET.tostring(root, encoding="unicode") + "\n").encode()
+    write_all(files)  # the scene last: a reader never finds a scene.xml without its height field
     return path
 
 

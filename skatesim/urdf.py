@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from skatesim.description import Body, Geom, Robot, quat_to_matrix
+from skatesim.atomic import write_all
+from skatesim.description import Body, Geom, Robot
+from skatesim.rotations import quat_to_matrix
 
 UNLIMITED_SLIDE = 100.0  # m
 
@@ -109,8 +111,7 @@ def robot_urdf(robot: Robot) -> str:
 
 
 def write_urdf(robot: Robot, path) -> Path:
-    """Write ``robot`` as URDF to ``path``."""
+    """Write ``robot`` as URDF to ``path``, whole or not at all (a failure names the path)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(robot_urdf(robot))
+    write_all({path: robot_urdf(robot).encode()})
     return path

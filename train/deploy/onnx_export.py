@@ -22,6 +22,7 @@ from pathlib import Path
 
 import torch
 
+from skatesim.atomic import write_all
 from skatesim.train.ppo.policy import load_policy
 from skatesim.train.runs.checkpoints import checkpoint_path
 
@@ -64,7 +65,6 @@ def export_onnx(checkpoint, out, action_convention: str = "rsl_rl") -> Path:
     if action_convention not in CONVENTIONS:
         raise ValueError(f"action convention must be one of {CONVENTIONS}, got {action_convention!r}")
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     policy, env = load_policy(checkpoint_path(checkpoint), num_envs=1)
     names = env.core.layout.names
     env.close()
@@ -84,9 +84,7 @@ def export_onnx(checkpoint, out, action_convention: str = "rsl_rl") -> Path:
     for k, v in meta.items():
         entry = model.metadata_props.add()
         entry.key, entry.value = k, v
-    tmp_out = out.with_name(f".{out.name}.tmp")
-    onnx.save_model(model, str(tmp_out), save_as_external_data=False)
-    tmp_out.replace(out)
+    write_all({out: model.SerializeToString()})  # whole or nothing; a failure names the path
     return out
 
 

@@ -1,9 +1,13 @@
 """Play a policy (or the open-loop gait) and write an MP4 rendered by MuJoCo offscreen."""
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from skatesim.atomic import write_all
+from skatesim.validation import fail, number
 
 
 def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 10.0, stochastic: bool = False,
@@ -17,6 +21,7 @@ def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 
     from skatesim.envs.config import EnvConfig
     from skatesim.train.evaluation.evaluate import gait_controller, policy_controller
 
+    seconds = number("play", "seconds", seconds, minimum=0, open_min=True, kind="argument")
     if checkpoint is not None:
         from skatesim.train.ppo.policy import load_policy
         from skatesim.train.runs.checkpoints import checkpoint_path
@@ -28,10 +33,13 @@ def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 
         env = SkateBatchEnv(EnvConfig(system=system, backend=backend, num_envs=1, seed=seed))
         control = gait_controller()
     fps = int(round(1.0 / env.control_dt))
+    steps = int(round(seconds / env.control_dt))
+    if steps < 1:
+        env.close()
+        fail("play", "seconds", seconds, f"must be at least one control step ({env.control_dt:g} s)", kind="argument")
     renderer = SceneRenderer(env.scene, width, height)
     obs = env.reset(seed=seed)
     frames = []
-    steps = int(round(seconds / env.control_dt))
     x0 = float(env.state.base_pos[0, 0])
     for t in range(steps):
         kind, value = control(env, obs, t)
@@ -46,9 +54,11 @@ def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 
            "pixel_std": float(np.std(np.stack(frames[:: max(1, len(frames) // 20)])))}
     if video is not None:
         video = Path(video)
-        video.parent.mkdir(parents=True, exist_ok=True)
-        tmp = video.with_name(f".{video.stem}.tmp{video.suffix}")
-        imageio.mimwrite(tmp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)
-        tmp.replace(video)
+        # ffmpeg writes a file: encode in a scratch folder, then put the bytes in place whole
+        # (a failed write, a full disk, leaves nothing beside the target and names it)
+        with tempfile.TemporaryDirectory(prefix="skatesim-video-") as tmp:
+            scratch = Path(tmp) / f"video{video.suffix or '.mp4'}"
+            imageio.mimwrite(scratch, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)
+            write_all({video: scratch.read_bytes()})
         out["video"] = str(video)
     return out
