@@ -157,7 +157,7 @@ def test_goal_failures_are_counted_by_how_they_end():
            ep(6.0, fell=True, length=300, closest=0.41), ep(1.0, closest=4.0), ep(5.1, 0.6, closest=0.2)]
     cfg = EnvConfig.for_task("skate-to-goal", episode_length=1000)  # goal (5, 0), radius 0.2
     # near misses: closest approach under 2 radii (0.4 m), the circle itself never reached
-    assert failure_breakdown(eps, cfg) == {"failures": 4, "fell": 1, "off_terrain": None, "timed_out": 3, "past": 2,
+    assert failure_breakdown(eps, cfg) == {"failures": 4, "fell": 1, "diverged": 0, "off_terrain": None, "timed_out": 3, "past": 2,
                                             "short": 1, "beside": 1, "near_miss": 2}  # edges not recorded: None
     edged = [{**e, "off_terrain": e["end_position"][0] > 7} for e in eps]
     assert failure_breakdown(edged, cfg)["off_terrain"] == 1

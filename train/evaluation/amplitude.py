@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.train.runs.figures import pyplot, save_figure
+
 SYSTEMS = ("ss", "fs-cs")
 CLAIM = ("ss policy stalls on steep terrain, the same policy on fs-cs (zero-shot, IK) still moves forward")
 PROGRESS_MPS = 0.1  # forward progress: at least this mean speed
@@ -33,10 +35,12 @@ def amplitude_sweep(checkpoint, amplitudes, backends=("mujoco", "pybullet"), epi
                 if backend == "pybullet":
                     over["num_workers"] = workers
                 r = evaluate(checkpoint, backend=backend, episodes=episodes, seed=seed, overrides=over)
-                speeds = [e["forward_speed_mps"] for e in r["per_episode"]]
+                # a diverged episode's speed is the blown-up state's: left out, and counted
+                speeds = [e["forward_speed_mps"] for e in r["per_episode"] if not e.get("diverged")]
                 rows.append({"backend": backend, "system": system, "amplitude": float(amp),
-                             "speed": float(np.mean(speeds)), "speed_std": float(np.std(speeds)),
-                             "episodes": len(speeds), "fell_rate": r["fell_rate"]})
+                             "speed": float(np.mean(speeds)) if speeds else None,
+                             "speed_std": float(np.std(speeds)) if speeds else None,
+                             "episodes": len(speeds), "fell_rate": r["fell_rate"], "diverged": r["diverged"]})
     return rows
 
 
@@ -60,6 +64,9 @@ def amplitude_claim(rows: list[dict]) -> tuple[str, str]:
             verdicts.append("pending")
             continue
         ss, fs = at["ss"], at["fs-cs"]
+        if any(r["speed"] is None for r in (ss, fs, flat["ss"], flat["fs-cs"])):  # every episode diverged
+            verdicts.append("undecided")
+            continue
         parts.append(f"{backend}, {top:g} m: ss {ss['speed']:.2f}, fs-cs {fs['speed']:.2f} m/s "
                      f"(flat: ss {flat['ss']['speed']:.2f}, fs-cs {flat['fs-cs']['speed']:.2f})")
         margin = 2 * math.hypot(_stderr(ss), _stderr(fs))
@@ -76,18 +83,14 @@ def amplitude_claim(rows: list[dict]) -> tuple[str, str]:
 
 def plot_amplitude_sweep(rows: list[dict], path: Path) -> Path:
     """Forward speed against terrain amplitude, one line per system and engine (+- std)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     styles = {"mujoco": "-", "pybullet": "--"}
     colours = {"ss": "tab:blue", "fs-cs": "tab:orange"}
     for backend in dict.fromkeys(r["backend"] for r in rows):
         for system in SYSTEMS:
             pts = sorted((r["amplitude"], r["speed"], r["speed_std"]) for r in rows
-                         if r["backend"] == backend and r["system"] == system)
+                         if r["backend"] == backend and r["system"] == system and r["speed"] is not None)
             if not pts:
                 continue
             a, s, e = (np.array(v) for v in zip(*pts))
@@ -99,18 +102,15 @@ def plot_amplitude_sweep(rows: list[dict], path: Path) -> Path:
     ax.set_ylabel("forward speed (m/s)")
     ax.set_title("ss skate-straight policy on ss and on fs-cs (zero-shot)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, Path(path), dpi=110)
 
 
 def amplitude_table(rows: list[dict]) -> list[str]:
     """Markdown table lines of the sweep."""
-    out = ["| engine | system | amplitude (m) | forward speed (m/s, mean +- std) | episodes | fell rate |",
-           "| --- | --- | --- | --- | --- | --- |"]
+    out = ["| engine | system | amplitude (m) | forward speed (m/s, mean +- std) | episodes | fell rate | diverged |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        out.append(f"| {r['backend']} | {r['system']} | {r['amplitude']:g} | {r['speed']:.2f} +- {r['speed_std']:.2f} "
-                   f"| {r['episodes']} | {r['fell_rate']:.2f} |")
+        speed = "n/a" if r["speed"] is None else f"{r['speed']:.2f} +- {r['speed_std']:.2f}"
+        out.append(f"| {r['backend']} | {r['system']} | {r['amplitude']:g} | {speed} "
+                   f"| {r['episodes']} | {r['fell_rate']:.2f} | {r.get('diverged', 0)} |")
     return out

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.train.runs.figures import pyplot, save_figure
 from skatesim.train.runs.rundir import atomic_write_bytes
 
 
@@ -84,7 +85,8 @@ def checkpoint_curve(runs, out, settings: CurveSettings = CurveSettings(), every
     for (name, it, steps), rec in zip(points, records):
         m = rec.metrics
         curve["runs"][name].append({"iteration": it, "env_steps": steps, "successes": m.get("successes"),
-                                    "episodes": m["episodes"], "mean_return": m["mean_return"]})
+                                    "episodes": m["episodes"], "mean_return": m["mean_return"],
+                                    "diverged": m.get("diverged", 0), "divergence_reasons": m.get("divergence_reasons")})
     metric = curve["metric"] = "successes" if all(p["successes"] is not None for pts in curve["runs"].values()
                                                  for p in pts) else "mean_return"
     shared = sorted(set.intersection(*({p["iteration"] for p in pts} for pts in curve["runs"].values())))
@@ -107,8 +109,10 @@ def curve_markdown(curve: dict) -> str:
              f"evaluation seed {curve['seed']}, terrains {curve['terrains'] or 'drawn by the run config'}.", "",
              "| run | " + " | ".join(f"it {it}" for it in its) + " |", "| --- |" + " --- |" * len(its)]
     for name, pts in curve["runs"].items():
-        by = {p["iteration"]: p[metric] for p in pts}
-        lines.append(f"| {name} | " + " | ".join(show(by[it]) if it in by else "" for it in its) + " |")
+        # a checkpoint with diverged episodes says how many beside its figure
+        by = {p["iteration"]: show(p[metric]) + (f" ({p['diverged']} diverged)" if p.get("diverged") else "")
+              for p in pts}
+        lines.append(f"| {name} | " + " | ".join(by.get(it, "") for it in its) + " |")
     mean = {m["iteration"]: m[metric] for m in curve["mean"]}
     lines.append("| mean | " + " | ".join(f"{mean[it]:.1f}" if it in mean else "" for it in its) + " |")
     return "\n".join(lines) + "\n"
@@ -116,9 +120,7 @@ def curve_markdown(curve: dict) -> str:
 
 def curve_figure(curve: dict, out: Path) -> str:
     """``curve.png``: successes against env steps, a line per run and the mean over runs."""
-    from skatesim.train.report.figures import _plt, _save
-
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     metric, steps = curve["metric"], {}
     for name, pts in curve["runs"].items():
@@ -135,4 +137,5 @@ def curve_figure(curve: dict, out: Path) -> str:
         ax.set_ylabel("mean return")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    return _save(fig, plt, out, "curve.png")
+    save_figure(fig, out / "curve.png")
+    return "curve.png"

@@ -6,6 +6,7 @@ every controller evaluated with the same seed.
 """
 from __future__ import annotations
 
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +31,9 @@ class Episode:
     for a task with a goal the closest the body came to it (m, horizontal; None otherwise),
     and whether the body ended off the height field (its episode's shift applied; False on
     flat ground, which has no edge): a policy that skates past its goal and on off the
-    terrain's far edge ends "fell", having never fallen on the terrain."""
+    terrain's far edge ends "fell", having never fallen on the terrain. A diverged episode
+    (the env core's divergence guard reset it) carries the core's reason; its end position
+    and speed are the blown-up state's, kept but left out of every mean speed; it is not "fell"."""
     ret: float
     length: int
     end_position: list
@@ -39,19 +42,24 @@ class Episode:
     forward_speed_mps: float
     closest_goal_distance: float | None = None
     off_terrain: bool | None = None
+    diverged: bool = False
+    divergence: str | None = None  # why, as the env core's warning words it
 
     def to_dict(self) -> dict:
         """The episode as a JSON-ready dict."""
         return {"return": self.ret, "length": self.length, "end_position": self.end_position,
                 "success": self.success, "fell": self.fell, "forward_speed_mps": self.forward_speed_mps,
-                "closest_goal_distance": self.closest_goal_distance, "off_terrain": self.off_terrain}
+                "closest_goal_distance": self.closest_goal_distance, "off_terrain": self.off_terrain,
+                "diverged": self.diverged, "divergence": self.divergence}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Episode":
         """The episode :meth:`to_dict` wrote (shards of one evaluation are merged from these;
-        evaluations written before the closest distance or the terrain edge was recorded lack it: None)."""
+        evaluations written before the closest distance, the terrain edge or divergence was
+        recorded lack it: None, None, not diverged)."""
         return cls(d["return"], d["length"], d["end_position"], d["success"], d["fell"], d["forward_speed_mps"],
-                   d.get("closest_goal_distance"), d.get("off_terrain"))
+                   d.get("closest_goal_distance"), d.get("off_terrain"), bool(d.get("diverged", False)),
+                   d.get("divergence"))
 
 
 def off_height_field(terrain, xy) -> bool:
@@ -91,30 +99,62 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
             trace["skates"].append(env.actions.offsets[0].copy() if hasattr(env.actions, "offsets") else None)
         if ep is None:
             continue
+        why = divergence_reasons(env, ep) if ep["diverged"].any() else {}
         for k, i in enumerate(ep["ids"]):
             if done_once[i]:
                 continue
             done_once[i] = True
             length = int(ep["length"][k])
             end = ep["end_pos"][k]
+            diverged = bool(ep["diverged"][k])
             episodes[i] = Episode(float(ep["return"][k]), length, [float(v) for v in end],
-                                  bool(ep["success"][k]), bool(ep["fell"][k]),
+                                  bool(ep["success"][k]), bool(ep["fell"][k]) and not diverged,
                                   float((end[0] - start_x[i]) / (length * env.control_dt)),
                                   None if goal is None else float(closest[i]),
-                                  bool(edged and off_height_field(env.terrain, end[:2] - shift[i])))
+                                  bool(edged and off_height_field(env.terrain, end[:2] - shift[i])),
+                                  diverged, why.get(int(i)))
             start_x[i] = 0.0
             if on_episode is not None:
                 on_episode()
     return episodes, trace
 
 
+def divergence_reasons(env: SkateBatchEnv, ep: dict) -> dict[int, str]:
+    """Env id -> why the env core counted it diverged in the step just taken (the words of its
+    warning), for the finished episodes ``ep`` of that step; called only on a step with one."""
+    ids = np.asarray(ep["ids"])
+    z = np.array(env.state.base_pos[:, 2], dtype=float)
+    z[ids] = np.asarray(ep["end_pos"])[:, 2]  # a diverged env is already reset: its height at the blow-up
+    bad = ids[np.asarray(ep["diverged"], dtype=bool)]
+    return {int(i): text.split(": ", 1)[-1] for i, text in zip(bad, env._divergence_reasons(bad, z))}
+
+
+def reason_kinds(episodes: list[Episode]) -> dict[str, int]:
+    """Diverged episodes per kind of reason (the reason's words before its first number:
+    ``base speed``, ``joint speed``, ``the engine reset it``, ``a state not finite``)."""
+    counts: dict[str, int] = {}
+    for e in episodes:
+        if e.diverged:
+            for part in (e.divergence or "unknown").split(", "):
+                kind = re.split(r" [-\d]", part, maxsplit=1)[0]
+                counts[kind] = counts.get(kind, 0) + 1
+    return dict(sorted(counts.items()))
+
+
 def summarise(episodes: list[Episode], task: str) -> dict:
-    """Means over episodes (return, length, speed, fell rate; success rate for skate-to-goal, else None)."""
+    """Means over episodes (return, length, fell rate; success rate for skate-to-goal, else None),
+    the diverged episodes' count and reasons, and the mean forward speed over the episodes that
+    did not diverge (a blown-up state's speed is no speed; None when every episode diverged).
+    Returns and lengths keep the diverged episodes: the core scores the diverged step 0, so a
+    return counts what the policy did until the blow-up."""
+    kept = [e.forward_speed_mps for e in episodes if not e.diverged]
     out = {"episodes": len(episodes),
            "mean_return": float(np.mean([e.ret for e in episodes])),
            "mean_length": float(np.mean([e.length for e in episodes])),
-           "mean_forward_speed_mps": float(np.mean([e.forward_speed_mps for e in episodes])),
-           "fell_rate": float(np.mean([e.fell for e in episodes]))}
+           "mean_forward_speed_mps": float(np.mean(kept)) if kept else None,
+           "fell_rate": float(np.mean([e.fell for e in episodes])),
+           "diverged": sum(e.diverged for e in episodes),
+           "divergence_reasons": reason_kinds(episodes)}
     # one key for every task (null where the task has no success), as train's summary
     out["success_rate"] = float(np.mean([e.success for e in episodes])) if task == "skate-to-goal" else None
     if task == "skate-to-goal":
