@@ -7,8 +7,10 @@ loads with ``torch.load(weights_only=True)``: a file from someone else cannot ru
 """
 from __future__ import annotations
 
+import io
 import json
 import logging
+import os
 import pickle
 import sys
 from pathlib import Path
@@ -16,6 +18,7 @@ from pathlib import Path
 import torch
 
 from skatesim import pretrained
+from skatesim.train.runs.rundir import atomic_write_bytes
 
 log = logging.getLogger("skatesim.train")
 
@@ -34,8 +37,6 @@ def load_checkpoint(path) -> dict:
     a pickled object is refused, never run) and checked: its structure, and
     that every network tensor is finite. ``pretrained:NAME`` is a policy shipped
     in the package."""
-    from skatesim import pretrained
-
     if pretrained.is_spec(path):
         ckpt = pretrained.checkpoint_dict(str(path))
         check_structure(Path(str(path)), ckpt)
@@ -78,8 +79,6 @@ def check_structure(path: Path, ckpt) -> None:
             if t.is_floating_point() and not torch.isfinite(t).all():
                 bad(f"tensor '{key}.{name}' holds NaN or infinite values")
     if not isinstance(ckpt.get("iter"), int):
-        from skatesim import pretrained
-
         beside = path.parent / pretrained.MANIFEST
         bad("has no integer 'iter'" + (f" (a shipped policy's weights, beside its {beside.name}: only the package's own "
                                        "are read whole, as pretrained:NAME; see skatesim pretrained list)"
@@ -120,8 +119,6 @@ def check_same_networks(meta: dict, hidden_dims) -> None:
 def checkpoint_path(path) -> Path:
     """A checkpoint file, a run directory or its ``checkpoints/`` folder (the latest
     checkpoint), or ``pretrained:NAME`` (a policy shipped in the package)."""
-    from skatesim import pretrained
-
     if pretrained.is_spec(path):
         return Path(pretrained.PREFIX + pretrained.folder(str(path)).name)
     p = Path(path)
@@ -144,14 +141,37 @@ def checkpoint_path(path) -> Path:
 
 
 def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The checkpoint ``checkpoints/latest.json`` names (None if there is none)."""
+    """The checkpoint ``checkpoints/latest.json`` names (None if there is none). It may name
+    only a file of that folder: a pointer out of the run (``../../elsewhere.pt``) is refused."""
     pointer = Path(run_dir) / "checkpoints" / "latest.json"
     if not pointer.is_file():
         return None
     try:
-        return pointer.parent / json.loads(pointer.read_text())["checkpoint"]
+        name = json.loads(pointer.read_text())["checkpoint"]
     except (ValueError, KeyError, TypeError) as e:
         raise CheckpointError(f"'{pointer}' is unreadable ({type(e).__name__}: {e})") from None
+    if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
+        raise CheckpointError(f"'{pointer}' names {name!r}, not a file of its own folder {pointer.parent}: "
+                              "refused (latest.json may only name a checkpoint inside its run directory)")
+    return pointer.parent / name
+
+
+def checkpoint_bytes(spec) -> tuple[bytes, dict]:
+    """The bytes of the checkpoint ``spec`` names (anything :func:`checkpoint_path` takes:
+    a file, a run directory, a shipped folder, ``pretrained:NAME``) and its skatesim metadata,
+    checked as :func:`load_checkpoint` checks; a shipped policy comes as the checkpoint dict
+    a run writes. For drivers that send a checkpoint to workers as a value."""
+    path = checkpoint_path(spec)
+    ckpt = load_checkpoint(path)
+    meta = checkpoint_meta(ckpt)
+    if pretrained.is_spec(path):
+        buf = io.BytesIO()
+        torch.save(ckpt, buf)
+        return buf.getvalue(), meta
+    try:
+        return Path(path).read_bytes(), meta
+    except OSError as e:
+        raise OSError(e.errno, e.strerror, str(path)) from None
 
 
 def saved_iteration(p: Path) -> int:
@@ -188,15 +208,43 @@ def load_resume_checkpoint(run_dir: Path) -> tuple[Path, dict]:
         try:
             ckpt = load_checkpoint(p)
             checkpoint_meta(ckpt)
-        except (CheckpointError, FileNotFoundError) as e:
+        except FileNotFoundError as e:
             problems.append(str(e))
+            continue
+        except CheckpointError as e:
+            problems.append(f"{e} (moved aside to '{move_aside(p)}')")
             continue
         if problems:
             msg = f"resuming from '{p}' instead: " + "; ".join(problems)
+            if named is not None and not named.is_file():  # later readers of the run find the good one
+                write_latest(Path(run_dir), p)
             log.warning("%s", msg)
             print(f"skatesim train: warning: {msg}", file=sys.stderr)
         return p, ckpt
     raise CheckpointError(f"no readable checkpoint in '{run_dir}': " + "; ".join(problems))
+
+
+BAD_SUFFIX = ".bad"
+
+
+def move_aside(path: Path) -> Path:
+    """Rename an unreadable checkpoint to ``NAME.bad`` (numbered if taken), out of the names
+    every reader globs (``model_*.pt``), so a later command does not trip on it; returns the new path."""
+    path = Path(path)
+    target, k = path.with_name(path.name + BAD_SUFFIX), 1
+    while target.exists():
+        target, k = path.with_name(f"{path.name}{BAD_SUFFIX}{k}"), k + 1
+    try:
+        os.replace(path, target)
+    except OSError as e:
+        raise OSError(e.errno, e.strerror, str(path)) from None
+    return target
+
+
+def write_latest(run_dir: Path, checkpoint: Path) -> None:
+    """Point ``checkpoints/latest.json`` at ``checkpoint`` (a file of that folder), atomically."""
+    atomic_write_bytes(Path(run_dir) / "checkpoints" / "latest.json",
+                       json.dumps({"checkpoint": Path(checkpoint).name, "iteration": saved_iteration(checkpoint)}).encode())
 
 
 def checkpoint_file(run_dir: Path, iteration: int) -> Path:
