@@ -55,6 +55,11 @@ class PPOConfig:
             raise ValueError(f"PPOConfig: schedule '{self.schedule}' is not one of {', '.join(SCHEDULES)}")
         if not self.learning_rate > 0:
             raise ValueError(f"PPOConfig: learning_rate = {self.learning_rate} must be > 0")
+        dims = self.hidden_dims
+        if (not isinstance(dims, (list, tuple)) or not dims
+                or any(isinstance(d, bool) or not isinstance(d, int) or d < 1 for d in dims)):
+            raise ValueError(f"PPOConfig: hidden_dims = {list(dims) if isinstance(dims, (list, tuple)) else dims!r} "
+                             "must be a non-empty list of layer widths, each an integer >= 1 (e.g. [64, 64])")
 
     def learning_rate_at(self, iteration: int, iterations: int) -> float | None:
         """The linear schedule's rate for 0-based ``iteration`` of ``iterations``: Baselines'
@@ -92,6 +97,12 @@ class TrainConfig:
             raise ValueError(f"TrainConfig: total_steps = {self.total_steps} must be >= 1")
         if self.save_interval < 1:
             raise ValueError(f"TrainConfig: save_interval = {self.save_interval} must be >= 1")
+        if self.ppo.num_mini_batches > self.steps_per_iteration:
+            # rsl_rl would split the batch into empty mini-batches and crawl through them
+            raise ValueError(f"TrainConfig: ppo.num_mini_batches = {self.ppo.num_mini_batches} is more than the "
+                             f"{self.steps_per_iteration} env steps of one iteration (env.num_envs "
+                             f"{self.env.num_envs} x {self.steps_per_env} steps); choose at most "
+                             f"{self.steps_per_iteration}")
         if self.average_from is not None and not 0.0 <= self.average_from < 1.0:
             raise ValueError(f"TrainConfig: average_from = {self.average_from} must lie in [0, 1) "
                              "(the fraction of the run after which saved weights are averaged), or be None")

@@ -48,7 +48,7 @@ def tensorboard_errors(logger: Logger):
     try:
         yield
         failed = writer_failure(logger.writer)
-    except Exception as e:  # noqa: BLE001 - whatever the writer raised, as one line
+    except OSError as e:  # the writer's own write, or its thread's failure raised again here
         failed = writer_failure(logger.writer) or (e, getattr(logger, "log_dir", None) or "the TensorBoard log")
     if failed is not None:
         e, where = failed
