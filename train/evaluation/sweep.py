@@ -274,10 +274,7 @@ def resolve_checkpoints(specs) -> dict[str, tuple[bytes, str]]:
     for spec in map(str, specs):
         if spec in out:
             raise ValueError(f"--checkpoints names '{spec}' twice: give each checkpoint once")
-        try:
-            data, meta = checkpoint_bytes(spec)
-        except (OSError, ValueError) as e:
-            raise type(e)(f"sweep: checkpoint '{spec}': {e}") from None
+        data, meta = checkpoint_bytes(spec)  # its errors name the checkpoint
         out[spec] = (data, meta["config"]["env"]["backend"])
     return out
 
