@@ -12,9 +12,12 @@ skate positions, so the two systems' skate states are directly comparable
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-from skatesim.description import Actuator, Body, Geom, Inertial, Joint, Robot, Site, quat_from_rpy
+from skatesim.description import Actuator, Body, Geom, Inertial, Joint, Robot, Site
+from skatesim.rotations import quat_from_rpy
 from skatesim.robots import robosimian as rs
 
 LIMB_MASS_NO_WHEEL = (
@@ -36,30 +39,54 @@ def _box_inertial(m, half):
                                    m * (a * a + b * b) / 12, 0, 0, 0))
 
 
-def simple() -> Robot:
-    """The simple system: RoboSimian's torso with an x/y/z slide, yaw hinge and wheel per skate."""
+@dataclass(frozen=True)
+class SimpleParams:
+    """What sets the simple system apart from a kinematic stand-in: the slide servos per
+    axis (x, y, z), the yaw servo, the two base links' masses, the yaw link's inertia about
+    its hinge, and point masses added to the torso (kg, body-frame position) so the total
+    stays the full robot's. The defaults are today's model ("simple", also "simple-stiff")."""
+    slides: tuple[dict, dict, dict] = (SERVO_SLIDE, SERVO_SLIDE, SERVO_SLIDE)
+    yaw: dict = field(default_factory=lambda: dict(SERVO_YAW))
+    upper_mass: float = LINK_MASS
+    lower_mass: float = LINK_MASS
+    lower_izz: float | None = None  # None: the box's own
+    torso_masses: tuple[tuple[float, tuple[float, float, float]], ...] = ()
+
+
+def simple(name: str = "simple", params: SimpleParams | None = None) -> Robot:
+    """The simple system: RoboSimian's torso with an x/y/z slide, yaw hinge and wheel per
+    skate; ``params`` (default: today's stiff model) sets its servos and masses."""
+    p = params or SimpleParams()
     nominal = rs.nominal_skate_states()
-    bodies = [rs.torso_body()]
+    torso = rs.torso_body()
+    if p.torso_masses:
+        torso = Body(torso.name, None, rs._combine(torso.inertial, list(p.torso_masses)), geoms=torso.geoms)
+    bodies = [torso]
     actuators = []
+    upper = _box_inertial(p.upper_mass, LINK_HALF)
+    lower = _box_inertial(p.lower_mass, LINK_HALF)
+    if p.lower_izz is not None:
+        # a large yaw inertia on a small link: its other moments at least half of it (a disc)
+        ixx = max(lower.inertia[0], p.lower_izz / 2)
+        lower = Inertial(lower.mass, lower.com, (ixx, ixx, p.lower_izz, 0, 0, 0))
     for limb, (x, y, z, _) in zip(rs.LIMB_NAMES, nominal):
         slides = tuple(Joint(f"{limb}_{ax}", "slide", axis, (-SLIDE_RANGE, SLIDE_RANGE))
                        for ax, axis in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))))
         yaw = Joint(f"{limb}_phi", "hinge", (0, 0, 1), (-np.pi / 2, np.pi / 2))
-        link = _box_inertial(LINK_MASS, LINK_HALF)
         bodies += [
-            Body(f"{limb}_base", "torso", link, (x, y, z + UPPER_HEIGHT), joints=slides,
+            Body(f"{limb}_base", "torso", upper, (x, y, z + UPPER_HEIGHT), joints=slides,
                  visuals=(Geom("box", LINK_HALF, name=f"{limb}_base_vis"),)),
-            Body(f"{limb}_yaw", f"{limb}_base", link, (0, 0, LOWER_HEIGHT - UPPER_HEIGHT), joints=(yaw,),
+            Body(f"{limb}_yaw", f"{limb}_base", lower, (0, 0, LOWER_HEIGHT - UPPER_HEIGHT), joints=(yaw,),
                  sites=(Site(f"{limb}_skate", (0, 0, -LOWER_HEIGHT)),),
                  visuals=(Geom("box", LINK_HALF, name=f"{limb}_yaw_vis"),)),
             Body(f"{limb}_wheel", f"{limb}_yaw", rs.WHEEL, (0, 0, -LOWER_HEIGHT), quat_from_rpy(-np.pi / 2, 0, 0),
                  (Joint(f"{limb}_wheel", "hinge", (0, 0, 1), None, rs.WHEEL_DAMPING),),
                  geoms=(Geom("sphere", (rs.WHEEL_RADIUS,), name=f"{limb}_wheel", rgba=(0.1, 0.1, 0.1, 1)),)),
         ]
-        actuators += [Actuator(j.name, **SERVO_SLIDE) for j in slides]
-        actuators.append(Actuator(yaw.name, **SERVO_YAW))
+        actuators += [Actuator(j.name, **servo) for j, servo in zip(slides, p.slides)]
+        actuators.append(Actuator(yaw.name, **p.yaw))
     standing = float(-nominal[:, 2].mean() + rs.WHEEL_RADIUS)
     excludes = tuple((a.name, b.name) for i, a in enumerate(bodies) for b in bodies[i + 1:])
-    return Robot("simple", tuple(bodies), tuple(actuators),
+    return Robot(name, tuple(bodies), tuple(actuators),
                  tuple(f"{l}_skate" for l in rs.LIMB_NAMES), tuple(f"{l}_wheel" for l in rs.LIMB_NAMES),
                  {}, standing, excludes)

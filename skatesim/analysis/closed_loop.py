@@ -1,0 +1,85 @@
+"""A policy in closed loop on a system, optionally on another robot of the same kinematics.
+
+The factor study of issue 49 runs the ss policy on variants of the simple system (one
+servo or mass factor changed at a time) and on the full robot. A variant differs from its
+system's robot in dynamics only (gains, limits, masses), never in joints, sites or their
+geometry, so the env's observation, action lattice and IK stay valid: ``run_policy`` builds
+the system's env and swaps in a backend compiled from the variant (checked to have the same
+kinematics), until systems name robot variants themselves.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from skatesim import validation as v
+from skatesim.backends.base import make_backend
+from skatesim.description import Robot, Scene
+from skatesim.envs.batch import SkateBatchEnv
+from skatesim.envs.config import EnvConfig
+from skatesim.kinematics import ForwardKinematics
+
+
+@dataclass(frozen=True)
+class PolicyRun:
+    """One closed-loop episode: return, mean forward speed, whether it fell, and the skate
+    references the policy asked for (T, 4, 4)."""
+    system: str
+    robot: str
+    backend: str
+    steps: int
+    episode_return: float
+    mean_vx: float
+    fell: bool
+    offsets: np.ndarray
+
+
+def same_kinematics(a: Robot, b: Robot) -> bool:
+    """True if ``a`` and ``b`` have the same joints, actuated joints and skate sites, and
+    their skate states agree at the default pose."""
+    if (a.joint_names, a.actuated_joint_names, a.skate_sites) != (b.joint_names, b.actuated_joint_names,
+                                                                  b.skate_sites):
+        return False
+    sa = ForwardKinematics(a).skate_states(a.default_joint_vector())
+    sb = ForwardKinematics(b).skate_states(b.default_joint_vector())
+    return bool(np.allclose(sa, sb, atol=1e-12))
+
+
+def _swap_robot(env: SkateBatchEnv, robot: Robot) -> None:
+    if not same_kinematics(env.robot, robot):
+        v.fail("run_policy", "robot", robot.name, f"has other kinematics than system '{env.cfg.system}''s "
+               f"robot '{env.robot.name}'")
+    env.sim.close()
+    env.scene = Scene(robot, terrain=env.terrain, dt=env.cfg.dt, decimation=env.cfg.decimation)
+    env.sim = make_backend(env.cfg.backend, env.scene, env.num_envs)
+    env.robot = robot
+
+
+def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: Robot | None = None,
+               steps: int | None = None) -> PolicyRun:
+    """One episode of ``act`` (observations (1, num_obs) -> actions) on ``cfg``'s system, one
+    env, seed ``cfg.seed``; ``robot`` replaces the system's robot (same kinematics only)."""
+    steps = v.integer("run_policy", "steps", steps if steps is not None else cfg.episode_length, minimum=1)
+    env = SkateBatchEnv(cfg.replace(num_envs=1), auto_reset=False)
+    try:
+        if robot is not None:
+            _swap_robot(env, robot)
+        obs = env.reset()
+        x0 = float(env.state.base_pos[0, 0])
+        total, fell, offsets, k, end = 0.0, False, [], 0, None
+        for k in range(1, steps + 1):
+            obs, reward, term, trunc, info = env.step(act(obs))
+            total += float(reward[0])
+            if env.cfg.system != "fs-js":
+                offsets.append(np.array(env.actions.offsets[0], dtype=float))
+            if bool(term[0]) or bool(trunc[0]):
+                fell = bool(info["fell"][0] or info["diverged"][0])
+                end = float(info["episodes"]["end_pos"][0, 0])  # before a diverged env's reset
+                break
+        x1 = float(env.state.base_pos[0, 0]) if end is None else end
+        return PolicyRun(cfg.system, env.robot.name, cfg.backend, k, total, (x1 - x0) / (k * env.control_dt), fell,
+                         np.array(offsets))
+    finally:
+        env.close()
