@@ -1,66 +1,68 @@
-"""The batch API every backend provides, and the one servo law they share.
+"""The batch API every backend provides, the one servo law they share, and the engines' registry.
 
 A backend compiles a :class:`~skatesim.description.Scene` and steps N
 independent copies of it. It knows nothing of tasks or rewards: targets in,
-state out, as plain numpy arrays in the description's order.
+state out, as arrays in the description's order: numpy arrays on the host, or, on
+an engine with ``has_device_state`` (MuJoCo Warp) after :meth:`Backend.use_device_state`,
+torch tensors on its device (state, servo references and the targets it accepts).
+
+Adding an engine: a :class:`Backend` subclass in its own module, its options dataclass in
+``backends/options.py`` and one :data:`ENGINES` entry.
 """
 from __future__ import annotations
 
+import importlib
 import time
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
+from skatesim.arrays import NUMPY, array_namespace, torch_namespace
+from skatesim.backends.options import EngineOptions, MujocoOptions, PyBulletOptions, WarpOptions
+from skatesim.backends.servo import BatchState, ServoPlan, pd_torque, slewed_references
 from skatesim.description import Scene
 
-BACKENDS = ("mujoco", "pybullet", "warp")
+__all__ = ["BACKENDS", "ENGINES", "Backend", "BackendName", "BatchState", "Engine", "ServoPlan", "SimulationError",
+           "check_workers", "engine", "make_backend", "pd_torque", "slewed_references"]
+
+BackendName = Literal["mujoco", "pybullet", "warp"]
+
+
+@dataclass(frozen=True)
+class Engine:
+    """One engine of the registry: where its Backend class lives (imported on first use:
+    each pulls in its simulator), its options dataclass, the array namespace an env core
+    over it defaults to, and whether worker processes may split its batch."""
+    name: str
+    module: str
+    cls: str
+    options: type[EngineOptions]
+    arrays: Literal["numpy", "torch"]  # "torch": its state can stay on its device (device_state)
+    worker_processes: bool  # EnvConfig.num_workers > 1 spreads the batch over processes
+
+    def backend_class(self) -> type["Backend"]:
+        """The engine's Backend subclass."""
+        return getattr(importlib.import_module(self.module), self.cls)
+
+
+ENGINES: dict[str, Engine] = {e.name: e for e in (
+    Engine("mujoco", "skatesim.backends.mujoco_batch", "MujocoBatch", MujocoOptions, "numpy", True),
+    Engine("pybullet", "skatesim.backends.pybullet_batch", "PybulletBatch", PyBulletOptions, "numpy", True),
+    Engine("warp", "skatesim.backends.warp_batch", "WarpBatch", WarpOptions, "torch", False))}
+BACKENDS = tuple(ENGINES)
+
+
+def engine(name: str) -> Engine:
+    """The engine called ``name``, or SimulationError naming the choices."""
+    if name not in ENGINES:
+        raise SimulationError(f"unknown backend '{name}'; choose one of {BACKENDS}")
+    return ENGINES[name]
 
 
 class SimulationError(RuntimeError):
     """A backend could not do what was asked (bad ids, shapes, parameters)."""
-
-
-@dataclass
-class BatchState:
-    """State of N environments. Frames: world, z up; quaternions (w, x, y, z);
-    both base velocities are expressed in the world frame."""
-
-    base_pos: np.ndarray  # (N, 3)
-    base_quat: np.ndarray  # (N, 4)
-    base_lin_vel: np.ndarray  # (N, 3)
-    base_ang_vel: np.ndarray  # (N, 3)
-    joint_pos: np.ndarray  # (N, n_joints), description order
-    joint_vel: np.ndarray  # (N, n_joints)
-    # Contact flags, true if it happened at any physics step of the last control step
-    torso_contact: np.ndarray  # (N,) the root body touched the ground
-    nonskate_contact: np.ndarray  # (N,) any body but the skate wheels touched the ground
-    self_contact: np.ndarray  # (N,) two bodies of the robot touched
-
-    def copy(self) -> "BatchState":
-        """A deep copy (every array copied)."""
-        return BatchState(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
-
-    def subset(self, idx) -> "BatchState":
-        """The state of the environments ``idx`` (numpy indexing)."""
-        return BatchState(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
-
-
-def slewed_references(ref: np.ndarray, target: np.ndarray, vmax: np.ndarray,
-                      dt: float, decimation: int) -> np.ndarray:
-    """Servo references for each physics step of one control step.
-
-    The reference moves toward the target at most ``vmax * dt`` per physics
-    step (the joint speed rating). Returns (N, decimation, n_act)."""
-    k = np.arange(1, decimation + 1)[None, :, None]
-    step = vmax[None, None, :] * dt * k
-    delta = (target - ref)[:, None, :]
-    return ref[:, None, :] + np.clip(delta, -step, step)
-
-
-def pd_torque(ref, q, qd, kp, kd, tau_max):
-    """The PD servo law (see :class:`~skatesim.description.Actuator`)."""
-    return np.clip(kp * (ref - q) - kd * qd, -tau_max, tau_max)
 
 
 class Backend(ABC):
@@ -71,16 +73,21 @@ class Backend(ABC):
     arguments first and keeps servo references and terrain parameters),
     ``state``, and the probes ``ray_heights``, ``site_poses`` and
     ``mass_properties``. Env ids reach a subclass already checked: a batch of
-    ids through :meth:`_ids`, one id through :meth:`env_index`. Subclasses:
-    MujocoBatch, PybulletBatch, WorkerBatch.
+    ids through :meth:`_ids`, one id through :meth:`env_index`. :meth:`step` and
+    :meth:`step_references` are the base class's (checks, the servo references kept, timing)
+    and call :meth:`_step` with a :class:`ServoPlan`; no engine overrides them. Subclasses:
+    MujocoBatch, PybulletBatch, WarpBatch, WorkerBatch.
+
+    Device state: an engine with ``has_device_state`` (Warp) implements :meth:`device_state`;
+    after :meth:`use_device_state` its ``step()`` returns that state and it keeps its servo
+    references (``references``, :meth:`set_references`) and accepts targets as torch
+    tensors on ``device``, so nothing crosses to the host at the backend's boundary.
     """
 
     name: str = ""
     device = "cpu"  # where the engine's arrays live (Warp: its Warp device)
-    # whether step() can hand out the state as torch tensors on ``device`` (device_state):
-    # Warp only; the env core on torch sets ``state_on_device`` where it is True
-    has_device_state: bool = False
-    state_on_device: bool = False
+    has_device_state: bool = False  # whether device_state() exists (Warp only)
+    state_on_device: bool = False  # set by use_device_state(): step() returns device_state()
 
     def __init__(self, scene: Scene, num_envs: int):
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
@@ -96,14 +103,16 @@ class Backend(ABC):
         self.kd = np.array([a.kd for a in acts])
         self.tau_max = np.array([a.torque_limit for a in acts])
         self.vmax = np.array([a.velocity_limit for a in acts])
+        self._end_limit = self.vmax * scene.dt * scene.decimation  # kept: the torch namespace caches it by identity
+        self._rx = NUMPY  # the namespace of the servo references and accepted targets
         self.references = np.zeros((self.num_envs, len(acts)))
         # per-environment terrain parameters
         self.friction = np.full(self.num_envs, scene.terrain.friction)
         self.shift = np.zeros((self.num_envs, 2))
         self.amplitude_scale = np.ones(self.num_envs)
-        # what benchmarks read instead of wrapping _step: the servo references of the last
-        # control step (N, decimation, n_actuators) and the wall time spent in physics
-        self.last_references: np.ndarray | None = None
+        # what benchmarks read instead of wrapping _step: the last control step's plan (its
+        # references per physics step: last_references) and the wall time spent in physics
+        self._last_plan: ServoPlan | None = None
         self.physics_seconds = 0.0
         # per-environment dynamics mismatch knobs (see set_dynamics_params)
         self.mass_scale = np.ones(self.num_envs)
@@ -143,14 +152,55 @@ class Backend(ABC):
                 raise SimulationError(f"robot '{self.scene.robot.name}' has no site '{n}'")
         return names
 
-    def _check_targets(self, targets) -> np.ndarray:
-        t = np.asarray(targets, dtype=float)
-        if t.shape != (self.num_envs, self.num_actuators):
+    @property
+    def last_references(self) -> np.ndarray | None:
+        """The last control step's servo references per physics step (N, decimation,
+        n_actuators) on the host (slewed here when the engine slewed on its device); None
+        before the first step."""
+        return None if self._last_plan is None else self._last_plan.rows_per_step()
+
+    def _refs_array(self, a):
+        """``a`` in the references' namespace: host numpy (a tensor is copied to the host),
+        or float64 tensors on the device after use_device_state()."""
+        rx = self._rx
+        if rx.is_numpy:
+            return np.asarray(array_namespace(a).host(a), dtype=float)
+        return rx.asarray(a, dtype=rx.float64)
+
+    def _check_targets(self, targets):
+        t = self._refs_array(targets)
+        if tuple(t.shape) != (self.num_envs, self.num_actuators):
             raise SimulationError(
-                f"targets must have shape ({self.num_envs}, {self.num_actuators}), got {t.shape}")
-        if not np.all(np.isfinite(t)):
+                f"targets must have shape ({self.num_envs}, {self.num_actuators}), got {tuple(t.shape)}")
+        if not bool(self._rx.isfinite(t).all()):
             raise SimulationError("targets contain NaN or infinite values")
         return t
+
+    def set_references(self, env_ids, refs) -> None:
+        """Servo references (k, n_actuators) of envs ``env_ids`` (a reset's start references:
+        the next step slews from them)."""
+        ids = self._ids(env_ids)
+        r = self._refs_array(refs)
+        if tuple(r.shape) != (len(ids), self.num_actuators):
+            raise SimulationError(f"references must have shape ({len(ids)}, {self.num_actuators}), "
+                                  f"got {tuple(r.shape)}")
+        self.references[self._rx.asarray(ids)] = r
+
+    def use_device_state(self, on: bool = True) -> None:
+        """Keep the state, the servo references and the targets on the device (torch tensors
+        on ``device``: ``step()`` returns :meth:`device_state`), or back on the host. Only an
+        engine with ``has_device_state``."""
+        if on and not self.has_device_state:
+            raise SimulationError(f"backend '{self.name}' keeps its state on the host (no device_state)")
+        host = np.array(self._rx.host(self.references), dtype=float)
+        self.state_on_device = bool(on)
+        self._rx = torch_namespace(str(self.device)) if on else NUMPY
+        self.references = self._refs_array(host)
+
+    def device_state(self) -> BatchState:
+        """The state of all N environments as torch tensors on ``device`` (engines with
+        ``has_device_state``; the others keep theirs on the host)."""
+        raise SimulationError(f"backend '{self.name}' keeps its state on the host (no device_state)")
 
     def set_terrain_params(self, env_ids=None, friction=None, shift=None, amplitude_scale=None):
         """Per-environment friction mu, terrain shift (dx, dy) and amplitude scale."""
@@ -219,26 +269,32 @@ class Backend(ABC):
         qd = arr(joint_vel, np.zeros((n, nj)), nj)
         lv = arr(base_lin_vel, np.zeros((n, 3)), 3)
         av = arr(base_ang_vel, np.zeros((n, 3)), 3)
-        self.references[ids] = q[:, self.actuated_index]
+        self.references[self._rx.asarray(ids)] = self._refs_array(q[:, self.actuated_index])
         self._reset(ids, pos, quat, q, qd, lv, av)
 
     def step(self, targets) -> BatchState:
-        """Hold servo targets (N, n_actuators) for ``decimation`` physics steps."""
+        """Hold servo targets (N, n_actuators) for ``decimation`` physics steps: the
+        references slew toward them at the joints' speed limit (:func:`slewed_references`)."""
         t = self._check_targets(targets)
-        return self.step_references(
-            slewed_references(self.references, t, self.vmax, self.scene.dt, self.scene.decimation))
+        return self._run(ServoPlan(self.references, t, self.vmax, self.scene.dt, self.scene.decimation,
+                                   self._end_limit))
 
     def step_references(self, refs) -> BatchState:
         """One control step from explicit servo references (N, decimation, n_actuators),
         one row per physics step, without the slew (benchmarks replay recorded ones)."""
-        refs = np.asarray(refs, dtype=float)
+        refs = np.asarray(array_namespace(refs).host(refs), dtype=float)
         want = (self.num_envs, self.scene.decimation, self.num_actuators)
         if refs.shape != want:
             raise SimulationError(f"references must have shape {want}, got {refs.shape}")
-        self.references = refs[:, -1].copy()
-        self.last_references = refs
+        return self._run(ServoPlan.from_rows(refs, self.vmax, self.scene.dt))
+
+    def _run(self, plan: ServoPlan) -> BatchState:
+        """The bookkeeping of every control step: the end references kept, the plan kept for
+        ``last_references``, the engine's :meth:`_step` timed."""
+        self.references = self._refs_array(plan.end())
+        self._last_plan = plan
         t0 = time.perf_counter()
-        out = self._step(refs)
+        out = self._step(plan)
         self.physics_seconds += time.perf_counter() - t0
         return out
 
@@ -247,8 +303,10 @@ class Backend(ABC):
         """Put envs ``ids`` (checked) in the given state, one row per id (world frame)."""
 
     @abstractmethod
-    def _step(self, refs: np.ndarray) -> BatchState:
-        """Run ``refs.shape[1]`` physics steps, the PD law on row k at step k; the new state."""
+    def _step(self, plan: ServoPlan) -> BatchState:
+        """Run ``plan.decimation`` physics steps, the PD law on the plan's row k at step k
+        (``plan.rows_per_step()``, or slewed on the device from ``plan.start`` and
+        ``plan.target``); the new state (:meth:`device_state` when ``state_on_device``)."""
 
     @abstractmethod
     def _apply_terrain_params(self, ids: np.ndarray) -> None:
@@ -294,7 +352,7 @@ class Backend(ABC):
         s = self.state()
         return {"base_pos": s.base_pos, "base_quat": s.base_quat, "base_lin_vel": s.base_lin_vel,
                 "base_ang_vel": s.base_ang_vel, "joint_pos": s.joint_pos, "joint_vel": s.joint_vel,
-                "references": self.references.copy(), "friction": self.friction.copy(),
+                "references": np.array(self._rx.host(self.references), dtype=float), "friction": self.friction.copy(),
                 "shift": self.shift.copy(), "amplitude_scale": self.amplitude_scale.copy()}
 
     def set_physics_state(self, saved: dict) -> None:
@@ -303,7 +361,7 @@ class Backend(ABC):
                                 amplitude_scale=saved["amplitude_scale"])
         self.reset(None, **{k: saved[k] for k in ("base_pos", "base_quat", "joint_pos", "joint_vel",
                                                    "base_lin_vel", "base_ang_vel")})
-        self.references[:] = saved["references"]
+        self.references[:] = self._refs_array(saved["references"])
 
 
 def check_workers(workers) -> int:
@@ -313,20 +371,21 @@ def check_workers(workers) -> int:
     return int(workers)
 
 
-def make_backend(name: str, scene: Scene, num_envs: int, workers: int = 1, **kwargs) -> Backend:
-    """Pick an engine by name: 'mujoco', 'pybullet' or 'warp' (MuJoCo Warp; ``device=``). ``workers`` > 1 spreads the
-    environments over that many processes (:class:`~skatesim.backends.parallel.WorkerBatch`)."""
+def make_backend(name: str, scene: Scene, num_envs: int, workers: int = 1, options: EngineOptions | None = None,
+                 **kwargs) -> Backend:
+    """Pick an engine by name (:data:`ENGINES`). ``options`` is the engine's options dataclass
+    (its ``workers`` > 1 spreads the environments over that many processes,
+    :class:`~skatesim.backends.parallel.WorkerBatch`); without it, ``workers`` and ``kwargs``
+    (the engine class's keyword arguments) say the same."""
+    spec = engine(name)
+    if options is not None:
+        if not isinstance(options, spec.options):
+            raise SimulationError(f"backend '{name}' takes {spec.options.__name__}, got {type(options).__name__}")
+        workers, kwargs = options.workers, {**options.engine_kwargs(), **kwargs}
     check_workers(workers)
     if min(workers, num_envs) > 1:
-        from skatesim.backends.parallel import WorkerBatch
+        if not spec.worker_processes:
+            raise SimulationError(f"backend '{name}' runs on one device: workers must be 1, got {workers}")
+        from skatesim.backends.parallel import WorkerBatch  # parallel imports this module
         return WorkerBatch(name, scene, num_envs, workers=workers, **kwargs)
-    if name == "mujoco":
-        from skatesim.backends.mujoco_batch import MujocoBatch
-        return MujocoBatch(scene, num_envs, **kwargs)
-    if name == "pybullet":
-        from skatesim.backends.pybullet_batch import PybulletBatch
-        return PybulletBatch(scene, num_envs, **kwargs)
-    if name == "warp":
-        from skatesim.backends.warp_batch import WarpBatch
-        return WarpBatch(scene, num_envs, **kwargs)
-    raise SimulationError(f"unknown backend '{name}'; choose one of {BACKENDS}")
+    return spec.backend_class()(scene, num_envs, **kwargs)

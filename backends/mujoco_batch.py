@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from skatesim.backends.base import Backend, BatchState, SimulationError
+from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError
 from skatesim.backends.mujoco_compile import batch_state, compile_scene, mass_table, place_terrain
 from skatesim.description import Scene
 from skatesim.rotations import rotate_inverse
@@ -90,7 +90,8 @@ class MujocoBatch(Backend):
             self._state[i] = state
         self._sensors[ids] = 0.0
 
-    def _step(self, refs: np.ndarray) -> BatchState:
+    def _step(self, plan: ServoPlan) -> BatchState:
+        refs = plan.rows_per_step()
         n, nstep = self.num_envs, refs.shape[1]
         self._pre_step_state = self._state.copy()
         if self._out_state is None or self._out_state.shape[1] != nstep:

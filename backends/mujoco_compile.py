@@ -76,7 +76,18 @@ def _terrain_normalised(terrain):
 def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
     """The scene as an MjSpec; ``hfield_copies`` > 1 adds identical height-field
     assets (``terrain_hfield_1``, ...) that no geom uses yet."""
-    robot, terrain, contact = scene.robot, scene.terrain, scene.contact
+    spec = _new_spec(scene)
+    _add_look(spec)
+    _add_terrain(spec, scene.terrain, scene.contact, hfield_copies)
+    _add_bodies(spec, scene.robot, scene.contact)
+    _add_actuators(spec, scene.robot)
+    _add_sensors(spec, scene.robot)
+    return spec
+
+
+def _new_spec(scene: Scene) -> mujoco.MjSpec:
+    """An empty spec with the scene's compiler and physics options."""
+    robot, contact = scene.robot, scene.contact
     spec = mujoco.MjSpec()
     spec.modelname = f"skatesim_{robot.name}"
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
@@ -90,7 +101,11 @@ def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
     opt.impratio = contact.impratio
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
+    return spec
 
+
+def _add_look(spec: mujoco.MjSpec) -> None:
+    """The light and the ground's checker material."""
     world = spec.worldbody
     light = world.add_light()
     light.pos = [0, 0, 6]
@@ -108,6 +123,10 @@ def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     mat.texrepeat = [14, 12]
 
+
+def _add_terrain(spec: mujoco.MjSpec, terrain, contact, hfield_copies: int) -> None:
+    """The terrain geom: a plane, or the height field (and its copies)."""
+    world = spec.worldbody
     tg = world.add_geom()
     tg.name = TERRAIN_GEOM
     tg.material = "ground"
@@ -136,6 +155,10 @@ def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
             copy.nrow, copy.ncol, copy.size = nrow, ncol, list(hf.size)
             copy.userdata = hf.userdata
 
+
+def _add_bodies(spec: mujoco.MjSpec, robot, contact) -> None:
+    """The robot's bodies with their inertials, joints, geoms and sites, in description order."""
+    world = spec.worldbody
     bodies = {}
     for b in robot.bodies:
         parent = world if b.parent is None else bodies[b.parent]
@@ -178,6 +201,9 @@ def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
             site.quat = list(s.quat)
         bodies[b.name] = body
 
+
+def _add_actuators(spec: mujoco.MjSpec, robot) -> None:
+    """One general actuator per servo: the PD law as a fixed gain and an affine bias."""
     for a in robot.actuators:
         act = spec.add_actuator()
         act.name = a.joint
@@ -199,6 +225,9 @@ def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
         ex = spec.add_exclude()
         ex.bodyname1, ex.bodyname2 = b1, b2
 
+
+def _add_sensors(spec: mujoco.MjSpec, robot) -> None:
+    """Contact sensors: torso-ground, each non-skate body-ground, and robot self contact."""
     root = robot.bodies[0].name
 
     def contact_sensor(name, objtype, objname, reftype, refname):
@@ -216,7 +245,6 @@ def build_spec(scene: Scene, hfield_copies: int = 1) -> mujoco.MjSpec:
     for n in nonskate:
         contact_sensor(f"ground_{n}", mujoco.mjtObj.mjOBJ_BODY, n, mujoco.mjtObj.mjOBJ_GEOM, TERRAIN_GEOM)
     contact_sensor("self", mujoco.mjtObj.mjOBJ_XBODY, root, mujoco.mjtObj.mjOBJ_XBODY, root)
-    return spec
 
 
 def compile_scene(scene: Scene, hfield_copies: int = 1) -> CompiledScene:
@@ -293,12 +321,27 @@ def batch_state(c: CompiledScene, qpos: np.ndarray, qvel: np.ndarray, sensors: n
     )
 
 
+def terrain_elevation(compiled: CompiledScene, amplitude_scale) -> np.ndarray:
+    """The height field's elevation (hfield_size[2], m) at amplitude scale(s) ``amplitude_scale``:
+    the compiled elevation times the scale (kept above 0: MuJoCo needs a positive size)."""
+    return np.maximum(compiled.hfield_elevation * np.asarray(amplitude_scale, dtype=float), 1e-9)
+
+
+def terrain_positions(compiled: CompiledScene, shift, amplitude_scale) -> np.ndarray:
+    """The terrain geom's position (N, 3) for shifts ``shift`` (N, 2) and amplitude scales
+    (N,): shifted in x and y; a height field's lowest point moves with the scale. The one
+    place MuJoCo C (each env's model copy) and MuJoCo Warp (each world's pose) shift and scale it."""
+    shift = np.atleast_2d(np.asarray(shift, dtype=float))
+    pos = np.tile(compiled.terrain_pos0, (len(shift), 1))
+    pos[:, :2] += shift
+    if compiled.hfield_id >= 0:
+        pos[:, 2] = compiled.hfield_zmin * np.broadcast_to(np.asarray(amplitude_scale, dtype=float), len(shift))
+    return pos
+
+
 def place_terrain(model: mujoco.MjModel, compiled: CompiledScene, shift, amplitude_scale: float) -> None:
     """Shift (dx, dy) and scale the heights of ``compiled``'s terrain in ``model`` (a copy
     of ``compiled.model``) without recompiling: geom position and height-field elevation."""
-    pos = compiled.terrain_pos0.copy()
-    pos[:2] += shift
     if compiled.hfield_id >= 0:
-        model.hfield_size[compiled.hfield_id, 2] = max(compiled.hfield_elevation * amplitude_scale, 1e-9)
-        pos[2] = compiled.hfield_zmin * amplitude_scale
-    model.geom_pos[compiled.terrain_geom_id] = pos
+        model.hfield_size[compiled.hfield_id, 2] = terrain_elevation(compiled, amplitude_scale)
+    model.geom_pos[compiled.terrain_geom_id] = terrain_positions(compiled, shift, amplitude_scale)[0]

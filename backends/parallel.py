@@ -20,7 +20,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from skatesim.backends.base import Backend, BatchState, SimulationError, check_workers, make_backend
+from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError, check_workers, make_backend
 from skatesim.description import Scene
 
 
@@ -42,7 +42,9 @@ def _serve(conn, name: str, scene: Scene, num_envs: int, kwargs: dict) -> None:
                 sim.close()
                 conn.send(("ok", None))
                 break
-            if cmd in ("_reset", "_step", "set_terrain_params", "set_dynamics_params", "state", "ray_heights",
+            if cmd == "_step":  # the parent slewed: the worker steps its slice of the rows
+                out = sim._step(ServoPlan.from_rows(args[0], sim.vmax, sim.scene.dt))
+            elif cmd in ("_reset", "set_terrain_params", "set_dynamics_params", "state", "ray_heights",
                        "mass_properties", "site_poses", "engine_resets", "get_physics_state", "set_physics_state"):
                 out = getattr(sim, cmd)(*args)
             else:
@@ -132,7 +134,8 @@ class WorkerBatch(Backend):
                              (p[1], pos[p[0]], quat[p[0]], q[p[0]], qd[p[0]], lin_vel[p[0]], ang_vel[p[0]])
                              for p in parts])
 
-    def _step(self, refs: np.ndarray) -> BatchState:
+    def _step(self, plan: ServoPlan) -> BatchState:
+        refs = plan.rows_per_step()
         return self._join(self._all("_step", [(refs[a:b],) for a, b in self._slices]))
 
     def _apply_terrain_params(self, ids: np.ndarray) -> None:

@@ -83,7 +83,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
-from skatesim.backends.base import Backend, BatchState, SimulationError, pd_torque
+from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError, pd_torque
 from skatesim.description import Body, Scene, quat_from_matrix, quat_mul, quat_to_matrix
 
 # An upper bound: Bullet stops at its residual threshold first (10, 50 and 100
@@ -401,7 +401,8 @@ class PybulletBatch(Backend):
                 pb.resetJointState(rid, j, q[k, jn], qd[k, jn], physicsClientId=cid)
         self._flags[ids] = False
 
-    def _step(self, refs: np.ndarray) -> BatchState:
+    def _step(self, plan: ServoPlan) -> BatchState:
+        refs = plan.rows_per_step()
         kp, kd, tmax = self.kp, self.kd, self.tau_max
         ai, joints = self.actuated_index, self.joint_index
         torque_joints, act_col, damp_col = self._torque_joints, self._act_col, self._damp_col

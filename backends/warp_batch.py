@@ -36,87 +36,26 @@ statistically, not bit for bit.
 from __future__ import annotations
 
 import logging
-import os
 import time
 
 import mujoco
 import numpy as np
 
-from skatesim.backends.base import Backend, BatchState, SimulationError, slewed_references
-from skatesim.backends.mujoco_compile import batch_state, compile_scene, mass_table
+from skatesim.arrays import is_tensor
+from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError
+from skatesim.backends.mujoco_compile import (batch_state, compile_scene, mass_table, terrain_elevation,
+                                              terrain_positions)
+from skatesim.backends.warp_kernels import default_cache_dir, init_warp, kernels
 from skatesim.description import Scene
 from skatesim.rotations import rotate_inverse
+
+__all__ = ["OVERFLOW_MODES", "WarpBatch", "compile_kernels", "default_cache_dir", "init_warp"]
 
 log = logging.getLogger("skatesim.warp")
 
 OVERFLOW_MODES = ("reset", "raise")
 DEFAULT_AMPLITUDE_SLOTS = 64
 _SLOT_MATCH = 1e-12  # two amplitude scales closer than this share a slot
-
-
-def default_cache_dir() -> str:
-    """Where compiled Warp kernels are kept: ``$WARP_CACHE_PATH`` or ``~/.cache/warp``."""
-    return os.environ.get("WARP_CACHE_PATH") or os.path.join(os.path.expanduser("~"), ".cache", "warp")
-
-
-def init_warp(cache_dir: str | None = None):
-    """Import and initialise Warp once, with its kernel cache in ``cache_dir``
-    (default :func:`default_cache_dir`; Warp adds a version subfolder)."""
-    import warp as wp
-    from warp._src import context
-
-    wp.config.quiet = True  # no start-up banner
-    wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)  # no line per loaded kernel module
-    if context.runtime is None:
-        wp.config.kernel_cache_dir = cache_dir or default_cache_dir()
-        wp.init()
-    elif cache_dir and os.path.realpath(cache_dir) != os.path.realpath(os.path.dirname(wp.config.kernel_cache_dir or "")):
-        log.warning("warp: already initialised with its kernel cache in %s; cache_dir=%s ignored",
-                    wp.config.kernel_cache_dir, cache_dir)
-    return wp
-
-
-def _kernels():
-    """The backend's own Warp kernels (defined on first use, after :func:`init_warp`)."""
-    global _K
-    if _K is not None:
-        return _K
-    import warp as wp
-
-    @wp.kernel
-    def slew(ref0: wp.array2d(dtype=float), target: wp.array2d(dtype=float),
-             vmax_dt: wp.array(dtype=float), k: float, ctrl: wp.array2d(dtype=float)):
-        # the base class's slewed_references, for physics step k of the control step
-        w, a = wp.tid()
-        lim = vmax_dt[a] * k
-        ctrl[w, a] = ref0[w, a] + wp.clamp(target[w, a] - ref0[w, a], -lim, lim)
-
-    @wp.kernel
-    def accumulate_max(src: wp.array2d(dtype=float), acc: wp.array2d(dtype=float)):
-        w, i = wp.tid()
-        acc[w, i] = wp.max(acc[w, i], src[w, i])
-
-    @wp.kernel
-    def clear_step(acc: wp.array2d(dtype=float), overflow: wp.array(dtype=int)):
-        w, i = wp.tid()
-        acc[w, i] = 0.0
-        if i == 0:
-            overflow[w] = 0
-
-    @wp.kernel
-    def set_geom_xpos(pos: wp.array(dtype=wp.vec3), geom: int, geom_xpos: wp.array2d(dtype=wp.vec3)):
-        w = wp.tid()
-        geom_xpos[w, geom] = pos[w]
-
-    class K:
-        pass
-
-    K.slew, K.accumulate_max, K.clear_step, K.set_geom_xpos = slew, accumulate_max, clear_step, set_geom_xpos
-    _K = K
-    return K
-
-
-_K = None
 
 
 def _host(arr) -> np.ndarray:
@@ -160,7 +99,7 @@ class WarpBatch(Backend):
             self.device = wp.get_device(device) if device is not None else wp.get_preferred_device()
         except (RuntimeError, ValueError) as e:
             raise SimulationError(f"unknown Warp device {device!r}: {e}") from None
-        self._K = _kernels()
+        self._K = kernels()
         n = self.num_envs
         flat = scene.terrain.is_flat
         slots = 1 if flat else int(amplitude_slots or min(n, DEFAULT_AMPLITUDE_SLOTS))
@@ -203,8 +142,6 @@ class WarpBatch(Backend):
         self._slot_warned = False
         self.overflowed = np.zeros(n, dtype=bool)  # worlds whose last control step overflowed njmax
         self.overflow_count = 0
-        # True: step() returns device_state() (the env core on torch sets it), else the host copy
-        self.state_on_device = False
         self._graph = None
         self._apply_terrain_params(np.arange(n))
         self.reset()
@@ -236,13 +173,11 @@ class WarpBatch(Backend):
         tid = c.terrain_geom_id
         self._friction[ids, tid, 0] = self.friction[ids]
         self.m.geom_friction.assign(self._friction)
-        pos = np.tile(c.terrain_pos0, (self.num_envs, 1))
-        pos[:, :2] += self.shift
         if c.hfield_id >= 0:
             for i in ids:
                 self._world_slot[i] = self._slot_for(int(i), float(self.amplitude_scale[i]))
             base = self.model.hfield_size[c.hfield_id, 3]
-            elev = np.maximum(c.hfield_elevation * self._slot_scale, 1e-9)
+            elev = terrain_elevation(c, self._slot_scale)
             self._hsize[:, 2] = elev
             self.m.hfield_size.assign(self._hsize)
             w_elev = elev[self._world_slot]
@@ -255,7 +190,8 @@ class WarpBatch(Backend):
             for arr, host in ((self.m.geom_dataid, self._dataid), (self.m.geom_aabb, self._aabb),
                               (self.m.geom_rbound, self._rbound)):
                 arr.assign(host)
-            pos[:, 2] = c.hfield_zmin * self.amplitude_scale
+        # after the slots: a world may have been given the nearest slot's scale
+        pos = terrain_positions(c, self.shift, self.amplitude_scale)
         self._terrain_xpos.assign(pos.astype(np.float32))
         self._write_terrain_pose()
 
@@ -297,18 +233,26 @@ class WarpBatch(Backend):
             if self._nsens:
                 wp.launch(K.accumulate_max, dim=(n, self._nsens), inputs=[self.d.sensordata, self._acc])
 
-    def step(self, targets) -> BatchState:
-        """Hold servo targets (N, n_actuators) for ``decimation`` physics steps.
+    def _put(self, dst, x) -> None:
+        """Write servo references ``x`` (N, n_actuators) into the float32 Warp array ``dst``: a
+        device tensor on the device (no host copy), a host array by ``assign``."""
+        if is_tensor(x):
+            wp = self._wp
+            if self.device.is_cuda:  # Warp's stream waits for the torch work that made ``x``
+                wp.get_stream(self.device).wait_stream(wp.stream_from_torch(x.device))
+            wp.to_torch(dst).copy_(x)
+        else:
+            dst.assign(np.asarray(x, dtype=np.float32))
 
-        The references of every physics step are slewed on the device from the start
-        reference and the target; the host keeps only the end reference (as the base class)."""
-        t = self._check_targets(targets)
-        self._ref0.assign(self.references.astype(np.float32))
-        self._target.assign(t.astype(np.float32))
-        self._last_slew = (self.references.copy(), t)
-        self.references = slewed_references(self.references, t, self.vmax, self.scene.dt, self.scene.decimation)[:, -1]
+    def _step(self, plan: ServoPlan) -> BatchState:
+        """The references of every physics step are slewed on the device from the plan's start
+        reference and target (explicit rows, ``step_references``, are not supported)."""
+        if plan.explicit:
+            raise SimulationError("WarpBatch slews the servo references on the device: step_references "
+                                  "(explicit rows) is not supported; use step(targets)")
+        self._put(self._ref0, plan.start)
+        self._put(self._target, plan.target)
         wp = self._wp
-        t0 = time.perf_counter()
         with wp.ScopedDevice(self.device):
             if not self.use_graph:
                 self._launch_control_step()
@@ -323,26 +267,7 @@ class WarpBatch(Backend):
                 wp.capture_launch(self._graph)
         self._check_overflow()
         # reading the state waits for the device
-        out = self.device_state() if self.state_on_device else self.state()
-        self.physics_seconds += time.perf_counter() - t0
-        return out
-
-    @property
-    def last_references(self):
-        """The last control step's references per physics step (N, decimation, n_actuators),
-        slewed on the host only when asked for (the device slews its own copy)."""
-        slew = getattr(self, "_last_slew", None)
-        if slew is None:
-            return None
-        return slewed_references(slew[0], slew[1], self.vmax, self.scene.dt, self.scene.decimation)
-
-    @last_references.setter
-    def last_references(self, value) -> None:  # the base class starts it at None
-        """Any assignment (the base class's None) drops the kept references."""
-        self._last_slew = None
-
-    def _step(self, refs: np.ndarray) -> BatchState:  # pragma: no cover - step() slews on the device
-        raise NotImplementedError("WarpBatch.step slews the references on the device")
+        return self.device_state() if self.state_on_device else self.state()
 
     def _check_overflow(self):
         from mujoco_warp import OverflowType as O
@@ -438,30 +363,12 @@ class WarpBatch(Backend):
         self._graph = None
 
 
-def warmup_scenes() -> list[tuple[str, Scene]]:
-    """The scenes whose kernels the envs, the crosscheck and the tests compile: each
-    robot on flat ground and on the sinusoid, and the single-body probes."""
-    from skatesim.description import Terrain
-    from skatesim.robots import load_robot
-    from skatesim.robots.probes import free_ball, free_wheel
-    from skatesim.terrain import sinusoid_heightfield
-
-    rough = sinusoid_heightfield(0.1, seed=3)
-    out = []
-    for name in ("simple", "robosimian"):
-        out += [(f"{name}/flat", Scene(load_robot(name), terrain=Terrain())),
-                (f"{name}/sinusoid", Scene(load_robot(name), terrain=rough))]
-    return out + [("free_ball/flat", Scene(free_ball())), ("free_ball/sinusoid", Scene(free_ball(), terrain=rough)),
-                  ("free_wheel/flat", Scene(free_wheel()))]
-
-
-def warmup(device: str | None = None, cache_dir: str | None = None, progress=None) -> list[dict]:
-    """Compile (or load from the kernel cache) every kernel of :func:`warmup_scenes`, one
-    captured control step each. Returns seconds per scene; ``progress(line)`` is told of each."""
-    import time
-
+def compile_kernels(scenes, device: str | None = None, cache_dir: str | None = None, progress=None) -> list[dict]:
+    """Compile (or load from the kernel cache) every kernel of ``scenes`` ((label, Scene)
+    pairs; ``skatesim.warmup`` gives the envs' own), one captured control step each.
+    Returns seconds per scene; ``progress(line)`` is told of each."""
     rows = []
-    for label, scene in warmup_scenes():
+    for label, scene in scenes:
         t0 = time.perf_counter()
         with WarpBatch(scene, 2, device=device, cache_dir=cache_dir) as b:
             b.step(b.references.copy())

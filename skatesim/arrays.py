@@ -233,4 +233,4 @@ def default_arrays(cfg) -> str:
     from the backend: torch on the simulation's device for ``warp`` (its state is
     already there), numpy for the CPU engines (``mujoco``, ``pybullet``). Every system
     and IK mode, live IK (``ik_mode`` 'function' or 'cache') included, runs on both."""
-    return "torch" if cfg.backend == "warp" else "numpy"
+    return cfg.engine.arrays

@@ -13,10 +13,11 @@ import numpy as np
 from skatesim.backends.base import make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.gait import OpenLoopGait
+from skatesim.ik import make_ik
 from skatesim.robots import load_robot
 from skatesim.rotations import wrap_angle, yaw_of
+from skatesim.systems import get_system
 from skatesim.tasks import fallen
-from skatesim.systems import ROBOT_OF_SYSTEM, check_system
 
 
 @dataclass
@@ -42,32 +43,23 @@ class OpenLoopResult:
 
 
 def skate_targets(system: str, robot, offsets: np.ndarray, ik=None) -> np.ndarray:
-    """Servo targets for skate offsets (N, 4, 4) from the nominal pose."""
-    if system == "ss":
-        # the simple system's actuators are (x, y, z, phi) per skate, in skate order
-        return offsets.reshape(len(offsets), -1)
-    from skatesim.ik import nominal_skate_states
-
-    return ik.solve(nominal_skate_states(robot)[None] + offsets)
+    """Servo targets for skate offsets (N, 4, 4) from the nominal pose (the system's own mapping)."""
+    return get_system(system).skate_targets(robot, offsets, ik)
 
 
 def run_openloop(system: str = "ss", backend: str = "mujoco", steps: int = 1000,
                  gait: OpenLoopGait | None = None, terrain: Terrain | None = None,
                  scene_kwargs: dict | None = None, record: bool = False) -> OpenLoopResult:
     """Run the open-loop gait for ``steps`` control steps on system 'ss' or 'fs-cs' and measure the motion."""
-    check_system(system)
-    if system == "fs-js":
+    spec = get_system(system)
+    if not spec.skate_space:
         raise ValueError("the open-loop gait is defined in skate space: use system 'ss' or 'fs-cs'")
     if not (isinstance(steps, int) and steps >= 1):
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
     gait = gait or OpenLoopGait()
-    robot = load_robot(ROBOT_OF_SYSTEM[system])
+    robot = load_robot(spec.robot)
     scene = Scene(robot, terrain=terrain or Terrain(), **(scene_kwargs or {}))
-    ik = None
-    if system == "fs-cs":
-        from skatesim.ik import make_ik
-
-        ik = make_ik(robot, "function")
+    ik = make_ik(robot, "function") if spec.needs_ik else None
     traj = {k: [] for k in ("t", "base_pos", "yaw", "skate_offsets")}
     with make_backend(backend, scene, 1) as sim:
         state = sim.state()
@@ -78,7 +70,7 @@ def run_openloop(system: str = "ss", backend: str = "mujoco", steps: int = 1000,
         for _ in range(steps):
             t += scene.control_dt
             offsets = gait.offsets(t)[None]
-            state = sim.step(skate_targets(system, robot, offsets, ik))
+            state = sim.step(spec.skate_targets(robot, offsets, ik))
             fell = fell or bool(fallen(state.torso_contact, state.base_quat)[0])
             if record:
                 traj["t"].append(t)

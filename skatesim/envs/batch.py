@@ -4,7 +4,8 @@ One control step: actions -> action space (references, IK) -> backend (holds the
 targets for ``decimation`` physics steps) -> task (reward, success) ->
 termination, divergence guard, auto-reset of finished environments ->
 observations. The rsl_rl and Gymnasium interfaces wrap this. No simulator is
-imported here: the backend is chosen by name.
+imported here: the backend is chosen by name, and the system (``cfg.system_spec``) and the
+task (``cfg.task_type``) say what differs between systems and tasks.
 
 The per-step array work runs in one array namespace ``xp`` (``skatesim/arrays.py``),
 chosen once at construction: numpy (the default; arrays in and out are numpy) or
@@ -21,36 +22,24 @@ import logging
 
 import numpy as np
 
-from skatesim.action_spaces import ActionError, JointActions, SkateActions
+from skatesim.action_spaces import ActionError, JointActions
 from skatesim.arrays import ARRAYS, NUMPY, torch_namespace
-from skatesim.ik import SkateBox
 from skatesim.backends.base import BatchState, make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.envs.config import EnvConfig
+from skatesim.envs.episodes import EpisodeDraws, build_terrain
 from skatesim.envs.observations import ObservationLayout
+from skatesim.ik import SkateKinematics
 from skatesim.kinematics import ForwardKinematics
 from skatesim.robots import load_robot
-from skatesim.systems import ROBOT_OF_SYSTEM
-from skatesim.tasks import fallen, make_task
+from skatesim.tasks import fallen
+
+__all__ = ["SkateBatchEnv", "build_terrain"]
 
 log = logging.getLogger("skatesim.env")
 
 
-def build_terrain(cfg: EnvConfig) -> Terrain:
-    """The terrain a config compiles to: flat, or the sinusoid at the highest amplitude it asks for."""
-    from skatesim.terrain import sinusoid_heightfield
-
-    amp_hi = cfg.terrain_amplitude_range[1] if cfg.terrain_amplitude_range else cfg.terrain_amplitude
-    if amp_hi <= 0:
-        return Terrain(friction=cfg.friction_range[0])
-    # compiled at the configured amplitude (or 1 m if it is 0 and a range is set); per-episode
-    # amplitudes are scale factors on it
-    amp = cfg.terrain_amplitude if cfg.terrain_amplitude > 0 else 1.0
-    return sinusoid_heightfield(amp, period=cfg.terrain_period, seed=cfg.terrain_seed,
-                                friction=cfg.friction_range[0])
-
-
-class SkateBatchEnv:
+class SkateBatchEnv(EpisodeDraws):
     """``num_envs`` environments of one task, system and backend.
 
     ``arrays`` picks the namespace of the per-step arrays: ``"numpy"`` (default) or
@@ -67,34 +56,30 @@ class SkateBatchEnv:
         # rsl_rl resets finished envs inside step; Gymnasium leaves that to the caller
         self.auto_reset = auto_reset
         self.num_envs = n = cfg.num_envs
-        self.robot = load_robot(ROBOT_OF_SYSTEM[cfg.system])
+        self.system = cfg.system_spec
+        self.robot = load_robot(self.system.robot)
         self.terrain = terrain if terrain is not None else build_terrain(cfg)
         self.scene = Scene(self.robot, terrain=self.terrain, dt=cfg.dt, decimation=cfg.decimation)
         self.control_dt = self.scene.control_dt
         self.fk = ForwardKinematics(self.robot)
         self.nominal_skates = self.fk.skate_states(self.robot.default_joint_vector())
         self._chain = self._chain_kinematics()
-        self.task = make_task(cfg.task, control_dt=self.control_dt, **(
-            {"goal": cfg.goal, "success_radius": cfg.success_radius, "success_bonus": cfg.success_bonus,
-             "goal_z": self.robot.standing_height} if cfg.task == "skate-to-goal" else {}))
-        self.layout = ObservationLayout.for_system(cfg.system, self.robot, self.task.obs_names,
-                                                   height_scan=cfg.height_scan_radius > 0)
+        self.task = cfg.task_type.from_settings(cfg, self.control_dt, self.robot.standing_height)
+        self.layout = ObservationLayout.of(self.system, self.robot, self.task.obs_names,
+                                           height_scan=cfg.height_scan_radius > 0)
         self.num_obs = self.layout.size
         self.max_episode_length = cfg.episode_length
         self.rng = np.random.default_rng(cfg.seed)
         # one generator per env instead of the shared ``rng`` (Gymnasium's vector env
         # seeds each env like a lone one); None: all envs draw from ``rng``
         self.env_rngs: list[np.random.Generator] | None = None
-        kwargs = {"num_threads": cfg.num_threads} if cfg.backend == "mujoco" and cfg.num_threads else {}
-        if cfg.backend == "warp":
-            kwargs.update(device=cfg.device, nconmax=cfg.warp_nconmax, njmax=cfg.warp_njmax)
-        self.sim = make_backend(cfg.backend, self.scene, n, workers=cfg.num_workers, **kwargs)
+        self.sim = make_backend(cfg.backend, self.scene, n, options=cfg.engine_options())
         if (cfg.mass_scale, cfg.gain_scale) != (1.0, 1.0):  # the defaults leave the compiled batch as it is
             self.sim.set_dynamics_params(mass_scale=cfg.mass_scale, gain_scale=cfg.gain_scale)
         self.xp = xp = NUMPY if arrays == "numpy" else torch_namespace(str(self.sim.device))
         if not xp.is_numpy and self.sim.has_device_state:
-            self.sim.state_on_device = True  # Warp: step() hands out its state as tensors where it is
-        self.actions = self._make_action_space()
+            self.sim.use_device_state()  # Warp: state, references and targets stay where they are
+        self.actions = self.system.action_space(self.robot, cfg, n, xp, self.nominal_skates)
         self.num_actions = self.actions.num_actions
         self.episode_length = xp.zeros(n, dtype=xp.int64)
         self.episode_return = xp.zeros(n, dtype=xp.float64)
@@ -105,25 +90,10 @@ class SkateBatchEnv:
 
     # -- construction ------------------------------------------------------
     def _chain_kinematics(self):
-        from skatesim.ik import SkateKinematics
-
         try:
             return SkateKinematics(self.robot)
         except ValueError:  # not all-hinge chains (the simple system): generic FK
             return None
-
-    def _make_action_space(self):
-        cfg, n, xp = self.cfg, self.num_envs, self.xp
-        if cfg.system == "fs-js":
-            return JointActions(self.robot, n, eps=cfg.eps_joint, xp=xp)
-        box = SkateBox((0.0, -cfg.box_y, 0.0, -cfg.box_phi), (0.0, cfg.box_y, 0.0, cfg.box_phi),
-                       (0.01, cfg.eps_y, 0.01, cfg.eps_phi))
-        if cfg.system == "ss":
-            return SkateActions(self.robot, n, box, xp=xp)
-        from skatesim.ik import make_ik
-
-        ik = make_ik(self.robot, cfg.ik_mode, box=box)
-        return SkateActions(self.robot, n, box, ik=ik, nominal=self.nominal_skates, xp=xp)
 
     def _sim_state(self, s: BatchState | None = None) -> BatchState:
         """The backend's state (``s``, or its current one) in the core's namespace: as it
@@ -137,58 +107,6 @@ class SkateBatchEnv:
         return BatchState(**{f: xp.asarray(np.array(getattr(s, f))) for f in BatchState.__dataclass_fields__})
 
     # -- reset ---------------------------------------------------------------
-    def _spawn_height(self, shift: np.ndarray, scale: np.ndarray) -> np.ndarray:
-        """Base height that puts the highest wheel just on the (shifted, scaled) terrain."""
-        if self.terrain.is_flat:
-            return np.full(len(shift), self.robot.standing_height)
-        xy = self.nominal_skates[None, :, :2]  # (1, 4, 2) at the origin, heading +x
-        return self._terrain_heights(xy, shift, scale).max(axis=1) + self.robot.standing_height + 0.01
-
-    def _terrain_heights(self, xy: np.ndarray, shift: np.ndarray, scale: np.ndarray) -> np.ndarray:
-        """World heights (N, P) at points ``xy`` (N or 1, P, 2) of each env's terrain, shifted by
-        ``shift`` (N, 2) and scaled by ``scale`` (N,): 0 off the height field."""
-        from skatesim.terrain import interpolate_height
-
-        h = interpolate_height(self.terrain, xy[..., 0] - shift[:, None, 0], xy[..., 1] - shift[:, None, 1])
-        return np.nan_to_num(h) * scale[:, None]
-
-    def _draw_episodes(self, rng: np.random.Generator, k: int):
-        """Friction, terrain shift, amplitude scale, joint and velocity noise of k
-        new episodes, drawn from ``rng`` in this order."""
-        cfg = self.cfg
-        friction = rng.uniform(*cfg.friction_range, size=k)
-        if self.terrain.is_flat:
-            shift, scale = np.zeros((k, 2)), np.ones(k)
-        else:
-            shift = rng.uniform(*cfg.shift_range, size=(k, 2))
-            if cfg.terrain_amplitude_range is not None:
-                base = cfg.terrain_amplitude if cfg.terrain_amplitude > 0 else 1.0
-                scale = rng.uniform(*self.amplitude_range(), size=k) / base
-            else:
-                scale = np.ones(k)
-        n_act = len(self.sim.actuated_index)
-        q_noise = rng.uniform(-cfg.init_joint_noise, cfg.init_joint_noise, size=(k, n_act))
-        qd_noise = rng.uniform(-cfg.init_velocity_noise, cfg.init_velocity_noise, size=(k, n_act))
-        return friction, shift, scale, q_noise, qd_noise
-
-    def amplitude_range(self) -> tuple[float, float]:
-        """The range new episodes draw their terrain amplitude from (m): ``terrain_amplitude_range``,
-        opened linearly over ``amplitude_curriculum_steps`` env steps when that is set."""
-        lo, hi = self.cfg.terrain_amplitude_range
-        steps = self.cfg.amplitude_curriculum_steps
-        return (lo, hi) if not steps else (lo, lo + (hi - lo) * min(1.0, self.env_steps / steps))
-
-    def _draw_dynamics(self, rng: np.random.Generator, k: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """Mass and gain scales of k new episodes (``mass_scale_range``, ``gain_scale_range``), drawn
-        after the other randomisation so that a config without them draws exactly as before; None
-        when neither is set."""
-        cfg = self.cfg
-        if cfg.mass_scale_range is None and cfg.gain_scale_range is None:
-            return None
-        mass = rng.uniform(*cfg.mass_scale_range, size=k) if cfg.mass_scale_range else np.ones(k)
-        gain = rng.uniform(*cfg.gain_scale_range, size=k) if cfg.gain_scale_range else np.ones(k)
-        return mass * cfg.mass_scale, gain * cfg.gain_scale
-
     def reset_envs(self, ids: np.ndarray) -> None:
         """Start new episodes in ``ids`` with freshly drawn randomisation."""
         ids = np.asarray(ids, dtype=int)
@@ -219,7 +137,7 @@ class SkateBatchEnv:
         tids = xp.asarray(ids)  # the same ids on the core's device
         self.actions.reset(tids)
         # the servo targets restart at the action space's start references
-        self.sim.references[ids] = xp.host(self.actions.targets())[ids]
+        self.sim.set_references(ids, self.actions.targets()[tids])
         self.episode_length[tids] = 0
         self.episode_return[tids] = 0.0
         fresh = self._sim_state()
@@ -259,38 +177,13 @@ class SkateBatchEnv:
     def observe(self) -> np.ndarray:
         """(N, num_obs) float32: base state, skate (or joint) states and rates, task terms."""
         s, xp = self.state, self.xp
-        parts = [s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel]
-        if self.cfg.system == "fs-js":
-            act = xp.const(self.sim.actuated_index)
-            parts += [s.joint_pos[:, act], s.joint_vel[:, act]]
-        else:
-            skates, rates = self.skate_states(s)
-            parts += [skates.reshape(self.num_envs, -1), rates.reshape(self.num_envs, -1)]
+        own, skates = self.system.observe(self, s)
+        parts = [s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel, *own]
         parts.append(self.task.observe(s.base_pos, s.base_quat))
         if self.cfg.height_scan_radius > 0:  # sampled from the height field on the host
-            sk = self.skate_states(s)[0] if self.cfg.system == "fs-js" else skates
+            sk = self.skate_states(s)[0] if skates is None else skates
             parts.append(xp.asarray(self.height_scan(np.asarray(xp.host(sk)))))
         return xp.astype(xp.concatenate(parts, axis=1), xp.float32)
-
-    def scan_points(self, skates: np.ndarray) -> np.ndarray:
-        """(N, 4, 5, 2) world (x, y) of the perceptive observation's points: under each skate
-        (``skates``, body-frame states) and +-``height_scan_radius`` from it in world x and y."""
-        from skatesim.rotations import rotate
-
-        s, n = self.state, self.num_envs
-        quat = np.repeat(s.base_quat, 4, axis=0)
-        world = s.base_pos[:, None, :] + rotate(quat, skates[..., :3].reshape(-1, 3)).reshape(n, 4, 3)
-        r = self.cfg.height_scan_radius
-        ring = np.array([[0.0, 0.0], [r, 0.0], [-r, 0.0], [0.0, r], [0.0, -r]])
-        return world[:, :, None, :2] + ring[None, None]
-
-    def height_scan(self, skates: np.ndarray) -> np.ndarray:
-        """(N, 20) terrain heights (world z, m) at :meth:`scan_points`, from each env's shifted and
-        scaled height field (0 off the field and on flat ground): the 'perceptive' observation."""
-        pts = self.scan_points(skates).reshape(self.num_envs, -1, 2)
-        if self.terrain.is_flat:
-            return np.zeros(pts.shape[:2])
-        return self._terrain_heights(pts, self.sim.shift, self.sim.amplitude_scale)
 
     # -- step ----------------------------------------------------------------
     def _diverged(self, s: BatchState) -> np.ndarray:
@@ -340,15 +233,17 @@ class SkateBatchEnv:
         bypasses the action lattice this way); otherwise as :meth:`step`."""
         xp = self.xp
         prev_pos = xp.copy(self.state.base_pos)
-        # the backends take host targets; Warp's device state comes back without a copy
-        s = self._sim_state(self.sim.step(xp.host(targets)))
+        # the backend takes the targets where they are: on Warp's device they stay there
+        # (use_device_state), a host engine copies them to the host
+        s = self._sim_state(self.sim.step(targets))
         self.state = s
         diverged = self._diverged(s)
         reward = xp.where(diverged, 0.0, self.task.reward(prev_pos, s.base_pos))
         success = self.task.success(s.base_pos) & ~diverged
         fell = fallen(s.torso_contact, s.base_quat)
-        if self.cfg.system == "fs-js":
-            fell |= s.self_contact | s.nonskate_contact
+        extra = self.system.terminated(s)
+        if extra is not None:
+            fell |= extra
         terminated = fell | success | diverged
         self.episode_length += 1
         self.env_steps += self.num_envs

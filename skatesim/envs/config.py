@@ -9,7 +9,10 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 from skatesim import validation as v
-from skatesim.systems import DEFAULT_GOAL, IK_MODES, SYSTEMS
+from skatesim.backends.base import BACKENDS, BackendName, Engine, engine
+from skatesim.backends.options import EngineOptions
+from skatesim.systems import DEFAULT_GOAL, IK_MODES, SYSTEMS, IKMode, System, SystemName, get_system
+from skatesim.tasks import TASKS, Task, TaskName, task_type
 
 # Integer fields and their upper limits: past these a run would not fit in
 # memory (decimation and num_envs size the per-step arrays) or make no sense.
@@ -20,11 +23,11 @@ INTEGER_LIMITS = {"num_envs": 2**16, "episode_length": 10**7, "decimation": 1000
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines a batch of skating environments; defaults follow the paper."""
-    task: str = "skate-straight"
-    system: str = "ss"
-    backend: str = "mujoco"
+    task: TaskName = "skate-straight"
+    system: SystemName = "ss"
+    backend: BackendName = "mujoco"
     num_envs: int = 64
-    ik_mode: str = "table"  # fs-cs only
+    ik_mode: IKMode = "table"  # systems that need IK (fs-cs) only
     episode_length: int = 1000  # control steps (paper)
     dt: float = 0.002  # physics step (s)
     decimation: int = 10  # physics steps per control step: 50 Hz control
@@ -76,13 +79,12 @@ class EnvConfig:
     # Warp device for backend 'warp' ("cuda:0", "cpu"; None: Warp's preferred device); the
     # other backends ignore it, so a policy trained on warp evaluates on them unchanged
     device: str | None = None
+    # MJWarp's limits (WarpOptions.nconmax, .njmax); the names are the ones config.yaml files
+    # and shipped manifests hold. Engine options reach the backend only as engine_options().
     warp_nconmax: int = 64  # MJWarp contacts per world, pooled over the worlds
     warp_njmax: int = 256  # MJWarp constraint rows per world (an env over it is reset as diverged)
 
     def __post_init__(self):
-        from skatesim.backends.base import BACKENDS
-        from skatesim.tasks import TASKS
-
         where = "EnvConfig"
 
         def keep(name, value):  # frozen: store the checked, plain-typed value
@@ -97,8 +99,9 @@ class EnvConfig:
                               maximum=hi))
         if self.device is not None and not (isinstance(self.device, str) and self.device):
             v.fail(where, "device", self.device, "must be a Warp device name such as 'cuda:0' or 'cpu'")
-        if self.backend == "warp" and self.num_workers != 1:
-            v.fail(where, "num_workers", self.num_workers, "must be 1 for backend 'warp' (its worlds run on one device)")
+        if self.num_workers != 1 and not self.engine.worker_processes:
+            v.fail(where, "num_workers", self.num_workers,
+                   f"must be 1 for backend '{self.backend}' (its worlds run on one device)")
         if self.num_threads is not None:
             keep("num_threads", v.integer(where, "num_threads", self.num_threads, minimum=1, maximum=4096))
         keep("dt", v.number(where, "dt", self.dt, minimum=0, maximum=0.05, open_min=True))
@@ -123,9 +126,10 @@ class EnvConfig:
         keep("height_scan_radius", v.number(where, "height_scan_radius", self.height_scan_radius, minimum=0,
                                             maximum=1.0))
         keep("goal", v.vector(where, "goal", self.goal, 2))
-        if self.success_bonus and self.task != "skate-to-goal":
-            v.fail(where, "success_bonus", self.success_bonus, f"needs task 'skate-to-goal' (task '{self.task}' "
-                   "has no success)")
+        if self.success_bonus and not self.task_type.has_success:
+            goal_tasks = [n for n, t in TASKS.items() if t.has_success]
+            v.fail(where, "success_bonus", self.success_bonus, f"needs a task with a success ({', '.join(goal_tasks)}; "
+                   f"task '{self.task}' has none)")
         for f, eps in (("box_y", "eps_y"), ("box_phi", "eps_phi")):
             r = getattr(self, f) / getattr(self, eps)
             if abs(r - round(r)) > 1e-6:
@@ -136,11 +140,31 @@ class EnvConfig:
     def for_task(cls, task: str, **overrides) -> "EnvConfig":
         """The paper's settings: skate-to-goal trains on sinusoid terrain of
         amplitude 0.1 m, mu in [0.5, 1], shifted by [-1, 1] m per episode."""
-        base = {"task": task}
-        if task == "skate-to-goal":
-            base.update(friction_range=(0.5, 1.0), terrain_amplitude=0.1)
+        base = {"task": task, **task_type(task).paper_env}
         base.update(overrides)
         return cls(**base)
+
+    @property
+    def system_spec(self) -> System:
+        """The system this config runs (its robot, action space, observation, termination)."""
+        return get_system(self.system)
+
+    @property
+    def task_type(self) -> type[Task]:
+        """The task class this config runs."""
+        return task_type(self.task)
+
+    @property
+    def engine(self) -> Engine:
+        """The backend's registry entry (its options type, default array namespace)."""
+        return engine(self.backend)
+
+    def engine_options(self) -> EngineOptions:
+        """The backend's own options dataclass, from this config's engine settings (each engine
+        takes the ones it has: threads for MuJoCo, workers for the CPU engines, Warp's device and limits)."""
+        return self.engine.options.from_settings(num_threads=self.num_threads, workers=self.num_workers,
+                                                 device=self.device, nconmax=self.warp_nconmax,
+                                                 njmax=self.warp_njmax)
 
     @property
     def control_dt(self) -> float:

@@ -12,8 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from skatesim.description import Robot
+from skatesim.systems import System, get_system
+from skatesim.systems.base import SKATES
 
-SKATES = ("fr", "rr", "rl", "fl")
+__all__ = ["BODY", "HEIGHT_SCAN_POINTS", "SKATES", "TASK_UNITS", "ObservationLayout"]
 BODY = (("base_x", "m"), ("base_y", "m"), ("base_z", "m"),
         ("base_qw", "1"), ("base_qx", "1"), ("base_qy", "1"), ("base_qz", "1"),
         ("base_vx", "m/s"), ("base_vy", "m/s"), ("base_vz", "m/s"),
@@ -40,24 +42,17 @@ class ObservationLayout:
         return self.names.index(name)
 
     @classmethod
-    def for_system(cls, system: str, robot: Robot, task_names=(), height_scan: bool = False) -> "ObservationLayout":
-        """The layout for a system on a robot, with the task's extra entries after it and, if
-        ``height_scan`` (the perceptive variant), the terrain heights around each skate last."""
-        entries = list(BODY)
-        if system == "fs-js":
-            unit = {"hinge": ("rad", "rad/s"), "slide": ("m", "m/s")}
-            kinds = {j.name: j.kind for j in robot.joints}
-            names = robot.actuated_joint_names
-            entries += [(f"q_{n}", unit[kinds[n]][0]) for n in names]
-            entries += [(f"qd_{n}", unit[kinds[n]][1]) for n in names]
-        else:
-            for s in SKATES:
-                entries += [(f"skate_{s}_x", "m"), (f"skate_{s}_y", "m"), (f"skate_{s}_z", "m"),
-                            (f"skate_{s}_phi", "rad")]
-            for s in SKATES:
-                entries += [(f"skate_{s}_vx", "m/s"), (f"skate_{s}_vy", "m/s"), (f"skate_{s}_vz", "m/s"),
-                            (f"skate_{s}_dphi", "rad/s")]
+    def of(cls, system: System, robot: Robot, task_names=(), height_scan: bool = False) -> "ObservationLayout":
+        """The layout of a system on a robot: the body state, the system's entries, the task's
+        extra entries and, if ``height_scan`` (the perceptive variant), the terrain heights
+        around each skate last."""
+        entries = list(BODY) + system.observation_entries(robot)
         entries += [(n, TASK_UNITS[n]) for n in task_names]
         if height_scan:
             entries += [(f"height_{s}_{p}", "m") for s in SKATES for p in HEIGHT_SCAN_POINTS]
         return cls(tuple(e[0] for e in entries), tuple(e[1] for e in entries))
+
+    @classmethod
+    def for_system(cls, system: str, robot: Robot, task_names=(), height_scan: bool = False) -> "ObservationLayout":
+        """:meth:`of` the system called ``system``."""
+        return cls.of(get_system(system), robot, task_names, height_scan)

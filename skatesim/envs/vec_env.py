@@ -82,7 +82,7 @@ class SkateVecEnv(VecEnv):
         if ep is not None:
             ep = {k: xp.host(v) for k, v in ep.items()}  # the trainer's CSV statistics are host numbers
             self.completed.append(ep)
-            if self.cfg.task == "skate-to-goal":  # skate-straight has no success: no always-0 curve
+            if self.core.task.has_success:  # a task without success gets no always-0 curve
                 log["episode_success"] = float(np.mean(ep["success"]))
             log["episode_fell"] = float(np.mean(ep["fell"]))
         extras["log"] = log

@@ -31,10 +31,11 @@ from skatesim.ik.lattice import SkateBox, build_table, check_refs, flat_index, l
 from skatesim.ik.solver import IKResult, SkateIK
 from skatesim.ik.table_cache import (TABLE_FORMAT, builder_sha256, default_cache_dir, describe_key, read_table,
                                      write_table)
-from skatesim.systems import IK_MODES as MODES  # defined once, in systems
 
 __all__ = ["MODES", "STALE_CHECK_POINTS", "TABLE_FORMAT", "CacheIK", "FunctionIK", "SkateIKMode", "TableIK",
            "WarmStarts", "default_cache_dir", "make_ik"]
+# the IK modes, defined once here (skatesim.systems re-exports them as IK_MODES)
+MODES = ("function", "table", "cache")
 STALE_CHECK_POINTS = 32  # lattice points per skate re-solved when a table is loaded from disk
 
 log = logging.getLogger("skatesim.ik")

@@ -16,9 +16,15 @@ class SkateStraight:
     name = "skate-straight"
     obs_names: tuple[str, ...] = ()
     has_success = False
+    paper_env: dict = {}  # flat ground, mu = 1: EnvConfig's defaults
 
     def __init__(self, control_dt: float):
         self.control_dt = float(control_dt)
+
+    @classmethod
+    def from_settings(cls, cfg, control_dt: float, standing_height: float) -> "SkateStraight":
+        """The task for a config: only the control period matters."""
+        return cls(control_dt)
 
     def reset(self, env_ids, base_pos: np.ndarray) -> None:
         """Nothing to reset: the task keeps no per-episode state."""

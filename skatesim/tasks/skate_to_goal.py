@@ -13,7 +13,7 @@ import numpy as np
 
 from skatesim.arrays import array_namespace
 from skatesim.rotations import wrap_angle, yaw_of
-from skatesim.systems import DEFAULT_GOAL
+from skatesim.systems.base import DEFAULT_GOAL
 
 
 class SkateToGoal:
@@ -22,6 +22,8 @@ class SkateToGoal:
     name = "skate-to-goal"
     obs_names = ("goal_x", "goal_y", "goal_z", "neg_goal_distance", "goal_heading_angle")
     has_success = True
+    # the paper trains it on a sinusoid of amplitude 0.1 m with mu in [0.5, 1]
+    paper_env: dict = {"friction_range": (0.5, 1.0), "terrain_amplitude": 0.1}
 
     def __init__(self, control_dt: float, goal=DEFAULT_GOAL, success_radius: float = 0.2,
                  goal_z: float = 0.0, success_bonus: float = 0.0):
@@ -37,6 +39,12 @@ class SkateToGoal:
         self._gx, self._gy = float(self.goal[0]), float(self.goal[1])  # plain floats: a numpy scalar
         # minus a tensor would turn the tensor into a numpy array
         self._goal3 = np.array([*self.goal, self.goal_z])  # kept: the torch namespace caches it on the device
+
+    @classmethod
+    def from_settings(cls, cfg, control_dt: float, standing_height: float) -> "SkateToGoal":
+        """The config's goal, circle and bonus; the goal's height is the robot's standing height."""
+        return cls(control_dt, goal=cfg.goal, success_radius=cfg.success_radius,
+                   success_bonus=cfg.success_bonus, goal_z=standing_height)
 
     def distance(self, pos: np.ndarray) -> np.ndarray:
         """Horizontal distance (m) from each position to the goal."""

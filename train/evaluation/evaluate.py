@@ -15,6 +15,7 @@ import numpy as np
 
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
+from skatesim.tasks import task_type
 
 
 # what a policy's training config randomised or shaped that its evaluation does not: evaluations
@@ -156,8 +157,8 @@ def summarise(episodes: list[Episode], task: str) -> dict:
            "diverged": sum(e.diverged for e in episodes),
            "divergence_reasons": reason_kinds(episodes)}
     # one key for every task (null where the task has no success), as train's summary
-    out["success_rate"] = float(np.mean([e.success for e in episodes])) if task == "skate-to-goal" else None
-    if task == "skate-to-goal":
+    out["success_rate"] = float(np.mean([e.success for e in episodes])) if task_type(task).has_success else None
+    if task_type(task).has_success:
         out["successes"] = int(sum(e.success for e in episodes))
     out["per_episode"] = [e.to_dict() for e in episodes]
     return out
@@ -192,7 +193,7 @@ def gait_controller(gait=None):
 
     def control(env, obs, t):
         off = np.broadcast_to(gait.offsets((t + 1) * env.control_dt), (env.num_envs, 4, 4))
-        if env.cfg.system == "ss":
+        if env.system.skate_space and not env.system.needs_ik:  # ss: the offsets are the servo targets
             return "targets", off.reshape(env.num_envs, -1).copy()
         if "ik" not in live_ik:  # the gait leaves the action lattice: solve IK live
             from skatesim.ik import make_ik

@@ -127,7 +127,7 @@ class SkateLogger(Logger):
         r.extra_state["wall_clock_s"] = self.wall_at_start + elapsed
         rate = self.session_steps / max(elapsed, 1e-9)
         mean = {k: float(np.mean(d)) if len(d) else float("nan") for k, d in self.episodes.items()}
-        goal_task = cfg.env.task == "skate-to-goal"
+        goal_task = cfg.env.task_type.has_success
         row = {"iteration": it, "env_steps": r.extra_state["env_steps"],
                "wall_clock_s": round(r.extra_state["wall_clock_s"], 3), "mean_return": mean["return"],
                "mean_length": mean["length"], "success_rate": mean["success"] if goal_task else "",

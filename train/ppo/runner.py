@@ -30,7 +30,7 @@ log = logging.getLogger("skatesim.train")
 def policy_device(env_cfg) -> str:
     """Where PPO runs: the Warp backend's CUDA device when it has one, else the CPU."""
     dev = env_cfg.device or ""
-    return dev if env_cfg.backend == "warp" and dev.startswith("cuda") else "cpu"
+    return dev if env_cfg.engine.arrays == "torch" and dev.startswith("cuda") else "cpu"
 
 
 def build_ppo(runner: OnPolicyRunner, obs):

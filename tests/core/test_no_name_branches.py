@@ -1,0 +1,132 @@
+"""No code branches on a system, task or backend name outside the registries and the CLI's
+argument parsing: what differs between systems, tasks and engines is asked of the object
+(``System``, ``Task``, the engine's registry entry and options), so adding one is a new
+module and a registry line. The names come from the registries themselves."""
+from __future__ import annotations
+
+import ast
+import io
+import tokenize
+from pathlib import Path
+
+from skatesim.backends.base import ENGINES
+from skatesim.systems import REGISTRY as SYSTEM_REGISTRY
+from skatesim.tasks import TASKS
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = ("skatesim", "backends", "robots", "terrain", "train")
+NAMES = frozenset(SYSTEM_REGISTRY) | frozenset(TASKS) | frozenset(ENGINES)
+# where the names are defined and parsed: the registries, and the CLI's argument parsers
+ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/base.py", "backends/options.py",
+           "skatesim/cli.py", "skatesim/cli/")
+# Temporary allow-list: comparisons in modules other helpers own, by file and the comparison as
+# written, each with the replacement that removes it. Remove an entry when its comparison is gone.
+TEMPORARY = {
+    # engine-specific checks: a property on the backend (e.g. Backend.modelled_inertia(body));
+    # MuJoCo C is the reference engine: a REFERENCE_ENGINE constant beside ENGINES
+    "skatesim/crosscheck.py": ('engine == "pybullet"', 'e != "mujoco"', 'engines[:1] != ("mujoco",)'),
+    # backend probes: a probe method on each backend (Backend.scratch_data(env_id))
+    "skatesim/analysis/probes.py": ('sim.name == "mujoco"', 'sim.name == "pybullet"'),
+    # get_system(cfg.system).skate_space
+    "skatesim/analysis/closed_loop.py": ('env.cfg.system != "fs-js"',),
+    "skatesim/analysis/references.py": ('cfg.system == "fs-js"',),
+    # per-engine resources and workers: fields of the engine's registry entry (Engine.resources,
+    # Engine.worker_processes) or EnvConfig.engine_options()
+    "train/jobs/units.py": ('backend == "warp"', 'backend == "pybullet"'),
+    "train/evaluation/amplitude.py": ('backend == "pybullet"',),
+    "train/evaluation/sweep.py": ('cell.engine == "mujoco"',),
+    "train/experiments/presets.py": ('backend != "warp"',),
+    "train/experiments/reproduce.py": ('backend == "pybullet"', 'system == "fs-cs"'),
+    # the device flag is Warp's: "device" in {f.name for f in fields(cfg.env.engine.options)}
+    "train/experiments/launch.py": ('cfg.env.backend != "warp"',),
+    # fs-cs is the system whose rows name an IK mode: get_system(system).needs_ik
+    "train/report/evidence.py": ('m["system"] != "fs-cs"',),
+    # the report's rows compare named policies and engines of the paper's claims: a
+    # REFERENCE_ENGINE constant, the claims' own system names
+    "train/report/claims.py": ('fastest == "ss"',),
+    "train/report/quick_evidence.py": ('engine == "mujoco"', 'trained == "mujoco"'),
+    "train/experiments/quick.py": ('(backend, policy) == ("mujoco", GOAL)',),
+    # task_type(task).has_success
+    "train/deploy/pretrained.py": ('task == "skate-to-goal"',),
+}
+
+
+def _string(tok) -> str | None:
+    if tok.type != tokenize.STRING:
+        return None
+    try:
+        value = ast.literal_eval(tok.string)
+    except (ValueError, SyntaxError):
+        return None
+    return value if isinstance(value, str) else None
+
+
+def _iterates(toks, k: int) -> bool:
+    """Whether the ``in`` at ``toks[k]`` is a for loop's (``for a, (b, c) in ...``), not a test."""
+    j = k - 1
+    while j >= 0 and (toks[j].type == tokenize.NAME or toks[j].string in (",", "(", ")", "[", "]")):
+        if toks[j].string == "for":
+            return True
+        j -= 1
+    return False
+
+
+def _hits(source: str) -> list[int]:
+    """Line numbers where a registry name is compared (==, !=), tested for membership in a
+    literal collection (in, not in) or matched (case)."""
+    toks = [t for t in tokenize.generate_tokens(io.StringIO(source).readline)
+            if t.type not in (tokenize.NL, tokenize.NEWLINE, tokenize.COMMENT, tokenize.INDENT, tokenize.DEDENT)]
+    lines = set()
+    for i, t in enumerate(toks):
+        if _string(t) not in NAMES:
+            continue
+        before = toks[i - 1] if i else None
+        after = toks[i + 1] if i + 1 < len(toks) else None
+        if (before and before.string in ("==", "!=", "case")) or (after and after.string in ("==", "!=")):
+            lines.add(t.start[0])
+            continue
+        depth, j = 0, i - 1  # inside a literal collection right after ``in``?
+        while j >= 0:
+            s = toks[j].string
+            if s in (")", "]", "}"):
+                depth += 1
+            elif s in ("(", "[", "{"):
+                if depth == 0:
+                    if j and (toks[j - 1].string in ("==", "!=")
+                              or toks[j - 1].string == "in" and not _iterates(toks, j - 1)):
+                        lines.add(t.start[0])
+                    break
+                depth -= 1
+            elif toks[j].type == tokenize.OP and s not in (",",) and depth == 0:
+                break
+            j -= 1
+    return sorted(lines)
+
+
+def test_the_scan_finds_the_comparisons_it_is_named_after():
+    src = ('if cfg.system == "fs-js":\n    pass\nx = "warp" != b\ny = s in ("a", "ss")\n'
+           'z = s not in ["mujoco"]\nmatch s:\n    case "skate-to-goal":\n        pass\n'
+           'ok = {"ss": 1}["ss"]\nalso_ok = f(system="ss")\n# cfg.backend == "warp" in a comment\n'
+           'for s in ("ss", "fs-cs"):\n    pass\nrows = [f(b) for b, c in ("mujoco", "warp")]\n'
+           'w = 1 if b in ("warp",) else 2\nt = e[:1] != ("mujoco",)\n')
+    assert _hits(src) == [1, 3, 4, 5, 7, 15, 16]
+
+
+def test_no_system_task_or_backend_name_is_compared_outside_the_registries():
+    found, seen = [], set()
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel.startswith(ALLOWED):
+                continue
+            source = path.read_text()
+            text = source.splitlines()
+            for line in _hits(source):
+                allowed = [c for c in TEMPORARY.get(rel, ()) if c in text[line - 1]]
+                seen.update((rel, c) for c in allowed)
+                if not allowed:
+                    found.append(f"{rel}:{line}: {text[line - 1].strip()}")
+    assert not found, "name comparisons outside the registries (ask the System, Task or engine instead):\n" + \
+        "\n".join(found)
+    stale = sorted({(f, c) for f, cs in TEMPORARY.items() for c in cs} - seen)
+    assert not stale, f"allow-list entries whose comparison is gone (remove them): {stale}"
