@@ -1,5 +1,6 @@
-"""The reproduction's presets (smoke, quick, full): sizes, seeds and the engines each part
-runs on, as one frozen ReproduceConfig; and the skate-to-goal environment parts 3 and 5 train in."""
+"""The reproduction's presets (smoke, quick, full, gpu): sizes, seeds and the engines each part
+runs on, as one frozen ReproduceConfig (the quick preset's sizes are its QuickConfig); and the
+skate-to-goal environment parts 3 and 5 train in."""
 from __future__ import annotations
 
 import os
@@ -9,6 +10,54 @@ from dataclasses import dataclass, replace
 from skatesim import validation as v
 from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import PPOConfig
+from skatesim.train.report.claims import LIVE_TARGET_SPEED
+
+
+@dataclass(frozen=True)
+class QuickConfig:
+    """Sizes of the quick reproduction (the defaults fit 10 minutes on 2 cores).
+
+    The live row trains ss with the shipped run's config (``straight_ss_mujoco_paper``), one
+    seed of ``live_seeds`` per core, each until its deterministic policy skates at least
+    ``live_target_speed`` on flat ground or ``live_cap_steps`` env steps have run, checking
+    every ``live_check_iterations`` PPO iterations; the criterion is in the report before
+    the numbers. ``live_num_envs`` / ``live_steps_per_update`` (None: the shipped run's) and
+    ``live_episode_length`` only make tests small."""
+
+    live_seeds: tuple[int, ...] = (0, 1)
+    live_target_speed: float = LIVE_TARGET_SPEED  # m/s, deterministic, flat ground (the claim's threshold)
+    live_cap_steps: int = 614_400  # 300 iterations of 2,048 steps: under 7 minutes at 1,600 steps/s
+    live_check_iterations: int = 10  # a speed check every 20,480 env steps
+    live_num_envs: int | None = None
+    live_steps_per_update: int | None = None
+    live_episode_length: int | None = None
+    speed_episodes: int = 2  # deterministic episodes per speed check
+    straight_episodes: int = 4  # shipped straight policies, per engine
+    goal_terrains: int = 100  # the full run's held-out set (seed 10000), MuJoCo
+    goal_terrain_seed: int = 10_000
+    # PyBullet steps one terrain at about 100 control steps/s: the goal policy's
+    # cross-engine row uses the first 30 held-out terrains, paired with MuJoCo's
+    engine_terrains: int = 30
+    amplitudes: tuple[float, ...] = (0.0, 0.1, 0.2, 0.25)
+    amplitude_episodes: int = 3
+    timing_iterations: int = 4  # per system, for the throughput rows (the first is not timed)
+
+    def __post_init__(self):
+        where = "QuickConfig"
+        object.__setattr__(self, "live_seeds", v.distinct_items(
+            where, "live_seeds", self.live_seeds, lambda x: v.integer(where, "live_seeds", x, minimum=0)))
+        object.__setattr__(self, "live_target_speed", v.number(where, "live_target_speed", self.live_target_speed,
+                                                               minimum=0.0, open_min=True))
+        for name in ("live_cap_steps", "live_check_iterations", "speed_episodes", "straight_episodes",
+                     "goal_terrains", "engine_terrains", "amplitude_episodes", "timing_iterations"):
+            object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
+        object.__setattr__(self, "goal_terrain_seed", v.integer(where, "goal_terrain_seed", self.goal_terrain_seed,
+                                                                minimum=0))
+        for name in ("live_num_envs", "live_steps_per_update", "live_episode_length"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
+        object.__setattr__(self, "amplitudes", v.distinct_items(
+            where, "amplitudes", self.amplitudes, lambda x: v.number(where, "amplitudes", x, minimum=0.0)))
 
 
 def _or(value, default):
@@ -60,6 +109,9 @@ class ReproduceConfig:
     # shard), one CPU each (None: every core); 1: no Ray, one unit after another in
     # this process, each using every core for physics
     jobs: int | None = None
+    # the quick preset's sizes: it trains ss live and evaluates the shipped policies (the
+    # size fields above belong to the other presets' parts 1-5 and are not used by it)
+    quick: QuickConfig | None = None
 
     def __post_init__(self):
         # every field is checked here, so a preset edited by hand or a replace() with a bad
@@ -91,6 +143,10 @@ class ReproduceConfig:
                      "steps_per_update", "jobs"):  # None means "the default"; 0 is an error, not a default
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
+        if isinstance(self.quick, dict):  # read back from reproduce_config.json
+            object.__setattr__(self, "quick", QuickConfig(**self.quick))
+        if self.quick is not None and not isinstance(self.quick, QuickConfig):
+            v.fail(where, "quick", self.quick, "must be None or a QuickConfig")
 
     @property
     def processes(self) -> int:
@@ -121,7 +177,8 @@ class ReproduceConfig:
 
     @classmethod
     def preset(cls, name: str) -> "ReproduceConfig":
-        """The named sizes: "full" (the paper's), "quick", "smoke" or "gpu".
+        """The named sizes: "full" (the paper's), "quick" (its sizes are :class:`QuickConfig`),
+        "smoke" or "gpu".
 
         "gpu" is "full" (the paper's steps, seeds, network, discrete actions, eps and
         1000-step episodes) with parts 1-4 trained on the Warp backend on ``cuda:0`` with
@@ -139,12 +196,8 @@ class ReproduceConfig:
         instead of 488, each 16x larger."""
         if name == "full":
             return cls()
-        if name == "quick":
-            # 300-step episodes so that short runs still complete episodes (curves have points)
-            return cls(name="quick", seeds=(0, 1), goal_seeds=(0, 1), straight_steps=49_152, ik_mode_steps=24_576,
-                       transfer_steps=20_480, goal_steps=102_400, goal_terrains=10, engine_straight_steps=30_720,
-                       engine_goal_steps=20_480, engine_eval_episodes=4, sweep_frictions=(0.3, 0.75, 1.2),
-                       sweep_amplitudes=(0.0, 0.1, 0.25), sweep_episodes=2, num_envs=32, episode_length=300)
+        if name == "quick":  # live ss and the shipped policies evaluated now (experiments/quick.py)
+            return cls(name="quick", quick=QuickConfig())
         if name == "smoke":
             return cls(name="smoke", seeds=(0,), goal_seeds=(0, 1), straight_steps=1024, ik_mode_steps=512, transfer_steps=512,
                        goal_steps=1024, goal_terrains=2, engine_straight_steps=512, engine_goal_steps=512,

@@ -1,87 +1,79 @@
 """`skatesim reproduce --quick`: what a laptop shows in minutes, and claims that hold.
 
-Two kinds of numbers, and every claims row says which it rests on:
+The quick preset of ``reproduce``: its tasks are units on the same job runner (Ray, or in
+process with ``--jobs 1``), their rows are :class:`Record` s in the same ``results.json``,
+and ``report/claims.py``'s one table judges them. Three kinds of numbers, and every
+claims row says which it rests on:
 
-- trained now: ss skate-straight trained live with the full run's config and
-  seed (its first iterations are the full run's, bit for bit on MuJoCo) until
-  past the point where it first out-skates the open-loop gait; its checkpoints'
-  speeds against the gait's; training throughput of each system, timed now;
-- shipped policy, evaluated now: the full run's final policies
-  (``skatesim/pretrained``) evaluated with today's code in both engines (a
-  claim whose policy this build does not ship is reported as not measured): skate
-  to goal on the full run's 100 held-out terrains against the open-loop gait,
-  the goal policies trained in MuJoCo and in PyBullet each in both engines (the 2x2
-  cross-engine matrix), the transfer row, the amplitude sweep;
+- trained now: ss skate-straight trained live with the shipped run's config, two seeds at
+  once (one per core), each until its deterministic policy skates the criterion's speed on
+  flat ground or the step cap runs out; training throughput of each system, timed now;
+- shipped policy, evaluated now: the full run's final policies (``skatesim/pretrained``)
+  evaluated with today's code in both engines (a claim whose policy this build does not
+  ship is reported as not measured): skate to goal on the full run's 100 held-out terrains
+  against the open-loop gait, the goal policies trained in MuJoCo and in PyBullet each in
+  both engines (the 2x2 cross-engine matrix), the transfer row, the amplitude sweep;
 - curve from the full run: the shipped progress.csv files.
 
-A claim whose numbers cannot decide it (a difference inside two standard
-errors of the episodes) is marked undecided, not "no". The independent tasks run
-on ``processes`` worker processes (one core each), longest first; each leaves
-``parts/quick/<task>.json`` and is not recomputed when the command is run again.
+Each task leaves ``parts/quick/<task>.json`` (its records and wall-clock) as it ends and
+is not recomputed when the command is run again; a live seed killed part way resumes
+its run from the last checkpoint.
 """
 from __future__ import annotations
 
+import contextlib
 import json
-import os
 import shutil
+import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from skatesim import pretrained
-from skatesim.train.report.sources import (FSCS, FSJS, GOAL, GOAL_PYBULLET, SS, TRANSFER, read_curve, shipped)
+from skatesim.envs.config import EnvConfig
+from skatesim.progress import format_eta
+from skatesim.train.evaluation.amplitude import amplitude_sweep
+from skatesim.train.evaluation.evaluate import evaluate, evaluate_gait
+from skatesim.train.evaluation.results import Record, Results
+from skatesim.train.experiments.presets import HELDOUT_EVAL_SEED, QuickConfig, ReproduceConfig, goal_env_config
+from skatesim.train.jobs.units import JobRunner, Unit
+from skatesim.train.ppo.config import TrainConfig
+from skatesim.train.ppo.config_io import write_config
+from skatesim.train.ppo.training import train
+from skatesim.train.report.sources import (FSCS, FSJS, GOAL, GOAL_PYBULLET, SHIPPED, SS, TRAINED_NOW,  # noqa: F401
+                                           TRANSFER, read_curve, shipped)
+from skatesim.train.runs.checkpoints import checkpoint_meta, latest_checkpoint, load_checkpoint
+from skatesim.train.runs.rundir import atomic_write_bytes
 
+GAIT = "open-loop gait"
 
 
 @dataclass(frozen=True)
-class QuickConfig:
-    """Sizes of the quick reproduction (the defaults fit 10 minutes on 2 cores)."""
+class QuickTask:
+    """One unit of the quick reproduction: ``fn(out, qc, *args)`` gives its records."""
 
-    # 201 PPO iterations of 2,048 steps: up to the first checkpoint of seed 0 that out-skates
-    # the gait in the full run (iteration 200; checkpoints every 25 iterations)
-    ss_steps: int = 411_648
-    ss_seed: int = 0
-    speed_episodes: int = 2  # deterministic episodes per checkpoint speed
-    straight_episodes: int = 4  # shipped straight policies, per engine
-    goal_terrains: int = 100  # the full run's held-out set (seed 10000), MuJoCo
-    goal_terrain_seed: int = 10_000
-    # PyBullet steps one terrain at about 100 control steps/s: the goal policy's
-    # cross-engine row uses the first 30 held-out terrains, paired with MuJoCo's
-    engine_terrains: int = 30
-    amplitudes: tuple[float, ...] = (0.0, 0.1, 0.2, 0.25)
-    amplitude_episodes: int = 3
-    timing_iterations: int = 4  # per system, for the throughput rows (the first is not timed)
-    processes: int = 2
+    name: str
+    fn: Callable[..., list[Record]]
+    args: tuple = ()
+    cost_s: float = 1.0  # rough seconds on one core: the runner starts the costliest first
+    needs: tuple[str, ...] = ()  # shipped policies it evaluates (absent: the claim is not measured)
 
 
-# ---- the tasks (top-level functions: each runs in a worker process of its own) ----
+# ---- the live row: ss trained until it skates ----
 
-def task_ss_live(out: str, qc: dict) -> dict:
-    """Train ss as the full run did (same config and seed, fewer steps); each checkpoint's
-    deterministic speed and the gait's on the same seeded episodes."""
-    from skatesim.train.ppo.config import TrainConfig
-    from skatesim.train.evaluation.evaluate import evaluate, evaluate_gait
-    from skatesim.train.ppo.training import train
-    from skatesim.train.runs.checkpoints import checkpoint_meta, latest_checkpoint, load_checkpoint
-
+def live_config(qc: QuickConfig, seed: int) -> TrainConfig:
+    """The shipped ss run's config and ``seed``, one thread, checkpoints at every speed check
+    (the test sizes override its env count, episode length and batch)."""
     full = TrainConfig.from_dict(pretrained.manifest(SS)["training_config"])
-    cfg = TrainConfig(env=full.env.replace(num_threads=1), ppo=full.ppo, total_steps=qc["ss_steps"],
-                      seed=qc["ss_seed"], save_interval=full.save_interval)
-    run = Path(out) / "ss_live"
-    t0 = time.perf_counter()
-    train(cfg, run, resume=latest_checkpoint(run) is not None, quiet=False, label="quick ss")
-    wall = time.perf_counter() - t0
-    points = []
-    for ck in sorted((run / "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1])):
-        meta = checkpoint_meta(load_checkpoint(ck))
-        r = evaluate(ck, episodes=qc["speed_episodes"], seed=0)
-        points.append({"iteration": meta["iteration"], "env_steps": meta["env_steps"],
-                       "wall_clock_s": meta["wall_clock_s"], "return": r["mean_return"], **_speed(r)})
-    gait = evaluate_gait(cfg.env.replace(seed=0), episodes=qc["speed_episodes"])
-    return {"run_dir": str(run), "train_session_s": wall, "checkpoints": points, "gait": _speed(gait),
-            "curve": read_curve(run / "progress.csv")}
+    env = full.env.replace(num_threads=1, **{k: val for k, val in (("num_envs", qc.live_num_envs),
+                                                                   ("episode_length", qc.live_episode_length))
+                                             if val is not None})
+    ppo = full.ppo if qc.live_steps_per_update is None else replace(full.ppo, steps_per_update=qc.live_steps_per_update)
+    return TrainConfig(env=env, ppo=ppo, total_steps=qc.live_cap_steps, seed=seed,
+                       save_interval=qc.live_check_iterations, torch_threads=1)
 
 
 def _speed(r: dict) -> dict:
@@ -89,169 +81,206 @@ def _speed(r: dict) -> dict:
     return {"speed": float(np.mean(s)), "speed_std": float(np.std(s)), "episodes": len(s)}
 
 
-def task_timing(out: str, qc: dict) -> dict:
-    """Training env steps/s of each system (and fs-cs with live IK), timed now, one after another."""
-    from skatesim.envs.config import EnvConfig
-    from skatesim.train.ppo.config import TrainConfig
-    from skatesim.train.ppo.training import train
+def _check(run: Path, qc: QuickConfig) -> dict:
+    """The run's newest checkpoint: its iteration, steps, training wall-clock and deterministic speed."""
+    ck = latest_checkpoint(run)
+    meta = checkpoint_meta(load_checkpoint(ck))
+    r = evaluate(ck, episodes=qc.speed_episodes, seed=0)
+    return {"iteration": meta["iteration"], "env_steps": meta["env_steps"], "wall_clock_s": meta["wall_clock_s"],
+            "return": r["mean_return"], **_speed(r)}
 
-    rates = {}
+
+def train_to_target(run: Path, cfg: TrainConfig, qc: QuickConfig, label: str) -> list[dict]:
+    """Train ``cfg`` in ``run`` in steps of ``live_check_iterations`` (each an extension of the
+    same run: config.yaml's length grows, the run resumes), checking the speed after each,
+    until it reaches ``live_target_speed`` or the cap; the checks are kept in ``run/checks.json``."""
+    per_it = cfg.steps_per_iteration
+    cap_its = max(1, -(-qc.live_cap_steps // per_it))
+    store = run / "checks.json"
+    checks = json.loads(store.read_text()) if store.is_file() else []
+    while not checks or (checks[-1]["speed"] < qc.live_target_speed and checks[-1]["iteration"] + 1 < cap_its):
+        done = checks[-1]["iteration"] + 1 if checks else 0
+        step = replace(cfg, total_steps=min(done + qc.live_check_iterations, cap_its) * per_it)
+        if (run / "config.yaml").is_file():
+            write_config(step, run / "config.yaml")  # the run's config says how long it now is
+            train(None, run, resume=True, quiet=True, label=label)
+        else:
+            train(step, run, quiet=True, label=label)
+        checks.append(_check(run, qc))
+        atomic_write_bytes(store, json.dumps(checks, indent=1).encode())
+        c = checks[-1]
+        print(f"[{label}] {c['env_steps']:,} steps ({c['wall_clock_s'] / 60:.1f} min of training): "
+              f"{c['speed']:.2f} m/s, target {qc.live_target_speed:g}", file=sys.stderr, flush=True)
+    return checks
+
+
+def task_ss_live(out: str, qc: QuickConfig, seed: int) -> list[Record]:
+    """One live ss seed trained to the criterion (or the cap): its checks, its curve, and whether it met it."""
+    run = Path(out) / "ss_live" / f"s{seed}"
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(sys.stderr):  # stdout is the command's result alone
+        checks = train_to_target(run, live_config(qc, seed), qc, f"quick ss s{seed}")
+    hit = next((c for c in checks if c["speed"] >= qc.live_target_speed), None)
+    return [Record("live", "ss", "mujoco", "mujoco", "seed", seed, metrics={
+        "run_dir": str(run), "target_speed": qc.live_target_speed, "cap_steps": qc.live_cap_steps,
+        "met": hit is not None, "steps_to_target": hit and hit["env_steps"],
+        "wall_clock_to_target_s": hit and hit["wall_clock_s"], "checks": checks,
+        "session_s": time.perf_counter() - t0, "curve": read_curve(run / "progress.csv")})]
+
+
+def task_live_gait(out: str, qc: QuickConfig) -> list[Record]:
+    """The open-loop gait's speed on the live runs' flat ground (their env, seed 0)."""
+    env = live_config(qc, 0).env.replace(seed=0)
+    return [Record("live_gait", GAIT, None, "mujoco", metrics=_speed(evaluate_gait(env, episodes=qc.speed_episodes)))]
+
+
+# ---- the shipped policies, evaluated now; throughput timed now ----
+
+def task_timing(out: str, qc: QuickConfig) -> list[Record]:
+    """Training env steps/s of each system (and fs-cs with live IK), timed now, one after another."""
+    recs = []
     for label, system, ik in (("ss", "ss", "table"), ("fs-cs (table)", "fs-cs", "table"), ("fs-js", "fs-js", "table"),
                               ("fs-cs (function)", "fs-cs", "function")):
         env = EnvConfig(system=system, ik_mode=ik, num_envs=64, num_threads=1)
-        cfg = TrainConfig(env=env, total_steps=qc["timing_iterations"] * 2048, save_interval=1000)
+        cfg = TrainConfig(env=env, total_steps=qc.timing_iterations * 2048, save_interval=1000)
         d = Path(out) / "timing" / label.replace(" ", "").replace("(", "-").replace(")", "")
         shutil.rmtree(d, ignore_errors=True)
         train(cfg, d, quiet=True)
         c = read_curve(d / "progress.csv")  # per iteration after the first: no start-up in the rates
-        rates[label] = (np.diff(c["env_steps"]) / np.diff(c["wall_clock_s"])).tolist()
-    return {"steps_per_s_per_iteration": rates, "iterations": qc["timing_iterations"]}
-
-
-def task_straight(out: str, qc: dict, backend: str) -> dict:
-    """The three shipped skate-straight policies, deterministic, in ``backend``."""
-    from skatesim.train.evaluation.evaluate import evaluate
-
-    res = {}
-    for name in filter(shipped, (SS, FSCS, FSJS)):
-        r = evaluate(pretrained.PREFIX + name, backend=backend, episodes=qc["straight_episodes"], seed=11)
-        res[name] = _brief(r)
-    return res
-
-
-def task_transfer(out: str, qc: dict) -> dict:
-    """The transfer row: the shipped ss policy on ss and on fs-cs (zero-shot), the shipped
-    transfer policy on fs-cs; deterministic, MuJoCo, as part 2 of the full run."""
-    from skatesim.train.evaluation.evaluate import evaluate
-
-    n = qc["straight_episodes"]
-    return {"ss_on_ss": _brief(evaluate(pretrained.PREFIX + SS, episodes=n, seed=77)),
-            "ss_on_fscs": _brief(evaluate(pretrained.PREFIX + SS, episodes=n, seed=77,
-                                          overrides={"system": "fs-cs", "ik_mode": "table"})),
-            "transfer_on_fscs": _brief(evaluate(pretrained.PREFIX + TRANSFER, episodes=n, seed=77))
-            if shipped(TRANSFER) else None}
-
-
-def _heldout(out: str, qc: dict) -> Path:
-    from skatesim.terrain import generate_terrain_set
-
-    index = Path(out) / "terrains" / "index.json"
-    if not index.is_file():  # the full run's held-out set: terrain k depends on (seed, k) only
-        generate_terrain_set(index.parent, qc["goal_terrains"], qc["goal_terrain_seed"], amplitude=(0.0, 0.2),
-                             friction=(0.5, 1.0), mesh_format="obj")
-    return index
-
-
-def task_goal_policy(out: str, qc: dict, backend: str, policy: str = GOAL) -> dict:
-    """A shipped goal policy (stochastic, seed 0, as the full run's part 3) on held-out terrains:
-    all of them for the MuJoCo policy in MuJoCo, the first ``engine_terrains`` for the
-    cross-engine matrix's other cells (PyBullet steps a terrain about 5x slower)."""
-    from skatesim.train.evaluation.evaluate import evaluate
-
-    n = qc["goal_terrains"] if (backend, policy) == ("mujoco", GOAL) else qc["engine_terrains"]
-    r = evaluate(pretrained.PREFIX + policy, backend=backend, episodes=n, terrains=_heldout(out, qc),
-                 stochastic=True, seed=0)
-    return {"successes": r["successes"], "episodes": r["episodes"], "fell_rate": r["fell_rate"],
-            "per_episode": r["per_episode"]}
-
-
-def task_goal_gait(out: str, qc: dict) -> dict:
-    """The open-loop gait on the same held-out terrains (MuJoCo)."""
-    from skatesim.train.evaluation.evaluate import evaluate_gait
-    from skatesim.train.experiments.presets import ReproduceConfig, goal_env_config
-
-    cfg = goal_env_config(ReproduceConfig.preset("full"), "mujoco").replace(seed=0, num_threads=1)
-    r = evaluate_gait(cfg, episodes=qc["goal_terrains"], terrains=_heldout(out, qc))
-    return {"successes": r["successes"], "episodes": r["episodes"], "fell_rate": r["fell_rate"],
-            "per_episode": r["per_episode"]}
-
-
-def task_amplitude(out: str, qc: dict, backend: str) -> dict:
-    """The shipped ss policy on ss and on fs-cs over the amplitude sweep, in ``backend``."""
-    from skatesim.train.evaluation.amplitude import amplitude_sweep
-
-    return {"rows": amplitude_sweep(pretrained.PREFIX + SS, qc["amplitudes"], backends=(backend,),
-                                    episodes=qc["amplitude_episodes"])}
+        rates = (np.diff(c["env_steps"]) / np.diff(c["wall_clock_s"])).tolist()
+        recs.append(Record("timing", label, "mujoco", "mujoco", metrics={"steps_per_s_per_iteration": rates,
+                                                                        "iterations": qc.timing_iterations}))
+    return recs
 
 
 def _brief(r: dict) -> dict:
-    keys = ("mean_return", "mean_length", "mean_forward_speed_mps", "fell_rate")
-    out = {k: r[k] for k in keys}
+    out = {k: r[k] for k in ("mean_return", "mean_length", "mean_forward_speed_mps", "fell_rate", "episodes")}
     out["return_std"] = float(np.std([e["return"] for e in r["per_episode"]]))
-    out["episodes"] = r["episodes"]
     return out
 
 
-# the task list: (name, function, extra args, rough cost in seconds on one core for ordering,
-# the shipped policies it needs)
-def tasks() -> list[tuple[str, object, tuple, float, tuple[str, ...]]]:
-    """The quick reproduction's tasks: (name, function, args, expected seconds, shipped policies needed)."""
-    return [("ss_live", task_ss_live, (), 240, (SS,)), ("goal_policy_mujoco", task_goal_policy, ("mujoco",), 160, (GOAL,)),
-            ("goal_policy_pybullet", task_goal_policy, ("pybullet",), 130, (GOAL,)),
-            # the PyBullet-trained policy at home and in MuJoCo: the 2x2 cross-engine matrix
-            ("goal_pybullet_policy_pybullet", task_goal_policy, ("pybullet", GOAL_PYBULLET), 130, (GOAL_PYBULLET,)),
-            ("goal_pybullet_policy_mujoco", task_goal_policy, ("mujoco", GOAL_PYBULLET), 50, (GOAL_PYBULLET,)),
-            ("goal_gait_mujoco", task_goal_gait, (), 120, (GOAL,)),
-            ("amplitude_pybullet", task_amplitude, ("pybullet",), 110, (SS,)),
-            ("amplitude_mujoco", task_amplitude, ("mujoco",), 45, (SS,)), ("timing", task_timing, (), 40, ()),
-            ("straight_pybullet", task_straight, ("pybullet",), 30, (SS,)), ("transfer", task_transfer, (), 20, (SS,)),
-            ("straight_mujoco", task_straight, ("mujoco",), 15, (SS,))]
+def task_straight(out: str, qc: QuickConfig, backend: str) -> list[Record]:
+    """The three shipped skate-straight policies, deterministic, in ``backend``."""
+    return [Record("shipped_straight", name, "mujoco", backend,
+                   metrics=_brief(evaluate(pretrained.PREFIX + name, backend=backend, episodes=qc.straight_episodes,
+                                           seed=11))) for name in filter(shipped, (SS, FSCS, FSJS))]
 
 
-def _run_task(out: str, name: str, fn, args: tuple, qc: dict, parent: int) -> tuple[str, dict, float]:
-    """One task in a worker process (one torch thread); its result is saved as it ends."""
-    import threading
+def task_transfer(out: str, qc: QuickConfig) -> list[Record]:
+    """The transfer row: the shipped ss policy on ss and on fs-cs (zero-shot), the shipped
+    transfer policy on fs-cs; deterministic, MuJoCo, as part 2 of the full run."""
+    n, fscs = qc.straight_episodes, {"system": "fs-cs", "ik_mode": "table"}
+    runs = [(SS, "ss", None), (SS, "fs-cs", fscs)] + ([(TRANSFER, "fs-cs", None)] if shipped(TRANSFER) else [])
+    return [Record("shipped_transfer", name, "mujoco", "mujoco", metrics={
+        "system": system, **_brief(evaluate(pretrained.PREFIX + name, episodes=n, seed=77, overrides=over))})
+        for name, system, over in runs]
 
+
+def _goal_metrics(r: dict) -> dict:
+    return {k: r[k] for k in ("successes", "episodes", "fell_rate", "per_episode")}
+
+
+def task_goal_policy(out: str, qc: QuickConfig, terrains, backend: str, policy: str = GOAL) -> list[Record]:
+    """A shipped goal policy (stochastic, seed 0, as the full run's part 3) on held-out terrains:
+    all of them for the MuJoCo policy in MuJoCo, the first ``engine_terrains`` for the
+    cross-engine matrix's other cells (PyBullet steps a terrain about 5x slower)."""
+    trained = "pybullet" if policy == GOAL_PYBULLET else "mujoco"
+    n = qc.goal_terrains if (backend, policy) == ("mujoco", GOAL) else qc.engine_terrains
+    r = evaluate(pretrained.PREFIX + policy, backend=backend, episodes=n, terrains=terrains, stochastic=True,
+                 seed=HELDOUT_EVAL_SEED)
+    return [Record("shipped_goal", policy, trained, backend, metrics=_goal_metrics(r))]
+
+
+def task_goal_gait(out: str, qc: QuickConfig, terrains) -> list[Record]:
+    """The open-loop gait on the same held-out terrains (MuJoCo)."""
+    cfg = goal_env_config(ReproduceConfig.preset("full"), "mujoco").replace(seed=HELDOUT_EVAL_SEED, num_threads=1)
+    r = evaluate_gait(cfg, episodes=qc.goal_terrains, terrains=terrains)
+    return [Record("shipped_goal", GAIT, None, "mujoco", metrics=_goal_metrics(r))]
+
+
+def task_amplitude(out: str, qc: QuickConfig, backend: str) -> list[Record]:
+    """The shipped ss policy on ss and on fs-cs over the amplitude sweep, in ``backend``."""
+    rows = amplitude_sweep(pretrained.PREFIX + SS, qc.amplitudes, backends=(backend,), episodes=qc.amplitude_episodes)
+    return [Record("amplitude", SS, "mujoco", r["backend"], "amplitude", r["amplitude"], metrics=r) for r in rows]
+
+
+def tasks(qc: QuickConfig) -> list[QuickTask]:
+    """The quick reproduction's tasks (``terrains``: the held-out set, passed in by the driver)."""
+    live = [QuickTask(f"ss_live_s{seed}", task_ss_live, (seed,), 300, (SS,)) for seed in qc.live_seeds]
+    return live + [
+        QuickTask("live_gait", task_live_gait, (), 5, (SS,)),
+        QuickTask("goal_policy_mujoco", task_goal_policy, ("terrains", "mujoco"), 160, (GOAL,)),
+        QuickTask("goal_policy_pybullet", task_goal_policy, ("terrains", "pybullet"), 130, (GOAL,)),
+        # the PyBullet-trained policy at home and in MuJoCo: the 2x2 cross-engine matrix
+        QuickTask("goal_pybullet_policy_pybullet", task_goal_policy, ("terrains", "pybullet", GOAL_PYBULLET), 130,
+                  (GOAL_PYBULLET,)),
+        QuickTask("goal_pybullet_policy_mujoco", task_goal_policy, ("terrains", "mujoco", GOAL_PYBULLET), 50,
+                  (GOAL_PYBULLET,)),
+        QuickTask("goal_gait_mujoco", task_goal_gait, ("terrains",), 120, (GOAL,)),
+        QuickTask("amplitude_pybullet", task_amplitude, ("pybullet",), 110, (SS,)),
+        QuickTask("amplitude_mujoco", task_amplitude, ("mujoco",), 45, (SS,)),
+        QuickTask("timing", task_timing, (), 40, ()),
+        QuickTask("straight_pybullet", task_straight, ("pybullet",), 30, (SS,)),
+        QuickTask("transfer", task_transfer, (), 20, (SS,)),
+        QuickTask("straight_mujoco", task_straight, ("mujoco",), 15, (SS,))]
+
+
+def run_task(fn, out: str, qc: QuickConfig, *args) -> dict:
+    """One task as a unit (one torch thread): its records as plain data and its wall-clock."""
     import torch
 
-    def watch():  # a killed reproduce must not leave workers running on
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-    threading.Thread(target=watch, daemon=True).start()
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    res = fn(out, qc, *args)
-    wall = time.perf_counter() - t0
-    _save(Path(out), name, {"result": res, "wall_s": wall})
-    return name, res, wall
+    records = fn(out, qc, *args)
+    return {"records": [r.to_dict() for r in records], "wall_s": time.perf_counter() - t0}
 
 
-def _save(out: Path, name: str, obj: dict) -> None:
-    from skatesim.train.runs.rundir import atomic_write_bytes
+def _heldout(out: Path, qc: QuickConfig) -> list:
+    """The full run's held-out set (terrain k depends on (seed, k) only), made once in ``out/terrains``."""
+    from skatesim.terrain import generate_terrain_set, load_terrain_set, read_index
 
-    d = out / "parts" / "quick"
-    d.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(d / f"{name}.json", json.dumps(obj, indent=1).encode())
+    index = out / "terrains" / "index.json"
+    if not index.is_file() or not read_index(index).get("complete", True):
+        generate_terrain_set(index.parent, qc.goal_terrains, qc.goal_terrain_seed, amplitude=(0.0, 0.2),
+                             friction=(0.5, 1.0))
+    return load_terrain_set(index)
 
 
-def run_quick(out, qc: QuickConfig | None = None, report_only: bool = False) -> tuple[dict, dict]:
-    """Run (or finish) every quick task; returns (results, seconds per task)."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+def _say(msg: str) -> None:
+    print(f"[reproduce] quick: {msg}", file=sys.stderr, flush=True)
 
-    qc = qc or QuickConfig()
+
+def run_quick(out, rc: ReproduceConfig, runner: JobRunner, report_only: bool = False) -> Results:
+    """Run (or finish) every quick task of ``rc.quick`` on ``runner`` and write ``out/results.json``."""
+    qc = rc.quick or QuickConfig()
     if not shipped(SS):
         raise FileNotFoundError(f"the quick reproduction needs the shipped policy {SS}, not in {pretrained.ROOT}")
-    out = Path(out)
-    results, walls, todo = {}, {}, []
-    for name, fn, args, _, needs in sorted(tasks(), key=lambda t: -t[3]):
-        if not all(map(shipped, needs)):  # the report says the claim was not measured
+    out, parts = Path(out), Path(out) / "parts" / "quick"
+    saved, todo = {}, []
+    for t in tasks(qc):
+        if not all(map(shipped, t.needs)):  # the report says the claim was not measured
             continue
-        p = out / "parts" / "quick" / f"{name}.json"
-        if p.is_file():
-            saved = json.loads(p.read_text())
-            results[name], walls[name] = saved["result"], saved["wall_s"]
+        p = parts / f"{t.name}.json"
+        kept = json.loads(p.read_text()) if p.is_file() else {}
+        if "records" in kept:  # a part written before typed records is run again
+            saved[t.name] = kept
         elif not report_only:
-            todo.append((name, fn, args))
+            todo.append(t)
     if todo:
-        print(f"[reproduce] quick: {len(todo)} tasks on {qc.processes} processes: "
-              f"{', '.join(t[0] for t in todo)}", flush=True)
-        _heldout(str(out), asdict(qc))  # once, before the workers read it
-        with ProcessPoolExecutor(qc.processes, mp_context=mp.get_context("spawn")) as pool:
-            futures = [pool.submit(_run_task, str(out), n, fn, args, asdict(qc), os.getpid()) for n, fn, args in todo]
-            for f in as_completed(futures):
-                name, res, wall = f.result()
-                results[name], walls[name] = res, wall
-                print(f"[reproduce] quick: {name} done in {wall:.0f} s", flush=True)
-    return results, walls
+        _say(f"{len(todo)} tasks on {'this process' if runner.in_process else f'{rc.processes} cores'}: "
+             f"{', '.join(t.name for t in todo)}")
+        terrains = runner.put(_heldout(out, qc)) if any("terrains" in t.args for t in todo) else None
+        units = [Unit(t.name, run_task, (t.fn, str(out), qc, *(terrains if a == "terrains" else a for a in t.args)),
+                      cost=t.cost_s) for t in todo]
+
+        def arrived(i, outcome):  # the driver writes every result file, as each unit ends
+            parts.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(parts / f"{todo[i].name}.json", json.dumps(outcome.value, indent=1).encode())
+            saved[todo[i].name] = outcome.value
+        runner.run(units, on_result=arrived,
+                   progress=lambda done, eta: f"quick: tasks {done}/{len(units)}, ETA {format_eta(eta)}")
+    order = [t.name for t in tasks(qc) if t.name in saved]
+    records = tuple(Record.from_dict(r) for name in order for r in saved[name]["records"])
+    results = Results(asdict(rc), {name: saved[name]["wall_s"] for name in order}, records)
+    results.save(out)
+    return results

@@ -17,8 +17,10 @@ not recomputed; a killed training run resumes from its last checkpoint):
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import sys
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -36,6 +38,9 @@ from skatesim.train.jobs.training import train_runs
 from skatesim.train.evaluation.sweep import METRICS, Cell, grid, run_cells
 from skatesim.train.experiments.presets import (HELDOUT_EVAL_SEED, MATRIX_EVAL_SEED, SKATES_TRACE_SEED, SWEEP_EVAL_SEED,
                                                TRANSFER_EVAL_SEED, ReproduceConfig, goal_env_config)
+from skatesim.train.experiments.quick import run_quick
+from skatesim.train.report.markdown import write_report
+from skatesim.train.report.quick import write_quick_report
 
 
 
@@ -54,7 +59,7 @@ def _finish(out: Path, part: str, result: dict) -> dict:
 
 
 def _say(msg: str) -> None:
-    print(f"[reproduce] {msg}", flush=True)
+    print(f"[reproduce] {msg}", file=sys.stderr, flush=True)
 
 
 def straight_jobs(out: Path, rc: ReproduceConfig) -> tuple[list, list[str], list]:
@@ -339,22 +344,33 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
     if jobs is not None:
         rc = replace(rc, jobs=jobs)  # ReproduceConfig checks it
     out = Path(out)
-    with hold_run_dir(out, "reproduction directory"):
-        if preset == "quick":  # its own pipeline: live ss training and the shipped policies evaluated now
-            return _reproduce_quick(out, report_only)
-        return _reproduce_held(out, rc, report_only, address)
+    # progress (the runs' lines, Ray's worker output) on stderr: stdout is the report's path alone
+    with hold_run_dir(out, "reproduction directory"), contextlib.redirect_stdout(sys.stderr):
+        _keep_config(out, rc)
+        runner = JobRunner(address=address or os.environ.get("RAY_ADDRESS") or None, num_cpus=rc.jobs,
+                           in_process=rc.jobs == 1 and not (address or os.environ.get("RAY_ADDRESS")))
+        if rc.quick is not None:  # the quick preset: live ss training and the shipped policies evaluated now
+            with runner:
+                run_quick(out, rc, runner, report_only=report_only)
+            path = write_quick_report(out)
+        else:
+            path = _reproduce_held(out, rc, report_only, runner)
+    _say(f"report written: {path}")
+    return path
 
 
-def _reproduce_held(out: Path, rc: ReproduceConfig, report_only: bool, address: str | None) -> Path:
+def _keep_config(out: Path, rc: ReproduceConfig) -> None:
+    """Write ``reproduce_config.json``; a directory holding another preset's reproduction is refused."""
     prev = out / "reproduce_config.json"
     if prev.is_file() and json.loads(prev.read_text())["name"] != rc.name:
         raise ValueError(f"'{out}' holds a '{json.loads(prev.read_text())['name']}' reproduction; "
                          f"use another --out for '{rc.name}'")
     atomic_write_bytes(prev, json.dumps(asdict(rc), indent=1).encode())
+
+
+def _reproduce_held(out: Path, rc: ReproduceConfig, report_only: bool, runner: JobRunner) -> Path:
     timings = _done(out, "timings") or {}
     results = {}
-    address = address or os.environ.get("RAY_ADDRESS") or None
-    runner = JobRunner(address=address, num_cpus=rc.jobs, in_process=rc.jobs == 1 and not address)
     steps = [("straight", lambda: part_straight(out, rc, runner)),
              ("transfer", lambda: part_transfer(out, rc, results["straight"], runner)),
              ("goal", lambda: part_goal(out, rc, runner)),
@@ -380,25 +396,4 @@ def _reproduce_held(out: Path, rc: ReproduceConfig, report_only: bool, address: 
             timings[part] = before + time.perf_counter() - t0
             _finish(out, "timings", timings)
     Results(asdict(rc), timings, tuple(part_records(rc, results))).save(out)
-    from skatesim.train.report.markdown import write_report
-
-    path = write_report(out)
-    _say(f"report written: {path}")
-    return path
-
-
-def _reproduce_quick(out: Path, report_only: bool) -> Path:
-    """`reproduce --quick` (train/experiments/quick.py): trains ss live, evaluates the shipped policies now."""
-    from skatesim.train.experiments.quick import QuickConfig, run_quick
-    from skatesim.train.report.quick import write_quick_report
-
-    qc = QuickConfig()
-    prev = out / "reproduce_config.json"
-    if prev.is_file() and json.loads(prev.read_text())["name"] != "quick":
-        raise ValueError(f"'{out}' holds a '{json.loads(prev.read_text())['name']}' reproduction; "
-                         f"use another --out for 'quick'")
-    atomic_write_bytes(prev, json.dumps({"name": "quick", **asdict(qc)}, indent=1).encode())
-    results, walls = run_quick(out, qc, report_only=report_only)
-    path = write_quick_report(out, qc, results, walls)
-    _say(f"report written: {path}")
-    return path
+    return write_report(out)

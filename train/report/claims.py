@@ -1,8 +1,10 @@
 """The paper's claims and the project's goals, each with its threshold, judged from :class:`Evidence`.
 
-``CLAIMS`` is the one table: a row's text (``{t:g}`` shows its threshold), the
-threshold, and the judge that turns evidence into (measured, holds?) or None when
-the row does not apply yet. Add a claim by adding a row.
+``CLAIMS`` is the one table, for the full reproduction and its quick preset: a row's
+text (``{t:g}`` shows its threshold), the threshold, the judge that turns a full run's
+evidence into (measured, holds?), and the one that turns the quick preset's
+(:class:`QuickEvidence`) into (measured, source, holds?); either gives None when the
+row does not apply (yet). Add a claim by adding a row.
 """
 from __future__ import annotations
 
@@ -13,9 +15,15 @@ from typing import Callable
 import numpy as np
 
 from skatesim.train.evaluation.amplitude import CLAIM as AMPLITUDE_CLAIM
+from skatesim.train.report import quick_evidence as quick
 from skatesim.train.report.evidence import PARTS, Evidence
+from skatesim.train.report.quick_evidence import QuickEvidence
+from skatesim.train.report.sources import TRAINED_NOW
 
 MAIN_GROUPS = ("ss", "fs-cs (table)", "fs-js")
+# the live row's criterion: every seed's deterministic ss policy skates this fast (m/s) on
+# flat ground within the quick preset's step cap (QuickConfig.live_target_speed's default)
+LIVE_TARGET_SPEED = 1.0
 
 
 def fmt(v, nd=2) -> str:
@@ -123,6 +131,8 @@ class Claim:
     text: str  # ``{t:g}`` shows the threshold
     threshold: float | None
     judge: Callable[[Evidence, float | None], tuple[str, str] | None]
+    # the quick preset's judge: (measured, source, holds?) or None; no judge: not a quick row
+    quick: Callable[[QuickEvidence, float | None], tuple[str, str, str] | None] | None = None
 
     @property
     def label(self) -> str:
@@ -130,21 +140,32 @@ class Claim:
         return self.text.format(t=self.threshold)
 
 
+def _not_judged_in_full(ev: Evidence, t):
+    return None  # the full run trains to fixed budgets and does not time a policy to a speed
+
+
+LIVE_CLAIM = Claim("paper", "policies produced in just a few minutes on a single laptop: the deterministic ss "
+                   "policy skates >= {t:g} m/s on flat ground within the step cap, every seed", LIVE_TARGET_SPEED,
+                   _not_judged_in_full, quick._produced_in_minutes)
 CLAIMS: tuple[Claim, ...] = (
+    LIVE_CLAIM,
     Claim("paper", "returns much higher in Cartesian space (ss, fs-cs) than joint space (fs-js)", None,
-          _cartesian_beats_joint),
+          _cartesian_beats_joint, quick._cartesian_beats_joint),
     # "early": a mean fs-js episode shorter than this fraction of the full length
-    Claim("paper", "fs-js episodes end early (self-collision, non-skate contact)", 0.99, _joint_episodes_end_early),
-    Claim("paper", "ss is fastest in wall-clock", None, _ss_fastest),
-    Claim("paper", "IK table overhead small, live IK large", None, _table_ik_cheap),
-    Claim("paper", "transfer ss -> fs-cs starts well above zero, below ss on ss", None, _transfer_starts_above_zero),
-    Claim("paper", "skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)", None, _policy_beats_gait),
-    Claim("paper", AMPLITUDE_CLAIM, None, _ss_stalls_fscs_climbs),
+    Claim("paper", "fs-js episodes end early (self-collision, non-skate contact)", 0.99, _joint_episodes_end_early,
+          quick._joint_episodes_end_early),
+    Claim("paper", "ss is fastest in wall-clock", None, _ss_fastest, quick._ss_fastest),
+    Claim("paper", "IK table overhead small, live IK large", None, _table_ik_cheap, quick._table_ik_cheap),
+    Claim("paper", "transfer ss -> fs-cs starts well above zero, below ss on ss", None, _transfer_starts_above_zero,
+          quick._transfer_starts_above_zero),
+    Claim("paper", "skate to goal: 57 vs 23 successes of 100 (policy vs open-loop)", None, _policy_beats_gait,
+          quick._policy_beats_gait),
+    Claim("paper", AMPLITUDE_CLAIM, None, _ss_stalls_fscs_climbs, quick._ss_stalls_fscs_climbs),
     Claim("goals", "policy reaches the goal in >= {t:g} of 100 (stochastic, as the paper), gait far below", 85,
           _goal_success_rate),
     Claim("goals", "ss and fs-cs returns >= {t:g}x fs-js at the end", 3, _cartesian_return_ratio),
     Claim("goals", "skate-to-goal policy loses <= {t:g} success points in every other engine", 15,
-          _engine_transfer_loss),
+          _engine_transfer_loss, quick._engine_transfer_loss),
     Claim("goals", "full reproduction within {t:g} minutes", 90, _full_run_time),
 )
 
@@ -156,6 +177,7 @@ class Verdict:
     claim: str
     measured: str
     holds: str
+    source: str = TRAINED_NOW  # a full run trains every number it judges
 
 
 def judge_claims(evidence: Evidence, table: str, claims: tuple[Claim, ...] = CLAIMS) -> list[Verdict]:
@@ -167,4 +189,17 @@ def judge_claims(evidence: Evidence, table: str, claims: tuple[Claim, ...] = CLA
         judged = c.judge(evidence, c.threshold)
         if judged is not None:
             out.append(Verdict(c.label, *judged))
+    return out
+
+
+def judge_quick(evidence: QuickEvidence, claims: tuple[Claim, ...] = CLAIMS) -> list[Verdict]:
+    """The quick preset's rows, paper's claims first, then the project goals (labelled so)."""
+    out = []
+    for table in ("paper", "goals"):
+        for c in claims:
+            judged = c.quick(evidence, c.threshold) if c.table == table and c.quick is not None else None
+            if judged is not None:
+                measured, source, holds = judged
+                label = c.label if table == "paper" else f"project goal: {c.label}"
+                out.append(Verdict(label, measured, holds, source))
     return out

@@ -2,6 +2,7 @@
 the live training, or the full run's curves (the shipped progress.csv files)."""
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 
@@ -26,9 +27,13 @@ def shipped(name: str) -> bool:
 
 
 def read_curve(path: Path) -> dict:
-    import csv
-
+    """A run's progress.csv columns as floats (empty cells and 'nan' as NaN)."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     return {k: [float(r[k]) if r[k] not in ("", "nan") else math.nan for r in rows]
             for k in ("iteration", "env_steps", "wall_clock_s", "mean_return", "mean_length", "steps_per_s")}
+
+
+def full_curve(name: str) -> dict:
+    """The full run's training curve of shipped policy ``name`` (its shipped progress.csv)."""
+    return read_curve(pretrained.curve_path(name))
