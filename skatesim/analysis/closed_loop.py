@@ -15,10 +15,12 @@ from typing import Callable
 import numpy as np
 
 from skatesim import validation as v
+from skatesim.analysis.references import JointRateSlew
 from skatesim.backends.base import make_backend
 from skatesim.description import Robot, Scene
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
+from skatesim.ik import make_ik
 from skatesim.kinematics import ForwardKinematics
 
 
@@ -57,20 +59,36 @@ def _swap_robot(env: SkateBatchEnv, robot: Robot) -> None:
     env.robot = robot
 
 
+def _slew_for(env: SkateBatchEnv) -> JointRateSlew:
+    if env.actions.ik is None:
+        v.fail("run_policy", "task_space_slew", True, f"needs a system with IK, not '{env.cfg.system}'")
+    vmax = min(a.velocity_limit for a in env.robot.actuators)
+    # slewed references leave the lattice, so a live solver (the table's values on the lattice)
+    return JointRateSlew(make_ik(env.robot, "function", box=env.actions.box), env.control_dt, vmax)
+
+
 def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: Robot | None = None,
-               steps: int | None = None) -> PolicyRun:
+               steps: int | None = None, task_space_slew: bool = False) -> PolicyRun:
     """One episode of ``act`` (observations (1, num_obs) -> actions) on ``cfg``'s system, one
-    env, seed ``cfg.seed``; ``robot`` replaces the system's robot (same kinematics only)."""
+    env, seed ``cfg.seed``; ``robot`` replaces the system's robot (same kinematics only). With
+    ``task_space_slew`` (fs-cs) the lattice references pass through :class:`JointRateSlew` at
+    the joints' speed rating before the IK (the factor study's candidate fix)."""
     steps = v.integer("run_policy", "steps", steps if steps is not None else cfg.episode_length, minimum=1)
     env = SkateBatchEnv(cfg.replace(num_envs=1), auto_reset=False)
     try:
         if robot is not None:
             _swap_robot(env, robot)
         obs = env.reset()
+        slew = _slew_for(env) if task_space_slew else None
         x0 = float(env.state.base_pos[0, 0])
         total, fell, offsets, k, end = 0.0, False, [], 0, None
         for k in range(1, steps + 1):
-            obs, reward, term, trunc, info = env.step(act(obs))
+            if slew is None:
+                obs, reward, term, trunc, info = env.step(act(obs))
+            else:
+                env.actions.apply(act(obs))  # moves the lattice references; targets come from the slew
+                slew(np.array(env.actions.offsets[0], dtype=float))
+                obs, reward, term, trunc, info = env.step_targets(slew.ik.kin.actuated(slew.q[None]))
             total += float(reward[0])
             if env.cfg.system != "fs-js":
                 offsets.append(np.array(env.actions.offsets[0], dtype=float))

@@ -126,31 +126,41 @@ def upsampled(refs: References, factor: int) -> References:
     return References(f"{refs.name}-x{factor}", refs.control_dt / factor, fine.reshape(-1, 4, 4))
 
 
-def joint_rate_slewed(refs: References, ik, vmax: float = 1.0) -> References:
-    """``refs`` slewed in task space so that the IK's joint targets (``ik``: a skate IK mode
-    of a hinge-limbed robot) move at most ``vmax`` rad/s per joint: each control step goes
-    the fraction of the way to its reference that the most loaded joint can cover, in the
-    reference's own direction (per skate). A joint-space slew instead clips each joint on
-    its own and so moves the skate off that direction when a joint saturates."""
-    nominal = ik.nominal
-    out = np.zeros_like(refs.offsets)
-    cur = np.zeros((4, 4))
-    q_cur = ik.kin.limb_q(ik.solve(nominal[None] + cur[None]))[0]
-    step, q_new = cur, q_cur
-    budget = vmax * refs.control_dt
-    for k, want in enumerate(refs.offsets):
+class JointRateSlew:
+    """Skate references slewed in task space so that the IK's joint targets (``ik``: a skate IK
+    mode of a hinge-limbed robot, one env) move at most ``vmax`` rad/s per joint: each control
+    step of ``control_dt`` goes the fraction of the way to its reference that the most loaded
+    joint of that skate can cover, in the reference's own direction. A joint-space slew (the
+    backends') clips each joint on its own instead, and so moves the skate off that direction
+    whenever a joint saturates."""
+
+    def __init__(self, ik, control_dt: float, vmax: float = 1.0):
+        self.ik, self.budget = ik, vmax * control_dt
+        self.offsets = np.zeros((4, 4))
+        self.q = self._limbs(self.offsets)
+
+    def _limbs(self, offsets: np.ndarray) -> np.ndarray:
+        return self.ik.kin.limb_q(self.ik.solve(self.ik.nominal[None] + offsets[None]))[0]
+
+    def __call__(self, want: np.ndarray) -> np.ndarray:
+        """The next slewed offsets (4, 4) toward ``want``; ``self.q`` holds their IK solution."""
         frac = np.ones(4)
         for _ in range(6):  # the IK is not linear: shrink each skate's fraction until it fits
-            step = cur + frac[:, None] * (want - cur)
-            q_new = ik.kin.limb_q(ik.solve(nominal[None] + step[None]))[0]
-            load = np.max(np.abs(q_new - q_cur), axis=-1)  # (4,) the worst joint per skate
-            over = load > budget * (1 + 1e-6)
+            step = self.offsets + frac[:, None] * (want - self.offsets)
+            q = self._limbs(step)
+            load = np.max(np.abs(q - self.q), axis=-1)  # (4,) the worst joint per skate
+            over = load > self.budget * (1 + 1e-6)
             if not over.any():
                 break
-            frac = np.where(over, frac * budget / load, frac)
-        cur, q_cur = step, q_new
-        out[k] = cur
-    return References(f"{refs.name}-joint-slewed", refs.control_dt, out)
+            frac = np.where(over, frac * self.budget / load, frac)
+        self.offsets, self.q = step, q
+        return step
+
+
+def joint_rate_slewed(refs: References, ik, vmax: float = 1.0) -> References:
+    """``refs`` through :class:`JointRateSlew` (from the nominal pose)."""
+    slew = JointRateSlew(ik, refs.control_dt, vmax)
+    return References(f"{refs.name}-joint-slewed", refs.control_dt, np.stack([slew(w) for w in refs.offsets]))
 
 
 def policy_references(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, steps: int = 1000,

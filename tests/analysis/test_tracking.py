@@ -116,3 +116,24 @@ def test_plot_comparison_writes_a_png(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="skate"):
         plot_comparison(c, str(out), skate="xx")
+
+
+def test_compare_systems_command_prints_json_and_refuses_bad_references(capsys):
+    import argparse
+    import json
+
+    from skatesim.analysis.command import register, run
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers(dest="cmd"))
+    args = parser.parse_args(["compare-systems", "--a", "ss", "--b", "simple-derived", "--references", "step-y",
+                              "--seconds", "0.3", "--amplitude", "0.02", "--json"])
+    assert run(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["system"] for r in out["reports"]] == ["ss", "simple-derived"]
+    assert out["reports"][0]["skates"][0]["axes"]["x"]["lag_s"] is None  # NaN: x does not move
+    bad = parser.parse_args(["compare-systems", "--references", "wobble"])
+    with pytest.raises(ValueError, match="--references 'wobble'"):
+        run(bad)
+    with pytest.raises(ValueError, match="policy loader"):
+        run(parser.parse_args(["compare-systems", "--references", "policy:straight_ss_mujoco_paper"]))
