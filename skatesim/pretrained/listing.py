@@ -103,6 +103,13 @@ def rows() -> list[PolicyRow]:
     return out
 
 
+def listing_json(policies: list[PolicyRow]) -> list[dict]:
+    """`pretrained list --json`: per policy the row's fields, its total steps, and (as before the
+    stages) ``env_steps`` of its last stage and its measured figures in one ``metrics`` text."""
+    return json.loads(json.dumps([{**r.to_dict(), "env_steps": r.stages[-1].env_steps, "metrics": "; ".join(r.figures),
+                                   "heldout_text": heldout_text(r)} for r in policies]))  # tuples as lists
+
+
 def steps_text(r: PolicyRow) -> str:
     """``4,001,792 env steps (2,000,896 + 2,000,896)``, with a best-of-n recipe's unchosen candidates."""
     text = f"{r.total_env_steps:,} env steps"

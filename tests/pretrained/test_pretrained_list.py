@@ -107,3 +107,12 @@ def test_two_policies_recommended_for_one_task_and_system_are_refused_naming_bot
     _own_policies(tmp_path, monkeypatch, lambda m: {**m, "recommended": True})
     with pytest.raises(ValueError, match="'mine_a' and 'mine_b' are both marked recommended for skate-to-goal on fs-cs"):
         listing.rows()
+
+
+def test_the_json_rows_keep_the_last_stage_steps_and_add_the_totals(rows):
+    by_name = {d["name"]: d for d in listing.listing_json(list(rows.values()))}
+    staged = by_name["goal_fs-cs_mujoco_staged"]
+    assert staged["env_steps"] == 1_001_472 and staged["total_env_steps"] == 3_002_368
+    assert staged["recipe"] == "staged" and staged["recommended"] is False
+    assert {"engine": "pybullet", "successes": 96, "terrains": 100, "deterministic": False} in staged["heldout"]
+    assert json.loads(json.dumps(by_name)) == by_name  # plain JSON
