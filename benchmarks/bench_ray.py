@@ -154,7 +154,9 @@ def main() -> None:
           + ", ".join(f"{e} {v * 1e3:.2f} ms" for e, v in per_engine.items()), flush=True)
 
     if not args.skip_part1:
-        rc = ReproduceConfig.preset("quick")
+        # part 1 at small sizes (8 runs: 3 systems x 2 seeds of 49,152 steps, 2 IK modes of 24,576)
+        rc = ReproduceConfig(name="bench-part1", seeds=(0, 1), straight_steps=49_152, ik_mode_steps=24_576,
+                             num_envs=32, episode_length=300)
         part1 = {}
         for nodes in (1, 2):
             d = out / f"part1_{nodes}node"

@@ -12,6 +12,7 @@ import numpy as np
 
 from skatesim.backends.base import BACKENDS, make_backend
 from skatesim.description import Scene
+from skatesim.progress import Progress
 from skatesim.robots import load_robot
 from skatesim.robots.probes import free_ball, free_wheel, rolling_acceleration
 
@@ -78,8 +79,8 @@ def terrain_errors(n: int = 200, seed: int = 0, engines=ENGINES) -> dict:
         ref = analytic_height(terrain, xy[:, 0], xy[:, 1], shift=(0.5, -0.3), amplitude_scale=1.5)
         out[engine] = float(np.nanmax(np.abs(h - ref)))
         heights[engine] = h
-    out["between_engines_m"] = max(float(np.nanmax(np.abs(heights[a] - heights[b])))
-                                   for a in engines for b in engines if a < b)
+    out["between_engines_m"] = max((float(np.nanmax(np.abs(heights[a] - heights[b])))
+                                    for a in engines for b in engines if a < b), default=0.0)  # one engine: none
     return out
 
 
@@ -128,13 +129,19 @@ def slope_acceleration(engine: str, slope_deg: float = 10.0) -> tuple[float, flo
     return float(2 * np.polyfit(ts[10:], xs[10:], 2)[0]), rolling_acceleration(robot, G, slope)
 
 
-def openloop_distances(steps: int = 1000, engines=ENGINES) -> dict:
-    """Distance (m) the open-loop gait covers on each engine, per skate system, and ratios to MuJoCo C."""
+def openloop_distances(steps: int = 1000, engines=ENGINES, tick=lambda: None) -> dict:
+    """Distance (m) the open-loop gait covers on each engine, per skate system, and ratios to
+    MuJoCo C; ``tick()`` after each gait run."""
     from skatesim.openloop import run_openloop
+
+    def distance(system, e):
+        d = run_openloop(system, e, steps).distance_x_m
+        tick()
+        return d
 
     out = {}
     for system in ("ss", "fs-cs"):
-        d = {e: run_openloop(system, e, steps).distance_x_m for e in engines}
+        d = {e: distance(system, e) for e in engines}
         for e in engines:
             if e != "mujoco":
                 d[f"ratio_{e}_over_mujoco"] = d[e] / d["mujoco"] if d["mujoco"] else math.nan
@@ -165,19 +172,27 @@ def failures(res: dict) -> list[str]:
     return bad
 
 
-def run_crosscheck(steps: int = 1000, engines=ENGINES) -> dict:
-    """Every check in every engine of ``engines`` (MuJoCo C first: the others are compared to it)."""
+def run_crosscheck(steps: int = 1000, engines=ENGINES, quiet: bool = False) -> dict:
+    """Every check in every engine of ``engines`` (MuJoCo C first: the others are compared to it);
+    checks done / total and the ETA on stderr unless ``quiet``."""
     engines = tuple(engines)
     if engines[:1] != ("mujoco",):
         raise ValueError(f"crosscheck engines must start with 'mujoco' (the reference), got {engines}")
+    E = len(engines)
+    progress = Progress("crosscheck", total=2 * E + 2 + E + 2 * E + E, unit="checks", quiet=quiet)
+
+    def ticked(value):
+        progress.update()
+        return value
+
     res = {"engines": list(engines),
-           "mass_rel_error": {f"{r}/{e}": mass_error(e, r) for r in ("simple", "robosimian") for e in engines},
-           "fk_disagreement_m": fk_disagreement(engines=engines),
-           "terrain_height_error_m": terrain_errors(engines=engines),
-           "free_fall_rel_error": {e: free_fall_error(e) for e in engines},
-           "slope_acceleration": {}, "openloop_distance_m": openloop_distances(steps, engines)}
+           "mass_rel_error": {f"{r}/{e}": ticked(mass_error(e, r)) for r in ("simple", "robosimian") for e in engines},
+           "fk_disagreement_m": ticked(fk_disagreement(engines=engines)),
+           "terrain_height_error_m": ticked(terrain_errors(engines=engines)),
+           "free_fall_rel_error": {e: ticked(free_fall_error(e)) for e in engines},
+           "slope_acceleration": {}, "openloop_distance_m": openloop_distances(steps, engines, progress.update)}
     for e in engines:
-        a, ref = slope_acceleration(e)
+        a, ref = ticked(slope_acceleration(e))
         res["slope_acceleration"][e] = {"measured": a, "analytic": ref, "rel_error": (a - ref) / ref}
     res["failures"] = failures(res)
     res["passed"] = not res["failures"]

@@ -155,10 +155,14 @@ def test_reproduce_smoke_killed_up_to_four_times_ends_with_the_uninterrupted_res
 
 def test_7_reproduce_timings_count_the_attempt_a_kill_ended(tmp_path):
     out = tmp_path / "r"
-    proc = skatesim("reproduce", "--smoke", "--backends", "mujoco", "--out", out, stdout=subprocess.PIPE,
-                    stderr=subprocess.DEVNULL, text=True)
-    first = proc.stdout.readline()  # "[reproduce] straight: ..." once the part has started
-    assert first.startswith("[reproduce]"), first
+    log = tmp_path / "stderr.txt"
+    with open(log, "w") as err:  # progress goes to stderr
+        proc = skatesim("reproduce", "--smoke", "--backends", "mujoco", "--out", out, stdout=subprocess.DEVNULL,
+                        stderr=err)
+    deadline = time.time() + 300  # "[reproduce] straight: ..." once the part has started
+    while "[reproduce]" not in log.read_text() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert "[reproduce]" in log.read_text(), log.read_text()[-2000:]
     t0 = time.perf_counter()
     time.sleep(8.0)
     assert proc.poll() is None, "the smoke reproduction finished before the kill"

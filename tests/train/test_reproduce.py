@@ -25,8 +25,8 @@ def test_smoke_reproduction_resumes_without_redoing_finished_parts(smoke_reprodu
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     for part in ("straight", "transfer", "goal", "skates", "engines"):
-        assert f"{part}: already done, skipped" in res.stdout
-    assert "amplitude: already done" not in res.stdout
+        assert f"{part}: already done, skipped" in res.stderr  # progress on stderr, the report's path on stdout
+    assert "amplitude: already done" not in res.stderr
     assert len(runs) > 20 and {p: p.stat().st_mtime_ns for p in runs} == stamp, "finished runs were recomputed"
     again, first = (json.loads((d / "parts" / "amplitude.json").read_text()) for d in (out, smoke_reproduction))
     assert again == first  # the same seeds: the same speeds
