@@ -13,8 +13,9 @@ torch on the simulation's device (``arrays="torch"``: the physics state, action
 references, the IK (table, or live solves with their warm starts), observations,
 rewards and episode counters are tensors there). What stays on the host either way:
 the randomisation draws and the backend calls of a reset (ids of finished envs come to the host once per step
-in which any env finished), the backend's own reference slew, and
-``get_state``/``set_state`` (numpy, so checkpoints are the same on both).
+in which any env finished), a CPU engine's reference slew (Warp slews on its device, from targets
+and references that stay there), and ``get_state``/``set_state`` (numpy, so checkpoints are the
+same on both).
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ from skatesim.description import Scene, Terrain
 from skatesim.envs.config import EnvConfig
 from skatesim.envs.episodes import EpisodeDraws, build_terrain
 from skatesim.envs.observations import ObservationLayout
+from skatesim.envs.stepinfo import StepInfo
 from skatesim.ik import SkateKinematics
 from skatesim.kinematics import ForwardKinematics
 from skatesim.robots import load_robot
@@ -221,14 +223,14 @@ class SkateBatchEnv(EpisodeDraws):
             out.append(f"env {i}: {', '.join(why)}")
         return out
 
-    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, StepInfo]:
         """Returns (obs, reward, terminated, truncated, info); finished envs are reset
         and ``obs`` is already the first observation of their next episode."""
         if self.xp.is_numpy and np.iscomplexobj(actions):  # the torch namespace checks its own
             raise ActionError(f"actions must be real numbers in {{-1, 0, 1}}, got dtype {np.asarray(actions).dtype}")
         return self.step_targets(self.actions.apply(actions))
 
-    def step_targets(self, targets: np.ndarray):
+    def step_targets(self, targets) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, StepInfo]:
         """One control step with servo targets given directly (the open-loop gait
         bypasses the action lattice this way); otherwise as :meth:`step`."""
         xp = self.xp
@@ -250,8 +252,7 @@ class SkateBatchEnv(EpisodeDraws):
         self.episode_return += reward
         truncated = (self.episode_length >= self.max_episode_length) & ~terminated
         done = terminated | truncated
-        info = {"success": success, "fell": fell & ~diverged, "diverged": diverged,
-                "time_out": truncated}
+        info: StepInfo = {"success": success, "fell": fell & ~diverged, "diverged": diverged, "time_out": truncated}
         if done.any():
             ids = xp.flatnonzero(done)
             info["episodes"] = {
