@@ -163,3 +163,20 @@ def test_quick_preset_runs_on_the_job_runner_into_results_and_the_one_claims_tab
     with JobRunner(in_process=True) as runner:
         again = Q.run_quick(tmp_path, rc, runner)  # every task saved: nothing recomputed
     assert again == results and "tasks" not in capsys.readouterr().err
+
+
+def test_reproduce_quick_is_the_quick_preset_of_reproduce(tmp_path, capsys):
+    """`reproduce(preset="quick")` runs ReproduceConfig.preset("quick")'s QuickConfig through the
+    quick pipeline: its config in results.json and reproduce_config.json; --report-only runs nothing."""
+    from skatesim.train.experiments.reproduce import reproduce
+
+    path = reproduce(tmp_path, "quick", report_only=True, jobs=1)
+    saved = Results.load(tmp_path).config
+    assert saved["name"] == "quick" and saved["quick"]["live_seeds"] == (0, 1)
+    assert json.loads((tmp_path / "reproduce_config.json").read_text())["quick"]["live_cap_steps"] == 614_400
+    assert ReproduceConfig(**Results.load(tmp_path).config).quick == QuickConfig()
+    text = path.read_text()
+    assert "**Criterion, fixed before the run:**" in text and "Not finished yet" in text
+    assert capsys.readouterr().out == ""  # the report's path is the CLI's to print
+    with pytest.raises(ValueError, match="holds a 'quick' reproduction"):
+        reproduce(tmp_path, "smoke", report_only=True)
