@@ -29,11 +29,10 @@ import numpy as np
 
 from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import TrainConfig
-from skatesim.train.runs.rundir import every, hold_run_dir
 from skatesim.train.jobs.units import JobRunner, Unit, unit_resources
 from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Record, Results
 from skatesim.train.runs.checkpoints import latest_checkpoint
-from skatesim.train.runs.rundir import atomic_write_bytes
+from skatesim.train.runs.rundir import atomic_write_bytes, every, hold_run_dir
 from skatesim.train.jobs.training import train_runs
 from skatesim.train.evaluation.sweep import METRICS, Cell, grid, run_cells
 from skatesim.train.experiments.presets import (HELDOUT_EVAL_SEED, MATRIX_EVAL_SEED, SKATES_TRACE_SEED, SWEEP_EVAL_SEED,
@@ -41,7 +40,6 @@ from skatesim.train.experiments.presets import (HELDOUT_EVAL_SEED, MATRIX_EVAL_S
 from skatesim.train.experiments.quick import run_quick
 from skatesim.train.report.markdown import write_report
 from skatesim.train.report.quick import write_quick_report
-
 
 
 def _done(out: Path, part: str) -> dict | None:
@@ -344,6 +342,7 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
     if jobs is not None:
         rc = replace(rc, jobs=jobs)  # ReproduceConfig checks it
     out = Path(out)
+    os.environ.setdefault("RAY_DEDUP_LOGS", "0")  # Ray would fold units' lines that differ in numbers only
     # progress (the runs' lines, Ray's worker output) on stderr: stdout is the report's path alone
     with hold_run_dir(out, "reproduction directory"), contextlib.redirect_stdout(sys.stderr):
         _keep_config(out, rc)
