@@ -84,92 +84,16 @@ import numpy as np
 import pybullet as pb
 
 from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError, pd_torque
-from skatesim.description import Body, Scene, quat_from_matrix, quat_mul, quat_to_matrix
+from skatesim.backends.pybullet_build import (AMPLITUDE_CAPACITY, CONTACT_DISTANCE, RAY_BATCH, RAY_TOP,
+                                              SOLVER_ITERATIONS, PybulletBuild, armature_augmentation, wxyz,
+                                              xyzw)
+from skatesim.description import Scene
+from skatesim.rotations import quat_mul, quat_to_matrix
 
-# An upper bound: Bullet stops at its residual threshold first (10, 50 and 100
-# give the same standing robot to 1e-9 m).
-SOLVER_ITERATIONS = 100
-JOINT_LINK_MASS = 1e-6  # mass and principal moments of the links between chained joints
-# A contact point counts as touching when its signed distance is at most this,
-# as MuJoCo's (margin 0); Bullet also keeps speculative points a little apart.
-CONTACT_DISTANCE = 0.0
-RAY_TOP = 50.0
-_RAY_BATCH = 8000
-# Amplitude scales up to this are applied in place (see PybulletBatch._make_terrain).
-AMPLITUDE_CAPACITY = 2.0
-
-_SHAPES = {"box": pb.GEOM_BOX, "sphere": pb.GEOM_SPHERE, "capsule": pb.GEOM_CAPSULE,
-           "cylinder": pb.GEOM_CYLINDER}
+__all__ = ["AMPLITUDE_CAPACITY", "PybulletBatch", "armature_augmentation"]
 
 
-def _xyzw(q):
-    """(w, x, y, z) -> PyBullet's (x, y, z, w)."""
-    return [q[1], q[2], q[3], q[0]]
-
-
-def _wxyz(q):
-    return np.array([q[3], q[0], q[1], q[2]])
-
-
-def _flywheel(joint) -> np.ndarray:
-    """The inertia ``a n n^T`` that stands in for a hinge's armature ``a``."""
-    if joint is None or joint.kind != "hinge":
-        return np.zeros((3, 3))
-    n = np.asarray(joint.axis)
-    return joint.armature * np.outer(n, n)
-
-
-def armature_augmentation(body: Body) -> np.ndarray:
-    """Inertia (3x3, body frame, about the COM) added to the link that carries
-    ``body``: the armature of the body's last joint (earlier joints of a chain
-    put theirs on their joint links). See the module doc."""
-    return _flywheel(body.joints[-1] if body.joints else None)
-
-
-def _principal(inertia: np.ndarray):
-    """Principal moments and the (w, x, y, z) orientation of their frame."""
-    if not np.any(inertia):
-        return np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
-    moments, V = np.linalg.eigh(inertia)
-    if np.linalg.det(V) < 0:
-        V[:, 2] = -V[:, 2]
-    return moments, np.array(quat_from_matrix(V))
-
-
-class _Link:
-    """One PyBullet link: a description body, or a joint link inside a chain."""
-
-    def __init__(self, body, parent, pos, quat, joint, mass, com, inertia, geoms):
-        self.body, self.parent, self.joint = body, parent, joint
-        self.pos, self.quat = list(pos), tuple(quat)
-        self.mass, self.com = mass, list(com)
-        self.moments, self.iquat = _principal(inertia)
-        self.geoms = geoms
-
-
-def _weld_filter(robot) -> set[frozenset]:
-    """Body pairs MuJoCo never collides (same weld, or parent/child welds), plus
-    the description's excludes."""
-    by_name = {b.name: b for b in robot.bodies}
-    weld = {}
-    for b in robot.bodies:
-        weld[b.name] = b.name if (b.parent is None or b.joints) else weld[b.parent]
-
-    def weld_parent(name):
-        p = by_name[weld[name]].parent
-        return None if p is None else weld[p]
-
-    names = [b.name for b in robot.bodies if b.geoms]
-    out = {frozenset(p) for p in robot.collision_excludes}
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            wa, wb = weld[a], weld[b]
-            if wa == wb or wa == weld_parent(b) or wb == weld_parent(a):
-                out.add(frozenset((a, b)))
-    return out
-
-
-class PybulletBatch(Backend):
+class PybulletBatch(PybulletBuild, Backend):
     """N PyBullet DIRECT clients, stepped one after another in the calling thread."""
 
     name = "pybullet"
@@ -206,156 +130,6 @@ class PybulletBatch(Backend):
             raise
 
     # -- the description, flattened into PyBullet links --------------------
-    def _layout(self):
-        robot = self.scene.robot
-        links: list[_Link] = []
-        body_link = {robot.bodies[0].name: -1}
-        joint_link = {}
-        for b in robot.bodies[1:]:
-            parent = body_link[b.parent]
-            chain = b.joints or (None,)
-            for k, j in enumerate(chain):
-                last = k == len(chain) - 1
-                if j is not None and j.armature > 0 and j.kind == "slide":
-                    raise SimulationError(f"joint '{j.name}': slide armature has no PyBullet realisation")
-                aug = _flywheel(j)
-                pos, quat = (b.pos, b.quat) if k == 0 else ((0, 0, 0), (1, 0, 0, 0))
-                if last:
-                    inert = b.inertial
-                    mass = 0.0 if inert is None else inert.mass
-                    com = (0, 0, 0) if inert is None else inert.com
-                    I = (np.zeros((3, 3)) if inert is None else inert.matrix) + aug
-                    links.append(_Link(b.name, parent, pos, quat, j, mass, com, I, b.geoms))
-                else:
-                    I = JOINT_LINK_MASS * np.eye(3) + aug
-                    links.append(_Link(None, parent, pos, quat, j, JOINT_LINK_MASS, (0, 0, 0), I, ()))
-                parent = len(links) - 1
-                if j is not None:
-                    joint_link[j.name] = parent
-            body_link[b.name] = parent
-        self._links = links
-        self._body_link = body_link
-        r = robot.bodies[0].inertial
-        self._root_com = np.array(r.com)
-        self._root_moments, self._root_iquat = _principal(r.matrix)
-        self._root_iquat_conj = self._root_iquat * np.array([1.0, -1.0, -1.0, -1.0])
-        self.joint_index = [joint_link[n] for n in self.joint_names]
-        self._act_joints = [self.joint_index[i] for i in self.actuated_index]
-        damp = np.array([j.damping for j in robot.joints])
-        self._damped = np.flatnonzero(damp > 0)
-        self._damping = damp[self._damped]
-        # joints that get an explicit torque (servo or damping), and where each lands in it
-        self._torque_joints = sorted(set(self._act_joints) | {self.joint_index[d] for d in self._damped})
-        col = {j: n for n, j in enumerate(self._torque_joints)}
-        self._act_col = [col[j] for j in self._act_joints]
-        self._damp_col = [col[self.joint_index[d]] for d in self._damped]
-        # PyBullet link index + 1 -> description body index (-1: joint link)
-        names = [b.name for b in robot.bodies]
-        self._link_body = np.array([0] + [names.index(l.body) if l.body else -1 for l in links])
-        skate = {names.index(n) for n in robot.skate_bodies}
-        self._link_nonskate = np.array([i >= 0 and i not in skate for i in self._link_body])
-        self._excluded = [(body_link[a], body_link[b]) for a, b in map(tuple, _weld_filter(robot))]
-
-    def _shape(self, cid, geoms) -> int:
-        if not geoms:
-            return -1
-        kw = dict(shapeTypes=[], radii=[], halfExtents=[], lengths=[],
-                  collisionFramePositions=[], collisionFrameOrientations=[])
-        for g in geoms:
-            kw["shapeTypes"].append(_SHAPES[g.kind])
-            kw["radii"].append(g.size[0] if g.kind != "box" else 0.0)
-            kw["halfExtents"].append(list(g.size) if g.kind == "box" else [0.0, 0.0, 0.0])
-            kw["lengths"].append(2 * g.size[1] if g.kind in ("capsule", "cylinder") else 0.0)
-            kw["collisionFramePositions"].append(list(g.pos))
-            kw["collisionFrameOrientations"].append(_xyzw(g.quat))
-        return pb.createCollisionShapeArray(physicsClientId=cid, **kw)
-
-    def _build_env(self):
-        cid = pb.connect(pb.DIRECT)
-        if cid < 0:
-            raise SimulationError("could not open a PyBullet DIRECT client")
-        self.clients.append(cid)
-        sc = self.scene
-        pb.setGravity(*sc.gravity, physicsClientId=cid)
-        pb.setPhysicsEngineParameter(fixedTimeStep=sc.dt, numSubSteps=0,
-                                     numSolverIterations=self.solver_iterations,
-                                     enableConeFriction=1, deterministicOverlappingPairs=1,
-                                     physicsClientId=cid)
-        root = sc.robot.bodies[0]
-        L = self._links
-        rid = pb.createMultiBody(
-            baseMass=root.inertial.mass, baseCollisionShapeIndex=self._shape(cid, root.geoms),
-            baseVisualShapeIndex=-1, basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1],
-            baseInertialFramePosition=list(self._root_com),
-            baseInertialFrameOrientation=_xyzw(self._root_iquat),
-            linkMasses=[l.mass for l in L],
-            linkCollisionShapeIndices=[self._shape(cid, l.geoms) for l in L],
-            linkVisualShapeIndices=[-1] * len(L),
-            linkPositions=[l.pos for l in L], linkOrientations=[_xyzw(l.quat) for l in L],
-            linkInertialFramePositions=[l.com for l in L],
-            linkInertialFrameOrientations=[_xyzw(l.iquat) for l in L],
-            linkParentIndices=[l.parent + 1 for l in L],
-            linkJointTypes=[pb.JOINT_FIXED if l.joint is None else
-                            pb.JOINT_REVOLUTE if l.joint.kind == "hinge" else pb.JOINT_PRISMATIC for l in L],
-            linkJointAxis=[[0, 0, 1] if l.joint is None else list(l.joint.axis) for l in L],
-            flags=pb.URDF_USE_SELF_COLLISION, physicsClientId=cid)
-        if rid < 0:
-            raise SimulationError(f"PyBullet refused robot '{sc.robot.name}'")
-        self.robots.append(rid)
-        # PyBullet silently drops localInertiaDiagonal when it shares a call
-        # with linearDamping, angularDamping or maxJointVelocity: keep them apart.
-        surface = dict(lateralFriction=1.0, rollingFriction=0.0, spinningFriction=0.0, restitution=0.0)
-        pb.changeDynamics(rid, -1, localInertiaDiagonal=list(self._root_moments), physicsClientId=cid, **surface)
-        pb.changeDynamics(rid, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
-        pb.changeDynamics(rid, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=cid)
-        for i, l in enumerate(L):
-            kw = dict(surface, localInertiaDiagonal=list(l.moments))
-            if l.joint is not None:
-                kw["jointDamping"] = 0.0  # damping is applied as an explicit torque
-                if l.joint.range is not None:
-                    kw["jointLowerLimit"], kw["jointUpperLimit"] = l.joint.range
-            pb.changeDynamics(rid, i, physicsClientId=cid, **kw)
-            pb.changeDynamics(rid, i, maxJointVelocity=1e4, physicsClientId=cid)
-        for a, b in self._excluded:
-            pb.setCollisionFilterPair(rid, rid, a, b, 0, physicsClientId=cid)
-        if self.joint_index:
-            pb.setJointMotorControlArray(rid, self.joint_index, pb.VELOCITY_CONTROL,
-                                         forces=[0.0] * len(self.joint_index), physicsClientId=cid)
-        self.terrains.append(-1)
-        self._terrain_shapes.append(-1)
-
-    # -- terrain -----------------------------------------------------------
-    def _heightfield(self, cid, scale, replace=-1) -> int:
-        """The grid's heights about their mid-range, times ``scale``."""
-        t = self.scene.terrain
-        nrow, ncol = t.heights.shape
-        dx, dy = t.spacing
-        data = (scale * self._centred_heights).ravel().tolist()
-        kw = {} if replace < 0 else dict(replaceHeightfieldIndex=replace)
-        return pb.createCollisionShape(
-            pb.GEOM_HEIGHTFIELD, meshScale=[dx, dy, 1.0], heightfieldData=data,
-            numHeightfieldRows=ncol, numHeightfieldColumns=nrow,  # PyBullet's "rows" run along x
-            flags=pb.GEOM_CONCAVE_INTERNAL_EDGE, physicsClientId=cid, **kw)
-
-    def _make_terrain(self, i: int, capacity: float):
-        """(Re)create env i's ground. A height field is built at ``capacity``
-        times the centred heights, which fixes Bullet's bounding box (and its
-        internal-edge table) for every amplitude scale up to ``capacity``;
-        smaller scales then rewrite the samples in place. Growing the capacity
-        leaves the old shape behind (PyBullet keeps a removed body's shape in
-        use), so it doubles each time."""
-        cid, t = self.clients[i], self.scene.terrain
-        if self.terrains[i] >= 0:
-            pb.removeBody(self.terrains[i], physicsClientId=cid)
-        shape = (pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid) if t.is_flat
-                 else self._heightfield(cid, capacity))
-        body = pb.createMultiBody(0, shape, -1, [0, 0, 0], [0, 0, 0, 1], physicsClientId=cid)
-        pb.changeDynamics(body, -1, rollingFriction=0.0, spinningFriction=0.0, restitution=0.0,
-                          physicsClientId=cid)
-        self.terrains[i], self._terrain_shapes[i] = body, shape
-        self._terrain_capacity[i] = capacity
-        self._terrain_scale[i] = capacity
-
     def _apply_terrain_params(self, ids):
         t = self.scene.terrain
         for i in ids:
@@ -394,7 +168,7 @@ class PybulletBatch(Backend):
             cid, rid = self.clients[i], self.robots[i]
             c = quat_to_matrix(quat[k]) @ self._root_com
             pb.resetBasePositionAndOrientation(
-                rid, list(pos[k] + c), _xyzw(quat_mul(quat[k], self._root_iquat)), physicsClientId=cid)
+                rid, list(pos[k] + c), xyzw(quat_mul(quat[k], self._root_iquat)), physicsClientId=cid)
             pb.resetBaseVelocity(rid, list(lin_vel[k] + np.cross(ang_vel[k], c)), list(ang_vel[k]),
                                  physicsClientId=cid)
             for jn, j in enumerate(self.joint_index):
@@ -442,7 +216,7 @@ class PybulletBatch(Backend):
         cid, rid = self.clients[i], self.robots[i]
         p, q = pb.getBasePositionAndOrientation(rid, physicsClientId=cid)
         v, w = pb.getBaseVelocity(rid, physicsClientId=cid)
-        quat = np.array(quat_mul(_wxyz(q), self._root_iquat_conj))
+        quat = np.array(quat_mul(wxyz(q), self._root_iquat_conj))
         c = quat_to_matrix(quat) @ self._root_com
         w = np.array(w)
         return quat, np.array(p) - c, np.array(v) - np.cross(w, c), w
@@ -470,8 +244,8 @@ class PybulletBatch(Backend):
         pb.performCollisionDetection(physicsClientId=cid)  # bring AABBs up to date after resets
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         out = np.full(len(xy), np.nan)
-        for s in range(0, len(xy), _RAY_BATCH):
-            chunk = xy[s:s + _RAY_BATCH]
+        for s in range(0, len(xy), RAY_BATCH):
+            chunk = xy[s:s + RAY_BATCH]
             hits = pb.rayTestBatch([[x, y, RAY_TOP] for x, y in chunk], [[x, y, -RAY_TOP] for x, y in chunk],
                                    physicsClientId=cid)
             for k, h in enumerate(hits):
@@ -492,7 +266,7 @@ class PybulletBatch(Backend):
         out = {}
         for b in self.scene.robot.bodies:
             info = pb.getDynamicsInfo(rid, self._body_link[b.name], physicsClientId=cid)
-            R = quat_to_matrix(_wxyz(info[4]))
+            R = quat_to_matrix(wxyz(info[4]))
             out[b.name] = (float(info[0]), R @ np.diag(info[2]) @ R.T)
         return out
 
@@ -506,7 +280,7 @@ class PybulletBatch(Backend):
         # getLinkState reports in single precision (about 1e-7 m); renormalise the quaternion
         ls = pb.getLinkState(self.robots[i], link, computeForwardKinematics=True,
                              physicsClientId=self.clients[i])
-        q = _wxyz(ls[5])
+        q = wxyz(ls[5])
         return quat_to_matrix(q / np.linalg.norm(q)), np.array(ls[4])
 
     def site_poses(self, env_id: int, names) -> list[tuple[np.ndarray, np.ndarray]]:
