@@ -1,7 +1,8 @@
 """``skatesim compare-systems``: the parser and the run, for the CLI package to mount.
 
-The CLI module (skatesim/cli/compare_systems.py) calls ``register(sub)`` and
-``run(args, load_policy)``; ``load_policy(name, **env_overrides)`` -> (policy, env) is the
+The CLI module (skatesim/cli/compare_systems.py) makes the parser with its ``command`` helper,
+calls ``add_arguments(parser)`` on it, and runs ``run(args, load_policy)`` (``register(sub)``
+does both parser steps with plain argparse); ``load_policy(name, **env_overrides)`` -> (policy, env) is the
 training layer's ``load_pretrained``, passed in so this core module never imports it.
 """
 from __future__ import annotations
@@ -19,9 +20,15 @@ from skatesim.backends.base import BACKENDS
 HELP = "replay one sequence of skate references on two systems and compare how each tracks it"
 
 
-def register(sub) -> None:
-    """Add the ``compare-systems`` parser to an argparse subparsers object."""
+def register(sub):
+    """Add the ``compare-systems`` parser to an argparse subparsers object; returns it."""
     p = sub.add_parser("compare-systems", help=HELP, description=HELP)
+    add_arguments(p)
+    return p
+
+
+def add_arguments(p) -> None:
+    """The command's options, on parser ``p``."""
     p.add_argument("--a", default="ss", help="first system: ss, fs-cs, fs-cs-table, or ROBOT[:IK_MODE]")
     p.add_argument("--b", default="fs-cs", help="second system (as --a)")
     p.add_argument("--backend", default="mujoco", choices=BACKENDS)

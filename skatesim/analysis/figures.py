@@ -1,8 +1,12 @@
 """The figure beside the tracking table: reference and achieved offsets of both systems."""
 from __future__ import annotations
 
+import io
+from pathlib import Path
+
 from skatesim.analysis.references import AXES, SKATE_NAMES
 from skatesim.analysis.tracking import Comparison
+from skatesim.atomic import write_all
 
 
 def plot_comparison(comparison: Comparison, path: str, skate: str = "fr", axes=("y", "phi"),
@@ -34,5 +38,7 @@ def plot_comparison(comparison: Comparison, path: str, skate: str = "fr", axes=(
     panels[0].legend(loc="upper right", fontsize=7, ncol=3)
     fig.suptitle(f"'{comparison.references}' in {comparison.backend}")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
+    write_all({Path(path): buf.getvalue()})
