@@ -143,6 +143,7 @@ class WarpBatch(Backend):
         self.overflowed = np.zeros(n, dtype=bool)  # worlds whose last control step overflowed njmax
         self.overflow_count = 0
         self._graph = None
+        self._torch_views: dict[int, object] = {}  # torch views of the reference arrays (_put)
         self._apply_terrain_params(np.arange(n))
         self.reset()
 
@@ -238,9 +239,12 @@ class WarpBatch(Backend):
         device tensor on the device (no host copy), a host array by ``assign``."""
         if is_tensor(x):
             wp = self._wp
-            if self.device.is_cuda:  # Warp's stream waits for the torch work that made ``x``
+            view = self._torch_views.get(id(dst))
+            if view is None:  # the graph holds dst's address: one view of it, kept
+                view = self._torch_views[id(dst)] = wp.to_torch(dst)
+            view.copy_(x)  # on torch's stream; the last step's launches are done (overflow read)
+            if self.device.is_cuda:  # Warp's launches wait for that copy
                 wp.get_stream(self.device).wait_stream(wp.stream_from_torch(x.device))
-            wp.to_torch(dst).copy_(x)
         else:
             dst.assign(np.asarray(x, dtype=np.float32))
 
