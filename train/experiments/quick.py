@@ -15,9 +15,10 @@ claims row says which it rests on:
   both engines (the 2x2 cross-engine matrix), the transfer row, the amplitude sweep;
 - curve from the full run: the shipped progress.csv files.
 
-Each task leaves ``parts/quick/<task>.json`` (its records and wall-clock) as it ends and
-is not recomputed when the command is run again; a live seed killed part way resumes
-its run from the last checkpoint.
+The driver writes ``parts/quick/<task>.json`` (a task's records and wall-clock) as each
+unit ends, and it is not recomputed when the command is run again; a live seed killed part
+way resumes its run from the last checkpoint. On a cluster (``--address``) a live seed's run
+directory stays on the node that trained it; its records carry every number the report uses.
 """
 from __future__ import annotations
 
