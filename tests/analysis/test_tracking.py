@@ -66,9 +66,12 @@ def test_lag_of_a_delayed_sine():
     assert np.isnan(lag_seconds(np.zeros_like(t), ref, 0.02))
 
 
-def test_fs_cs_replay_reports_loads_equal_to_the_weight():
+@pytest.mark.parametrize("backend", ENGINES)
+def test_fs_cs_replay_reports_loads_equal_to_the_weight_and_no_slip_at_rest(backend):
     still = References("still", 0.02, np.zeros((40, 4, 4)))
-    rep = tracking_report(replay("fs-cs", still, "mujoco"))
+    tr = replay("fs-cs", still, backend)
+    assert np.max(np.abs(tr.slip[-1])) < 1e-2
+    rep = tracking_report(tr)
     total = sum(s.mean_wheel_load for s in rep.skates)
     weight = sum(b.inertial.mass for b in load_robot("robosimian").bodies if b.inertial) * 9.81
     assert total == pytest.approx(weight, rel=0.02)
