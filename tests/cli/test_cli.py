@@ -135,7 +135,7 @@ def test_train_help_names_every_recipe():
 
     sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
     [recipe] = [a for a in sub.choices["train"]._actions if a.dest == "recipe"]
-    assert recipe.help.split(": ", 1)[1].split(", ") == list(RECIPES)
+    assert recipe.help.split(": ", 1)[1].removesuffix(" (default: %(default)s)").split(", ") == list(RECIPES)
 
 
 def test_view_without_a_display_exits_with_one_line(run_dir):

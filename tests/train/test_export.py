@@ -74,7 +74,8 @@ def test_mjcf_export_loads_to_the_backends_model(system, terrain, tmp_path, caps
     import mujoco
 
     from skatesim.backends.mujoco_batch import MujocoBatch
-    from skatesim.cli import _export_scene, main
+    from skatesim.cli import main
+    from skatesim.cli.export import export_scene
     from skatesim.robots import load_robot
     from skatesim.systems import ROBOT_OF_SYSTEM
 
@@ -82,7 +83,7 @@ def test_mjcf_export_loads_to_the_backends_model(system, terrain, tmp_path, caps
     assert main(argv + (["--terrain", terrain] if terrain else [])) == 0
     xml = capsys.readouterr().out.strip()
     model = mujoco.MjModel.from_xml_path(xml)
-    backend = MujocoBatch(_export_scene(load_robot(ROBOT_OF_SYSTEM[system]), terrain), 1)
+    backend = MujocoBatch(export_scene(load_robot(ROBOT_OF_SYSTEM[system]), terrain), 1)
     ref = backend.model
     for f in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos", "body_quat", "jnt_range",
               "jnt_axis", "dof_armature", "dof_damping", "actuator_gainprm", "actuator_biasprm",

@@ -86,6 +86,14 @@ def averaged_checkpoint(run_dir: Path, average_from: float, save_interval: int |
     return final
 
 
+def write_average(run_dir: Path, out: Path, average_from: float, save_interval: int | None = None) -> list[int]:
+    """Write the mean of the run's checkpoints (as :func:`averaged_checkpoint` picks them) to the
+    checkpoint file ``out``; the run is untouched. Returns the iterations averaged."""
+    final = averaged_checkpoint(Path(run_dir), average_from, save_interval)
+    atomic_torch_save(final, Path(out))
+    return final["infos"]["skatesim"]["averaged_iterations"]
+
+
 def write_averaged_policy(run_dir: Path, cfg: TrainConfig, quiet: bool = False) -> Path:
     """Average the finished run's checkpoints from ``cfg.average_from`` on into
     ``checkpoints/averaged.pt`` and point latest.json at it."""

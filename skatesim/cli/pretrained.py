@@ -1,4 +1,4 @@
-"""`skatesim pretrained list | check | export`: the policies shipped in the package."""
+"""`skatesim pretrained list | check | hash | export`: the policies shipped in the package."""
 from __future__ import annotations
 
 import json
@@ -33,10 +33,36 @@ def _check(args) -> int:
 
     bad = 0
     for n in args.names or pretrained.names():
+        try:
+            pretrained.verified_weights(n)  # a changed policy.pt fails here, before any figure is measured
+        except pretrained.PretrainedError as e:
+            print(f"FAIL {n}: {e}")
+            bad += 1
+            continue
         for r in check(n):
             print(f"{'ok  ' if r.ok else 'FAIL'} {n}: {r.key} {r.now:.4g} now vs {r.shipped:.4g} shipped "
                   f"({r.tolerance})")
             bad += not r.ok
+    return 1 if bad else 0
+
+
+def _hash(args) -> int:
+    """Each policy.pt's sha256 against its manifest's; ``--write`` records the current one."""
+    from skatesim import pretrained
+
+    bad = 0
+    for n in args.names or pretrained.names():
+        d = pretrained.folder(n)
+        found = pretrained.file_sha256(d / pretrained.WEIGHTS)
+        recorded = pretrained.manifest(n).get(pretrained.WEIGHTS_HASH)
+        if args.write and found != recorded:
+            pretrained.record_weights_hash(n)
+            state = "recorded" if recorded is None else f"recorded (was {recorded[:16]})"
+        else:
+            state = "ok" if found == recorded else ("not recorded" if recorded is None else
+                                                    f"MISMATCH: the manifest records {recorded[:16]}")
+            bad += found != recorded
+        print(f"{n}: {pretrained.WEIGHTS} sha256 {found[:16]} {state}")
     return 1 if bad else 0
 
 
@@ -56,10 +82,18 @@ def add_pretrained_commands(sub) -> None:
                        description='The shipped policies, their training and their figures.')
     ls.add_argument("--json", action="store_true")
     ls.set_defaults(func=_list)
-    ck = ps.add_parser("check", help="measure each manifest figure again now (what tests/test_pretrained.py does)",
-                       description='Measure each manifest figure again now (what tests/test_pretrained.py does).')
+    ck = ps.add_parser("check", help="check each policy.pt's hash, then measure each manifest figure again now",
+                       description="Check each policy.pt against its manifest's sha256, then measure each manifest "
+                                   "figure again now (what tests/pretrained/test_pretrained.py does).")
     ck.add_argument("names", nargs="*", metavar="NAME", help="default: all")
     ck.set_defaults(func=_check)
+    hs = ps.add_parser("hash", help="each policy.pt's sha256 against the one its manifest records",
+                       description="Each policy.pt's sha256 against the one its manifest records (exit 1 if any "
+                                   "differs or is missing); --write records the current files' hashes.")
+    hs.add_argument("names", nargs="*", metavar="NAME", help="default: all")
+    hs.add_argument("--write", action="store_true",
+                    help="record each policy.pt's sha256 in its manifest (for weights known to be right)")
+    hs.set_defaults(func=_hash)
     ex = ps.add_parser("export", help="ship a finished run's final policy as skatesim/pretrained/NAME",
                        description="Ship a finished run's final policy as skatesim/pretrained/NAME.")
     ex.add_argument("--run", required=True, metavar="RUN_DIR")
