@@ -1,7 +1,8 @@
 """Issue 49: the ss policy on fs-cs with and without the task-space joint-rate slew.
 
     nice -n 10 python benchmarks/compare_systems_transfer.py seeds --backend mujoco
-        closed loop, episode seeds 0-2: ss, simple-derived, fs-cs, fs-cs + JointRateSlew
+        closed loop, episode seeds 0-2: ss, simple-derived, ss + JointRateSlew on the full robot's
+        IK, fs-cs, fs-cs + JointRateSlew
     nice -n 10 python benchmarks/compare_systems_transfer.py gaps --backend mujoco
         open loop on the policy's own ss references: body speed and the RMS y / phi gap of each
         ss variant to fs-cs, plain and slewed
@@ -41,6 +42,8 @@ def seeds(backend):
           "| --- | --- | --- | --- |")
     base = None
     for label, c, kw in (("ss", cfg, {}), ("simple-derived", cfg, {"robot": load_robot("simple-derived")}),
+                         ("ss + the full robot's joint-rate slew", cfg,
+                          {"task_space_slew": True, "slew_limbs": load_robot("robosimian")}),
                          ("fs-cs table IK", cfg.replace(system="fs-cs"), {}),
                          ("fs-cs + task-space joint-rate slew", cfg.replace(system="fs-cs"), {"task_space_slew": True})):
         v = [run_policy(policy.act, c.replace(seed=s), **kw).mean_vx for s in range(3)]

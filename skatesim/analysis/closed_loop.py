@@ -36,6 +36,7 @@ class PolicyRun:
     mean_vx: float
     fell: bool
     offsets: np.ndarray
+    slewed: np.ndarray | None = None  # (T, 4, 4) the offsets the task-space slew passed on, if any
 
 
 def same_kinematics(a: Robot, b: Robot) -> bool:
@@ -59,36 +60,48 @@ def _swap_robot(env: SkateBatchEnv, robot: Robot) -> None:
     env.robot = robot
 
 
-def _slew_for(env: SkateBatchEnv) -> JointRateSlew:
-    if env.actions.ik is None:
-        v.fail("run_policy", "task_space_slew", True, f"needs a system with IK, not '{env.cfg.system}'")
-    vmax = min(a.velocity_limit for a in env.robot.actuators)
+def _slew_for(env: SkateBatchEnv, limbs: Robot | None) -> JointRateSlew:
+    """The slew on the env's own IK (fs-cs) or, for the simple system, on ``limbs``' IK."""
+    robot = env.robot if env.actions.ik is not None else limbs
+    if robot is None:
+        v.fail("run_policy", "task_space_slew", True, f"needs a system with IK, not '{env.cfg.system}', "
+               "or slew_limbs (the hinge-limbed robot whose joint rates bound the slew)")
+    vmax = min(a.velocity_limit for a in robot.actuators)
     # slewed references leave the lattice, so a live solver (the table's values on the lattice)
-    return JointRateSlew(make_ik(env.robot, "function", box=env.actions.box), env.control_dt, vmax)
+    return JointRateSlew(make_ik(robot, "function", box=env.actions.box), env.control_dt, vmax)
+
+
+def _slewed_targets(env: SkateBatchEnv, slew: JointRateSlew) -> np.ndarray:
+    offsets = slew(np.array(env.actions.offsets[0], dtype=float))
+    if env.actions.ik is None:  # the simple system's servo targets are the offsets themselves
+        return offsets.reshape(1, -1)
+    return slew.ik.kin.actuated(slew.q[None])
 
 
 def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: Robot | None = None,
-               steps: int | None = None, task_space_slew: bool = False) -> PolicyRun:
+               steps: int | None = None, task_space_slew: bool = False,
+               slew_limbs: Robot | None = None) -> PolicyRun:
     """One episode of ``act`` (observations (1, num_obs) -> actions) on ``cfg``'s system, one
     env, seed ``cfg.seed``; ``robot`` replaces the system's robot (same kinematics only). With
     ``task_space_slew`` (fs-cs) the lattice references pass through :class:`JointRateSlew` at
-    the joints' speed rating before the IK (the factor study's candidate fix)."""
+    the joints' speed rating before the IK (the factor study's candidate fix); on ss the slew
+    runs on ``slew_limbs``' IK (the full robot), so the slides get the limbs' joint-rate budget."""
     steps = v.integer("run_policy", "steps", steps if steps is not None else cfg.episode_length, minimum=1)
     env = SkateBatchEnv(cfg.replace(num_envs=1), auto_reset=False)
     try:
         if robot is not None:
             _swap_robot(env, robot)
         obs = env.reset()
-        slew = _slew_for(env) if task_space_slew else None
+        slew = _slew_for(env, slew_limbs) if task_space_slew else None
         x0 = float(env.state.base_pos[0, 0])
-        total, fell, offsets, k, end = 0.0, False, [], 0, None
+        total, fell, offsets, slewed, k, end = 0.0, False, [], [], 0, None
         for k in range(1, steps + 1):
             if slew is None:
                 obs, reward, term, trunc, info = env.step(act(obs))
             else:
                 env.actions.apply(act(obs))  # moves the lattice references; targets come from the slew
-                slew(np.array(env.actions.offsets[0], dtype=float))
-                obs, reward, term, trunc, info = env.step_targets(slew.ik.kin.actuated(slew.q[None]))
+                obs, reward, term, trunc, info = env.step_targets(_slewed_targets(env, slew))
+                slewed.append(slew.offsets.copy())
             total += float(reward[0])
             if env.cfg.system != "fs-js":
                 offsets.append(np.array(env.actions.offsets[0], dtype=float))
@@ -98,6 +111,6 @@ def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: R
                 break
         x1 = float(env.state.base_pos[0, 0]) if end is None else end
         return PolicyRun(cfg.system, env.robot.name, cfg.backend, k, total, (x1 - x0) / (k * env.control_dt), fell,
-                         np.array(offsets))
+                         np.array(offsets), np.array(slewed) if slew is not None else None)
     finally:
         env.close()
