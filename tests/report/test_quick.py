@@ -173,7 +173,7 @@ def test_reproduce_quick_is_the_quick_preset_of_reproduce(tmp_path, capsys):
     path = reproduce(tmp_path, "quick", report_only=True, jobs=1)
     saved = Results.load(tmp_path).config
     assert saved["name"] == "quick" and saved["quick"]["live_seeds"] == (0, 1)
-    assert json.loads((tmp_path / "reproduce_config.json").read_text())["quick"]["live_cap_steps"] == 614_400
+    assert json.loads((tmp_path / "reproduce_config.json").read_text())["quick"]["live_cap_steps"] == QuickConfig().live_cap_steps
     assert ReproduceConfig(**Results.load(tmp_path).config).quick == QuickConfig()
     text = path.read_text()
     assert "**Criterion, fixed before the run:**" in text and "Not finished yet" in text

@@ -26,8 +26,10 @@ class QuickConfig:
 
     live_seeds: tuple[int, ...] = (0, 1)
     live_target_speed: float = LIVE_TARGET_SPEED  # m/s, deterministic, flat ground (the claim's threshold)
-    live_cap_steps: int = 614_400  # 300 iterations of 2,048 steps: under 7 minutes at 1,600 steps/s
-    live_check_iterations: int = 10  # a speed check every 20,480 env steps
+    # the full run's ss budget (489 iterations of 2,048 steps): about 4 minutes of training on
+    # a quiet core (the full run trained ss at 4,278 env steps/s, one run per core of 2)
+    live_cap_steps: int = 1_001_472
+    live_check_iterations: int = 20  # a speed check every 40,960 env steps
     live_num_envs: int | None = None
     live_steps_per_update: int | None = None
     live_episode_length: int | None = None

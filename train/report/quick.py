@@ -65,21 +65,24 @@ def curve_check(curve: dict) -> str:
             "the criterion on every seed, not one curve")
 
 
-def live_criterion(qc: dict) -> str:
-    """The live row's criterion, as the report states it before any number."""
+def live_criterion(qc: dict, ss_rate: float | None) -> str:
+    """The live row's criterion, as the report states it before any number (``ss_rate``: the ss
+    training env steps/s timed now, to say the cap in minutes)."""
     cap, every = qc["live_cap_steps"], qc["live_check_iterations"]
+    minutes = (f" At the ss training rate timed now (section 2, {ss_rate:,.0f} env steps/s on one core) the cap "
+               f"is {cap / ss_rate / 60:.1f} minutes of training per core." if ss_rate else "")
     return (f"**Criterion, fixed before the run:** the paper says these policies \"can be produced in just a few "
             f"minutes, trained on a single laptop\". Each of the seeds {', '.join(map(str, qc['live_seeds']))} "
             f"trains ss skate-straight with the shipped run's config (`{SS}`), one seed per core at once, and its "
             f"deterministic policy is checked every {every} PPO iterations on flat ground ({qc['speed_episodes']} "
-            f"episodes of 1000 steps). The row reads **yes** only if every seed skates at least "
-            f"{LIVE_CLAIM.threshold:g} m/s within {cap:,} env steps; **no** if a seed reaches the cap without. "
-            f"The cap is about {cap / 1600 / 60:.0f} minutes of training per core at 1,600 env steps/s (2 quiet "
-            "cores); the minutes each seed took here are in the table.")
+            f"episodes). The row reads **yes** only if every seed skates at least {LIVE_CLAIM.threshold:g} m/s "
+            f"within {cap:,} env steps (the full run's ss budget); **no** if a seed reaches the cap without. "
+            f"The verdict counts env steps, not seconds, so a loaded machine takes longer but reads the same.{minutes}")
 
 
 def _section_live(L: list, qe: QuickEvidence, qc: dict, out: Path) -> None:
-    L += ["", "## 1. A skating policy in minutes (trained now)", "", live_criterion(qc), ""]
+    rate = float(np.mean(qe.timing["ss"])) if qe.timing.get("ss") else None
+    L += ["", "## 1. A skating policy in minutes (trained now)", "", live_criterion(qc, rate), ""]
     if not qe.live:
         L.append("*Not finished yet: run the same command again.*")
         return
