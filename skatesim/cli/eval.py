@@ -28,6 +28,11 @@ def run(args) -> int:
         print_json(res)
     else:
         succ = f", success {res['success_rate']:.2f}" if res["success_rate"] is not None else ""
+        speed = res["mean_forward_speed_mps"]
+        speed = "none (every episode diverged)" if speed is None else f"{speed:.2f} m/s"
+        n = res.get("diverged", 0)
+        why = "; ".join(f"{k}: {c}" for k, c in (res.get("divergence_reasons") or {}).items())
+        div = f"; {n} diverged ({why}), speed over the others" if n else ""
         print(f"{res['episodes']} episodes on {res['backend']}: mean return {res['mean_return']:.2f}, "
-              f"forward speed {res['mean_forward_speed_mps']:.2f} m/s{succ}")
+              f"forward speed {speed}{succ}{div}")
     return 0

@@ -12,7 +12,8 @@ from skatesim.train.jobs.units import JobRunner
 def register(sub) -> argparse.ArgumentParser:
     w = sub.add_parser("sweep", help="evaluate checkpoints x engines x knob values on Ray: CSV, JSON, heat map",
                        description="Evaluate checkpoints x engines x knob values on Ray: CSV, JSON, heat map.")
-    w.add_argument("--checkpoints", nargs="+", required=True, help="model_*.pt files or run directories")
+    w.add_argument("--checkpoints", nargs="+", required=True, help="what eval takes: model_*.pt files, run directories, shipped folders or pretrained:NAME "
+                   "(each read once, before anything starts)")
     w.add_argument("--engines", nargs="+", choices=BACKENDS, default=list(BACKENDS))
     w.add_argument("--friction", nargs="+", type=float, metavar="MU", help="ground friction values")
     w.add_argument("--amplitude", nargs="+", type=float, metavar="M", help="terrain amplitudes (m)")
@@ -36,5 +37,7 @@ def run(args) -> int:
                  stochastic=args.stochastic, terrains=args.terrains, shard_size=args.shard_size,
                  runner=JobRunner(address=args.address, what="cells"))
     failed = sum("error" in r.metrics for r in rows)
-    print(f"{len(rows)} cells ({failed} failed): {args.out}/sweep.csv, sweep.json, sweep.png")
+    diverged = sum(1 for r in rows if r.metrics.get("diverged"))
+    print(f"{len(rows)} cells ({failed} failed, {diverged} with diverged episodes): "
+          f"{args.out}/sweep.md, sweep.csv, sweep.json, sweep.png")
     return 0
