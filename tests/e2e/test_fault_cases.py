@@ -185,3 +185,29 @@ def test_play_refuses_a_length_that_renders_nothing(seconds, why, tmp_path):
     with pytest.raises(ValueError, match=why) as e:
         play(None, video=tmp_path / "v.mp4", seconds=seconds)
     assert "seconds" in str(e.value) and not (tmp_path / "v.mp4").exists()
+
+
+# -- the same cases through the command: exit 2, one line, nothing made ----------------------
+@pytest.mark.parametrize("case", ["sweep-missing-checkpoint", "sweep-repeated-value", "train-empty-network",
+                                  "train-too-many-mini-batches", "train-binary-config", "play-negative-seconds"])
+def test_the_command_refuses_each_case_in_one_line_and_makes_nothing(case, tmp_path, capsys):
+    import ray
+
+    from skatesim.cli import main
+
+    out = tmp_path / "out"
+    binary = tmp_path / "config.yaml"
+    binary.write_bytes(b"\xff\x00")
+    argv = {"sweep-missing-checkpoint": ["sweep", "--checkpoints", str(tmp_path / "gone.pt"), "--engines", "mujoco",
+                                         "--friction", "0.5", "1.0", "--out", str(out)],
+            "sweep-repeated-value": ["sweep", "--checkpoints", pretrained.PREFIX + SHIPPED, "--engines", "mujoco",
+                                     "--friction", "1", "1", "--out", str(out)],
+            "train-empty-network": ["train", "--set", "ppo.hidden_dims=[]", "--out", str(out)],
+            "train-too-many-mini-batches": ["train", "--set", "ppo.num_mini_batches=3000", "--out", str(out)],
+            "train-binary-config": ["train", "--config", str(binary), "--out", str(out)],
+            "play-negative-seconds": ["play", "--seconds", "-1", "--video", str(out / "v.mp4")]}[case]
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and len(err.splitlines()) == 1 and "error:" in err, err
+    assert not out.exists() and not ray.is_initialized()
