@@ -1,29 +1,22 @@
-"""`skatesim pretrained list | check | hash | export`: the policies shipped in the package."""
+"""`skatesim pretrained list | show | check | hash | export`: the policies shipped in the package."""
 from __future__ import annotations
 
 import json
 
+from skatesim.pretrained import listing
+
 
 def _list(args) -> int:
-    from skatesim import pretrained
-
-    rows = []
-    for n in pretrained.names():
-        m = pretrained.manifest(n)
-        figs = "; ".join(f"{e['spec']['key']} {e['value']:.3g} ({e['spec']['backend']})" for e in m["metrics"])
-        rows.append({"name": n, "task": m["task"], "system": m["system"], "trained_in": m["trained_in"],
-                     "env_steps": m["env_steps"], "seed": m["seed"], "commit": (m["commit"] or "?")[:10],
-                     "metrics": figs, "description": m["description"]})
+    rows = listing.rows()
     if args.json:
-        print(json.dumps(rows))
-        return 0
-    for r in rows:
-        print(f"{r['name']:36s} {r['task']:15s} {r['system']:6s} {r['trained_in']:9s} {r['env_steps']:>10,} steps "
-              f"seed {r['seed']} commit {r['commit']}  {r['metrics']}")
-        if r["description"]:
-            print(f"{'':36s} {r['description']}")
-    print(f"{len(rows)} shipped policies, {pretrained.total_size_bytes() / 1e6:.2f} MB "
-          f"(use as --checkpoint pretrained:NAME)")
+        print(json.dumps(listing.listing_json(rows)))
+    else:
+        print("\n".join(listing.listing_lines(rows)))
+    return 0
+
+
+def _show(args) -> int:
+    print(listing.show_text(args.name), end="")
     return 0
 
 
@@ -79,9 +72,16 @@ def add_pretrained_commands(sub) -> None:
                        description='Policies shipped in the package (pretrained:NAME).')
     ps = p.add_subparsers(dest="pretrained_command", required=True)
     ls = ps.add_parser("list", help="the shipped policies, their training and their figures",
-                       description='The shipped policies, their training and their figures.')
+                       description="The shipped policies: task, system, engine, recipe, env steps over every stage, "
+                                   "held-out successes (k of N terrains per engine), the recommended one per task "
+                                   "and system.")
     ls.add_argument("--json", action="store_true")
     ls.set_defaults(func=_list)
+    sh = ps.add_parser("show", help="one shipped policy's training, held-out successes and whole manifest",
+                       description="One shipped policy: its task, system, engine, recipe, env steps per stage, "
+                                   "held-out successes, then its whole manifest.")
+    sh.add_argument("name", metavar="NAME", help="a shipped policy (skatesim pretrained list)")
+    sh.set_defaults(func=_show)
     ck = ps.add_parser("check", help="check each policy.pt's hash, then measure each manifest figure again now",
                        description="Check each policy.pt against its manifest's sha256, then measure each manifest "
                                    "figure again now (what tests/pretrained/test_pretrained.py does).")

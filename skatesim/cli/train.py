@@ -21,8 +21,8 @@ def register(sub) -> argparse.ArgumentParser:
     t.add_argument("--steps", type=positive_int, default=100_000,
                    help="env steps in total (rounded up to whole iterations; with --resume: extend the run to this; with --recipe: the recipe's budget unless given)")
     # the help lists every recipe, not a copy that goes stale
-    t.add_argument("--recipe", default=None, help="a named variant of the paper's recipe (train/experiments/recipes.py): "
-                   + ", ".join(RECIPES))
+    t.add_argument("--recipe", default=None, help="a recipe file (FILE.yaml; each ablation row's is next to its "
+                   "results in docs/results-2026-12-14/) or a shipped recipe (skatesim/recipes/): " + ", ".join(RECIPES))
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--num-envs", type=positive_int, default=64)
     t.add_argument("--ik", choices=IK_MODES, default="table", help="IK mode (fs-cs)")

@@ -116,3 +116,20 @@ def test_the_json_rows_keep_the_last_stage_steps_and_add_the_totals(rows):
     assert staged["recipe"] == "staged" and staged["recommended"] is False
     assert {"engine": "pybullet", "successes": 96, "terrains": 100, "deterministic": False} in staged["heldout"]
     assert json.loads(json.dumps(by_name)) == by_name  # plain JSON
+
+
+def test_the_commands_print_the_listing_and_a_manifest_and_name_an_unknown_policy(capsys):
+    from skatesim.cli import main
+
+    assert main(["pretrained", "list"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("<- recommended for") == 3 and "Warp 98 of 100" in out and "9 shipped policies (3 recommended)" in out
+    assert main(["pretrained", "list", "--json"]) == 0
+    assert [r["name"] for r in json.loads(capsys.readouterr().out)] == pretrained.names()
+    assert main(["pretrained", "show", "transfer_ss-to-fs-cs_mujoco_paper"]) == 0
+    out = capsys.readouterr().out
+    assert "1,202,176 env steps (1,001,472 + 200,704)" in out and "\nmanifest:\n  name: transfer_ss-to-fs-cs" in out
+    with pytest.raises(SystemExit) as e:
+        main(["pretrained", "show", "nope"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "no shipped policy 'nope'" in err and len(err.strip().splitlines()) == 1
