@@ -123,10 +123,11 @@ def run_episodes(env: SkateBatchEnv, controller, record_skates: bool = False,
 def divergence_reasons(env: SkateBatchEnv, ep: dict) -> dict[int, str]:
     """Env id -> why the env core counted it diverged in the step just taken (the words of its
     warning), for the finished episodes ``ep`` of that step; called only on a step with one."""
-    ids = np.asarray(ep["ids"])
-    z = np.array(env.state.base_pos[:, 2], dtype=float)
-    z[ids] = np.asarray(ep["end_pos"])[:, 2]  # a diverged env is already reset: its height at the blow-up
-    bad = ids[np.asarray(ep["diverged"], dtype=bool)]
+    host = env.xp.host  # device tensors on Warp: reasons are read on the host, only on a step that diverged
+    ids = host(ep["ids"])
+    z = np.array(host(env.state.base_pos[:, 2]), dtype=float)
+    z[ids] = host(ep["end_pos"])[:, 2]  # a diverged env is already reset: its height at the blow-up
+    bad = ids[host(ep["diverged"]).astype(bool)]
     return {int(i): text.split(": ", 1)[-1] for i, text in zip(bad, env._divergence_reasons(bad, z))}
 
 
