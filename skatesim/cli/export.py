@@ -81,5 +81,5 @@ def export_scene(robot, terrain_arg: str | None) -> Scene:
             amplitude = float(terrain_arg)
         except ValueError:
             raise CliError(f"--terrain: expected a terrain .npz or an amplitude in m, got {terrain_arg!r}") from None
-        terrain = sinusoid_heightfield(amplitude, seed=0) if amplitude > 0 else flat_terrain()
+        terrain = sinusoid_heightfield(amplitude, seed=0) if amplitude != 0 else flat_terrain()
     return Scene(robot, terrain=terrain, dt=EnvConfig.dt, decimation=EnvConfig.decimation)
