@@ -2,7 +2,9 @@
 MuJoCo and PyBullet, export it, and reproduce Bellegarda & Byl's comparison.
 
 One module per subcommand (skatesim/cli/<name>.py): ``register(sub)`` adds its parser and
-``run(args) -> int`` handles it with a call into the library. Bad input ends with one line
+``run(args) -> int`` handles it with a call into the library. A subcommand's module imports
+the library it runs inside ``run``, on purpose: building the parser loads no torch, simulator
+or Ray, so ``skatesim --help`` and a command's ``--help`` answer in about a second. Bad input ends with one line
 naming the problem and exit status 2. Long work reports progress on stderr (``--quiet``
 silences it); results go to stdout.
 """
@@ -12,8 +14,22 @@ import argparse
 import sys
 
 from skatesim import __version__
-from skatesim.cli import (ablation, average, crosscheck, eval_checkpoints, export, openloop, play, pretrained,
-                          reproduce, sweep, terrain, train, view, warp_warmup)
+from skatesim.cli import (
+    ablation,
+    average,
+    crosscheck,
+    eval_checkpoints,
+    export,
+    openloop,
+    play,
+    pretrained,
+    reproduce,
+    sweep,
+    terrain,
+    train,
+    view,
+    warp_warmup,
+)
 from skatesim.cli import eval as evaluate
 from skatesim.cli.common import SkateParser, given_options, run_one_line_errors
 

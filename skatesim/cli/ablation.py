@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 
 from skatesim.cli.common import command, positive_int
-from skatesim.train.experiments.ablation import ablation, config_from_args
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -28,6 +27,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.experiments.ablation import ablation, config_from_args
+
     cfg = config_from_args(args.variants, args.seeds, args.steps, args.backends, args.terrains, args.num_envs,
                            args.episode_length, args.jobs)
     print(ablation(args.out, cfg, address=args.address))

@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 
 from skatesim.cli.common import command, positive_int
-from skatesim.train.ppo.averaging import write_average
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -20,6 +19,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.ppo.averaging import write_average
+
     its = write_average(args.run, args.out, args.average_from, args.every)
     print(f"{args.out}: the mean of {len(its)} checkpoints of {args.run} (iterations {', '.join(map(str, its))})")
     return 0

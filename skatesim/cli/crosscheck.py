@@ -5,7 +5,6 @@ import argparse
 
 from skatesim.backends.base import BACKENDS
 from skatesim.cli.common import command, positive_int, print_json
-from skatesim.crosscheck import format_table, run_crosscheck
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -18,6 +17,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.crosscheck import format_table, run_crosscheck
+
     res = run_crosscheck(args.steps, engines=("mujoco", *[e for e in args.engines if e != "mujoco"]))
     if args.json:
         print_json(res)

@@ -3,9 +3,14 @@ from __future__ import annotations
 
 import argparse
 
-from skatesim.cli.common import command, evaluation_flags, positive_int, print_json, success_named
+from skatesim.cli.common import (
+    command,
+    evaluation_flags,
+    positive_int,
+    print_json,
+    success_named,
+)
 from skatesim.progress import Progress
-from skatesim.train.evaluation.evaluate import evaluate
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -19,6 +24,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.evaluation.evaluate import evaluate
+
     bar = Progress("eval", args.episodes, "episodes", quiet=args.quiet)
     res = evaluate(args.checkpoint, backend=args.backend, episodes=args.episodes, terrains=args.terrains,
                    stochastic=args.stochastic, seed=args.seed, overrides={"num_workers": args.workers},

@@ -5,7 +5,6 @@ import argparse
 
 from skatesim.cli.common import command, evaluation_flags, positive_int
 from skatesim.progress import Progress
-from skatesim.train.evaluation.checkpoint_curve import CurveSettings, checkpoint_curve, run_checkpoints
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -24,6 +23,12 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.evaluation.checkpoint_curve import (
+        CurveSettings,
+        checkpoint_curve,
+        run_checkpoints,
+    )
+
     total = sum(len(run_checkpoints(r, args.every, args.from_iteration)) for r in args.runs)
     bar = Progress("eval-checkpoints", total, "checkpoints", quiet=args.quiet)
     settings = CurveSettings(backend=args.backend, episodes=args.episodes, terrains=args.terrains,

@@ -4,16 +4,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from skatesim.backends.mjcf_export import write_mjcf
 from skatesim.cli.common import CliError, command
 from skatesim.description import Scene, Terrain
-from skatesim.envs.config import EnvConfig
 from skatesim.progress import Progress
-from skatesim.robots import load_robot
 from skatesim.systems import ROBOT_OF_SYSTEM, SYSTEMS
-from skatesim.terrain import flat_terrain, load_terrain, sinusoid_heightfield
-from skatesim.train.deploy.onnx_export import describe_onnx, export_onnx
-from skatesim.urdf import write_urdf
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -51,6 +45,11 @@ def _check(args) -> list[str]:
 
 
 def run(args) -> int:
+    from skatesim.backends.mjcf_export import write_mjcf
+    from skatesim.robots import load_robot
+    from skatesim.train.deploy.onnx_export import describe_onnx, export_onnx
+    from skatesim.urdf import write_urdf
+
     bar = Progress("export", len(_check(args)), "files", quiet=args.quiet)
     if args.onnx:
         path = export_onnx(args.checkpoint, args.onnx, action_convention=args.action_convention)
@@ -70,6 +69,9 @@ def run(args) -> int:
 
 def export_scene(robot, terrain_arg: str | None) -> Scene:
     """The scene the envs compile (EnvConfig's dt and decimation) on the --terrain asked for."""
+    from skatesim.envs.config import EnvConfig
+    from skatesim.terrain import flat_terrain, load_terrain, sinusoid_heightfield
+
     if terrain_arg is None:
         terrain = Terrain()
     elif Path(terrain_arg).suffix == ".npz":

@@ -5,7 +5,6 @@ import argparse
 
 from skatesim.backends.base import BACKENDS
 from skatesim.cli.common import command, positive_int, print_json
-from skatesim.openloop import plot_skates, run_openloop
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -19,6 +18,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.openloop import plot_skates, run_openloop
+
     res = run_openloop(args.system, args.backend, args.steps, record=bool(args.plot))
     if args.plot:
         plot_skates(res, args.plot)

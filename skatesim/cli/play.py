@@ -7,7 +7,6 @@ from skatesim.backends.base import BACKENDS
 from skatesim.cli.common import CliError, command, print_json
 from skatesim.progress import Progress
 from skatesim.systems import SYSTEMS
-from skatesim.train.deploy.video import play
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -23,6 +22,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.deploy.video import play
+
     if args.checkpoint and "system" in args.given:
         raise CliError("--system picks the open-loop gait's robot; with --checkpoint the policy's run fixes it")
     bar = Progress("play", 0, "frames", quiet=args.quiet)

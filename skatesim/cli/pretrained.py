@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import json
 
-from skatesim.pretrained import listing
-
 
 def _list(args) -> int:
+    from skatesim.pretrained import listing
+
     rows = listing.rows()
     if args.json:
         print(json.dumps(listing.listing_json(rows)))
@@ -16,6 +16,8 @@ def _list(args) -> int:
 
 
 def _show(args) -> int:
+    from skatesim.pretrained import listing
+
     print(listing.show_text(args.name), end="")
     return 0
 

@@ -5,7 +5,6 @@ import argparse
 
 from skatesim.backends.base import BACKENDS
 from skatesim.cli.common import command, positive_int
-from skatesim.train.experiments.reproduce import reproduce
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -31,6 +30,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.experiments.reproduce import reproduce
+
     preset = "smoke" if args.smoke else "quick" if args.quick else args.preset
     print(reproduce(args.out, preset, backends=args.backends, report_only=args.report_only, jobs=args.jobs,
                     address=args.address, device=args.device))

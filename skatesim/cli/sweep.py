@@ -5,8 +5,6 @@ import argparse
 
 from skatesim.backends.base import BACKENDS
 from skatesim.cli.common import positive_int
-from skatesim.train.evaluation.sweep import sweep
-from skatesim.train.jobs.units import JobRunner
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -31,6 +29,9 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.evaluation.sweep import sweep
+    from skatesim.train.jobs.units import JobRunner
+
     knobs = {k: v for k, v in (("friction", args.friction), ("amplitude", args.amplitude),
                                ("mass", args.mass_scale), ("gain", args.gain_scale)) if v}
     rows = sweep(args.checkpoints, args.engines, knobs, args.out, episodes=args.episodes, seed=args.seed,

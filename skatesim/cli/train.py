@@ -6,11 +6,15 @@ import argparse
 import sys
 
 from skatesim.backends.base import BACKENDS
-from skatesim.cli.common import command, positive_int, print_json, progress_to_stderr, success_named
+from skatesim.cli.common import (
+    command,
+    positive_int,
+    print_json,
+    progress_to_stderr,
+    success_named,
+)
 from skatesim.systems import IK_MODES, SYSTEMS
-from skatesim.train.experiments.launch import TRAIN_FIELDS, TrainRequest, prepare_training
 from skatesim.train.experiments.recipes import RECIPES
-from skatesim.train.ppo.training import train
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -48,6 +52,13 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.experiments.launch import (
+        TRAIN_FIELDS,
+        TrainRequest,
+        prepare_training,
+    )
+    from skatesim.train.ppo.training import train
+
     req = TrainRequest(settings={name: getattr(args, name) for name in TRAIN_FIELDS}, given=frozenset(args.given),
                        out=args.out, config=args.config, recipe=args.recipe, overrides=tuple(args.set or ()),
                        resume=args.resume)

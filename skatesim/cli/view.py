@@ -6,7 +6,6 @@ import sys
 
 from skatesim.backends.base import BACKENDS
 from skatesim.cli.common import command
-from skatesim.train.deploy.view import NoDisplayError, view
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -20,6 +19,8 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.train.deploy.view import NoDisplayError, view
+
     try:
         view(args.checkpoint, backend=args.backend, seconds=args.seconds, stochastic=args.stochastic)
     except NoDisplayError as e:

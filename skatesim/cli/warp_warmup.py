@@ -4,9 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from skatesim.backends.warp_batch import default_cache_dir
 from skatesim.cli.common import command, print_json
-from skatesim.warmup import warmup
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -17,6 +15,9 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.backends.warp_batch import default_cache_dir
+    from skatesim.warmup import warmup
+
     rows = warmup(device=args.device, cache_dir=args.cache_dir, progress=lambda line: print(line, file=sys.stderr))
     print_json({"cache_dir": args.cache_dir or default_cache_dir(), "scenes": rows})
     return 0
