@@ -16,14 +16,14 @@ from skatesim.tasks import TASKS
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("skatesim", "backends", "robots", "terrain", "train")
 NAMES = frozenset(SYSTEM_REGISTRY) | frozenset(TASKS) | frozenset(ENGINES)
-# where the names are defined and parsed: the registries, and the CLI's argument parsers
-ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/base.py", "backends/options.py",
-           "skatesim/cli.py", "skatesim/cli/")
+# where the names are defined: the registries (the CLI's parsers take their choices from them)
+ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/base.py", "backends/options.py")
 # Temporary allow-list: comparisons in modules other helpers own, by file and the comparison as
 # written, each with the replacement that removes it. Remove an entry when its comparison is gone.
 TEMPORARY = {
     # engine-specific checks: a property on the backend (e.g. Backend.modelled_inertia(body));
     # MuJoCo C is the reference engine: a REFERENCE_ENGINE constant beside ENGINES
+    "skatesim/cli/crosscheck.py": ('e != "mujoco"',),
     "skatesim/crosscheck.py": ('engine == "pybullet"', 'e != "mujoco"', 'engines[:1] != ("mujoco",)'),
     # backend probes: a probe method on each backend (Backend.scratch_data(env_id))
     "skatesim/analysis/probes.py": ('sim.name == "mujoco"', 'sim.name == "pybullet"'),
