@@ -34,7 +34,8 @@ def add_arguments(p) -> None:
     p.add_argument("--backend", default="mujoco", choices=BACKENDS)
     p.add_argument("--references", default="gait",
                    help="gait | chirp-AXIS | step-AXIS (AXIS in x, y, z, phi) | policy:NAME (a shipped ss policy)")
-    p.add_argument("--seconds", type=float, default=10.0, help="length of the gait, chirp or step (s)")
+    p.add_argument("--seconds", type=float, default=10.0,
+                   help="length of the gait, chirp or step, or of the policy's episode at most (s)")
     p.add_argument("--amplitude", type=float, default=0.05, help="chirp amplitude / step size (m or rad)")
     p.add_argument("--quantise", type=float, default=None, help="round the references to this lattice step")
     p.add_argument("--figure", default=None, help="write the comparison plot (PNG) here")
@@ -56,7 +57,8 @@ def build_references(spec: str, seconds: float, amplitude: float,
         policy, env = load_policy(spec[len("policy:"):], num_envs=1)
         env.close()
         cfg = policy.config.env.replace(init_joint_noise=0.0, init_velocity_noise=0.0)
-        return policy_references(policy.act, cfg, steps=cfg.episode_length, name=spec)
+        steps = min(cfg.episode_length, max(2, int(round(seconds / (cfg.dt * cfg.decimation)))))
+        return policy_references(policy.act, cfg, steps=steps, name=spec)
     raise ValueError(f"--references '{spec}' must be gait, chirp-AXIS, step-AXIS (AXIS in {AXES}) or policy:NAME")
 
 
