@@ -17,6 +17,7 @@ from skatesim import __version__
 from skatesim.cli import (
     ablation,
     average,
+    compare_systems,
     crosscheck,
     eval_checkpoints,
     export,
@@ -37,7 +38,7 @@ from skatesim.cli.common import SkateParser, given_options, run_one_line_errors
 SUBCOMMANDS = (openloop.register, train.register, evaluate.register, average.register, eval_checkpoints.register,
                export.register, play.register, view.register, crosscheck.register, warp_warmup.register,
                reproduce.register, ablation.register, sweep.register, pretrained.add_pretrained_commands,
-               terrain.register)
+               terrain.register, compare_systems.register)
 
 
 def build_parser() -> argparse.ArgumentParser:
