@@ -11,7 +11,7 @@ import pytest
 from skatesim.description import DescriptionError
 from skatesim.terrain import (generate_terrain_set, load_terrain, load_terrain_set, sinusoid_height,
                               sinusoid_heightfield, terrain_of_amplitude)
-from skatesim.terrain.cli import main as terrain_main
+from skatesim.cli.terrain import main as terrain_main
 
 COUNT = 3
 
@@ -191,3 +191,17 @@ def test_an_amplitude_of_0_is_flat_ground_and_a_positive_one_the_seeded_sinusoid
     assert terrain_of_amplitude(0.0).is_flat and terrain_of_amplitude(0, friction=0.7).friction == 0.7
     t = terrain_of_amplitude(0.1)
     assert np.array_equal(t.heights, sinusoid_heightfield(0.1, seed=0).heights) and t.amplitude == 0.1
+
+
+@pytest.mark.parametrize("text", ["nan", "-1", "-inf"])
+def test_export_mjcf_refuses_a_bad_terrain_amplitude_writing_nothing(text, tmp_path, capsys):
+    from skatesim.cli import main
+
+    out = tmp_path / "mjcf"
+    try:
+        rc = main(["export", "--mjcf", str(out), "--system", "fs-cs", f"--terrain={text}"])
+    except SystemExit as e:  # argparse-level refusals exit too
+        rc = e.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "argument 'amplitude'" in err[0], err
+    assert not out.exists()
