@@ -105,7 +105,8 @@ def test_a_manifest_without_stages_lists_its_own_run_and_no_held_out_counts(tmp_
 
 def test_two_policies_recommended_for_one_task_and_system_are_refused_naming_both(tmp_path, monkeypatch):
     _own_policies(tmp_path, monkeypatch, lambda m: {**m, "recommended": True})
-    with pytest.raises(ValueError, match="'mine_a' and 'mine_b' are both marked recommended for skate-to-goal on fs-cs"):
+    says = "'mine_a' and 'mine_b' are both marked recommended for skate-to-goal on fs-cs"
+    with pytest.raises(ValueError, match=says):
         listing.rows()
 
 
@@ -123,7 +124,8 @@ def test_the_commands_print_the_listing_and_a_manifest_and_name_an_unknown_polic
 
     assert main(["pretrained", "list"]) == 0
     out = capsys.readouterr().out
-    assert out.count("<- recommended for") == 3 and "Warp 98 of 100" in out and "9 shipped policies (3 recommended)" in out
+    assert out.count("<- recommended for") == 3 and "Warp 98 of 100" in out
+    assert "9 shipped policies (3 recommended)" in out
     assert main(["pretrained", "list", "--json"]) == 0
     assert [r["name"] for r in json.loads(capsys.readouterr().out)] == pretrained.names()
     assert main(["pretrained", "show", "transfer_ss-to-fs-cs_mujoco_paper"]) == 0
