@@ -13,7 +13,7 @@ from skatesim.robots import load_robot
 from skatesim.terrain import (analytic_height, flat_terrain, generate_terrain_set, grid_coordinates,
                               interpolate_height, interpolation_bound, load_terrain, load_terrain_set,
                               save_terrain, sinusoid_height, sinusoid_heightfield, terrain_mesh)
-from skatesim.terrain.cli import main as terrain_main
+from skatesim.cli.terrain import main as terrain_main
 
 RAY_TOL = 2e-3  # m, on top of the interpolation bound: float32 storage and ray precision
 

@@ -261,7 +261,7 @@ def _robot(duplicate_actuator=False, standing_height=0.5):
 
 
 def test_6_terrain_generate_spacing_that_loses_the_sinusoid_exits_2(tmp_path):
-    from skatesim.terrain.cli import main as terrain_main
+    from skatesim.cli.terrain import main as terrain_main
 
     with pytest.raises(SystemExit) as exc:
         terrain_main(["generate", "--count", "1", "--spacing", "100", "--out", str(tmp_path / "s")])
@@ -502,7 +502,7 @@ def test_constants_are_defined_once():
     from skatesim import cli, systems
     from skatesim.backends.base import BACKENDS
     from skatesim.envs import config
-    from skatesim.terrain import cli as terrain_cli
+    from skatesim.cli import terrain as terrain_cli
 
     parser = cli.build_parser()
     train_p = parser._subparsers._group_actions[0].choices["train"]
