@@ -1,9 +1,8 @@
-"""``skatesim compare-systems``: the parser and the run, for the CLI package to mount.
+"""What ``skatesim compare-systems`` runs (its flags are in skatesim/cli/compare_systems.py).
 
-The CLI module (skatesim/cli/compare_systems.py) makes the parser with its ``command`` helper,
-calls ``add_arguments(parser)`` on it, and runs ``run(args, load_policy)`` (``register(sub)``
-does both parser steps with plain argparse); ``load_policy(name, **env_overrides)`` -> (policy, env) is the
-training layer's ``load_pretrained``, passed in so this core module never imports it.
+``run(args, load_policy)`` takes the parsed flags (a, b, backend, references, seconds,
+amplitude, quantise, figure, json); ``load_policy(name, **env_overrides)`` -> (policy, env) is
+the training layer's ``load_pretrained``, passed in so this core module never imports it.
 """
 from __future__ import annotations
 
@@ -15,32 +14,6 @@ from typing import Callable
 from skatesim.analysis.references import (AXES, References, chirp_references, gait_references, policy_references,
                                           quantised, step_references)
 from skatesim.analysis.tracking import compare, format_table
-from skatesim.backends.base import BACKENDS
-
-HELP = "replay one sequence of skate references on two systems and compare how each tracks it"
-
-
-def register(sub):
-    """Add the ``compare-systems`` parser to an argparse subparsers object; returns it."""
-    p = sub.add_parser("compare-systems", help=HELP, description=HELP)
-    add_arguments(p)
-    return p
-
-
-def add_arguments(p) -> None:
-    """The command's options, on parser ``p``."""
-    p.add_argument("--a", default="ss", help="first system: ss, fs-cs, fs-cs-table, or ROBOT[:IK_MODE]")
-    p.add_argument("--b", default="fs-cs", help="second system (as --a)")
-    p.add_argument("--backend", default="mujoco", choices=BACKENDS)
-    p.add_argument("--references", default="gait",
-                   help="gait | chirp-AXIS | step-AXIS (AXIS in x, y, z, phi) | policy:NAME (a shipped ss policy)")
-    p.add_argument("--seconds", type=float, default=10.0,
-                   help="length of the gait, chirp or step, or of the policy's episode at most (s)")
-    p.add_argument("--amplitude", type=float, default=0.05, help="chirp amplitude / step size (m or rad)")
-    p.add_argument("--quantise", type=float, default=None, help="round the references to this lattice step")
-    p.add_argument("--figure", default=None, help="write the comparison plot (PNG) here")
-    p.add_argument("--json", action="store_true", help="print the reports as JSON instead of the table")
-
 
 def build_references(spec: str, seconds: float, amplitude: float,
                      load_policy: Callable | None = None) -> References:

@@ -3,13 +3,24 @@ from __future__ import annotations
 
 import argparse
 
-from skatesim.analysis.command import HELP, add_arguments
+from skatesim.backends.base import BACKENDS
 from skatesim.cli.common import command
 
 
 def register(sub) -> argparse.ArgumentParser:
-    p = command(sub, "compare-systems", HELP, run)
-    add_arguments(p)
+    p = command(sub, "compare-systems",
+                "replay one sequence of skate references on two systems and compare how each tracks it", run)
+    p.add_argument("--a", default="ss", help="first system: ss, fs-cs, fs-cs-table, or ROBOT[:IK_MODE]")
+    p.add_argument("--b", default="fs-cs", help="second system (as --a)")
+    p.add_argument("--backend", choices=BACKENDS, default="mujoco")
+    p.add_argument("--references", default="gait",
+                   help="gait | chirp-AXIS | step-AXIS (AXIS in x, y, z, phi) | policy:NAME (a shipped ss policy)")
+    p.add_argument("--seconds", type=float, default=10.0,
+                   help="length of the gait, chirp or step, or of the policy's episode at most (s)")
+    p.add_argument("--amplitude", type=float, default=0.05, help="chirp amplitude / step size (m or rad)")
+    p.add_argument("--quantise", type=float, default=None, help="round the references to this lattice step")
+    p.add_argument("--figure", metavar="PNG", help="write the comparison plot here")
+    p.add_argument("--json", action="store_true", help="print the reports as JSON instead of the table")
     return p
 
 

@@ -121,22 +121,22 @@ def test_plot_comparison_writes_a_png(tmp_path):
         plot_comparison(c, str(out), skate="xx")
 
 
-def test_compare_systems_command_prints_json_and_refuses_bad_references(capsys):
+def test_compare_systems_run_prints_json_and_refuses_bad_references(capsys):
     import argparse
     import json
 
-    from skatesim.analysis.command import register, run
+    from skatesim.analysis.command import run
 
-    parser = argparse.ArgumentParser()
-    register(parser.add_subparsers(dest="cmd"))
-    args = parser.parse_args(["compare-systems", "--a", "ss", "--b", "simple-derived", "--references", "step-y",
-                              "--seconds", "0.3", "--amplitude", "0.02", "--json"])
-    assert run(args) == 0
+    def args(**kw):
+        base = dict(a="ss", b="simple-derived", backend="mujoco", references="step-y", seconds=0.3, amplitude=0.02,
+                    quantise=None, figure=None, json=True)
+        return argparse.Namespace(**{**base, **kw})
+
+    assert run(args()) == 0
     out = json.loads(capsys.readouterr().out)
     assert [r["system"] for r in out["reports"]] == ["ss", "simple-derived"]
     assert out["reports"][0]["skates"][0]["axes"]["x"]["lag_s"] is None  # NaN: x does not move
-    bad = parser.parse_args(["compare-systems", "--references", "wobble"])
     with pytest.raises(ValueError, match="--references 'wobble'"):
-        run(bad)
+        run(args(references="wobble"))
     with pytest.raises(ValueError, match="policy loader"):
-        run(parser.parse_args(["compare-systems", "--references", "policy:straight_ss_mujoco_paper"]))
+        run(args(references="policy:straight_ss_mujoco_paper"))
