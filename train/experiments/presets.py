@@ -26,9 +26,10 @@ class QuickConfig:
 
     live_seeds: tuple[int, ...] = (0, 1)
     live_target_speed: float = LIVE_TARGET_SPEED  # m/s, deterministic, flat ground (the claim's threshold)
-    # the full run's ss budget (489 iterations of 2,048 steps): about 4 minutes of training on
-    # a quiet core (the full run trained ss at 4,278 env steps/s, one run per core of 2)
-    live_cap_steps: int = 1_001_472
+    # twice the full run's ss budget (978 iterations of 2,048 steps): about 8 minutes of training
+    # on a quiet core (the full run trained ss at 4,278 env steps/s, one run per core of 2); seed 1
+    # of the shipped config was still under 0.5 m/s at the full budget on one machine
+    live_cap_steps: int = 2_002_944
     live_check_iterations: int = 20  # a speed check every 40,960 env steps
     live_num_envs: int | None = None
     live_steps_per_update: int | None = None

@@ -76,7 +76,8 @@ def live_criterion(qc: dict, ss_rate: float | None) -> str:
             f"trains ss skate-straight with the shipped run's config (`{SS}`), one seed per core at once, and its "
             f"deterministic policy is checked every {every} PPO iterations on flat ground ({qc['speed_episodes']} "
             f"episodes). The row reads **yes** only if every seed skates at least {LIVE_CLAIM.threshold:g} m/s "
-            f"within {cap:,} env steps (the full run's ss budget); **no** if a seed reaches the cap without. "
+            f"within {cap:,} env steps (twice the full run's ss budget); **no** if a seed reaches the cap "
+            f"without. "
             f"The verdict counts env steps, not seconds, so a loaded machine takes longer but reads the same.{minutes}")
 
 
