@@ -248,7 +248,7 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
     threads (None: as they are), one by default for the reason ``TrainConfig.torch_threads`` gives."""
     from skatesim.envs.vec_env import SkateVecEnv
     from skatesim.train.ppo.policy import load_policy
-    from skatesim.train.runs.checkpoints import checkpoint_path
+    from skatesim.train.runs.checkpoints import check_compatible, checkpoint_meta, checkpoint_path, load_checkpoint
     from skatesim.train.ppo.runner import torch_threads as threads_of_torch
 
     path = checkpoint_path(checkpoint)
@@ -258,6 +258,9 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
         for cfg_k, ter in _configs_for(path, backend, episodes, terrains, seed, overrides or {}, terrain_offset,
                                        terrain_overrides):
             vec = SkateVecEnv(cfg_k, terrain=ter, arrays="numpy")  # run_episodes reads host arrays
+            if policy is None:  # another system (overrides) must take the policy's observation and action
+                check_compatible(checkpoint_meta(load_checkpoint(path)), vec.num_obs, vec.num_actions,
+                                 what=f"system {cfg_k.system}")
             policy, _ = load_policy(path, env=vec) if policy is None else (policy, None)
             eps, _ = run_episodes(vec.core, policy_controller(policy, stochastic, seed=cfg_k.seed),
                                   on_episode=on_episode)
@@ -265,8 +268,16 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
             vec.close()
     out = {"checkpoint": str(path), "backend": backend, "system": policy.config.env.system,
            "task": policy.config.env.task, "deterministic": not stochastic, "seed": seed}
+    out.update(ran_on(policy.config.env.system, cfg_k))  # cfg_k: the last batch's, every batch's system
     out.update(summarise(all_eps, policy.config.env.task))
     return out
+
+
+def ran_on(trained_on: str | None, cfg: EnvConfig) -> dict:
+    """Which system a controller trained on (None: the gait, trained on none) and which it
+    ran on, with the IK mode where that system reaches its joints through IK (else None)."""
+    return {"trained_on": trained_on, "evaluated_on": cfg.system,
+            "ik_mode": cfg.ik_mode if cfg.system_spec.needs_ik else None}
 
 
 def evaluation_env(cfg: EnvConfig, backend: str, seed: int, **overrides) -> EnvConfig:
@@ -285,14 +296,16 @@ def _configs_for(path, backend, episodes, terrains, seed, overrides, terrain_off
                               terrain_overrides=terrain_overrides)
 
 
-def evaluate_gait(cfg: EnvConfig, episodes: int = 10, terrains=None, gait=None) -> dict:
-    """Summary of the open-loop gait over ``episodes`` episodes (on the ``terrains`` folder if given)."""
+def evaluate_gait(cfg: EnvConfig, episodes: int = 10, terrains=None, gait=None, on_episode=None) -> dict:
+    """Summary of the open-loop gait over ``episodes`` episodes (on the ``terrains`` folder if given);
+    ``on_episode()`` is called as each one ends."""
     eps_all: list[Episode] = []
     for cfg_k, ter in evaluation_configs(cfg, episodes, terrains):
         env = SkateBatchEnv(cfg_k, terrain=ter)
-        eps, _ = run_episodes(env, gait_controller(gait))
+        eps, _ = run_episodes(env, gait_controller(gait), on_episode=on_episode)
         eps_all += eps
         env.close()
     out = {"controller": "open-loop gait", "backend": cfg.backend, "system": cfg.system, "task": cfg.task}
+    out.update(ran_on(None, cfg.replace(ik_mode="function")))  # gait_controller solves its IK live
     out.update(summarise(eps_all, cfg.task))
     return out
