@@ -24,6 +24,7 @@ from skatesim.cli import (
     openloop,
     play,
     pretrained,
+    report,
     reproduce,
     sweep,
     terrain,
@@ -38,7 +39,7 @@ from skatesim.cli.common import SkateParser, given_options, run_one_line_errors
 SUBCOMMANDS = (openloop.register, train.register, evaluate.register, average.register, eval_checkpoints.register,
                export.register, play.register, view.register, crosscheck.register, warp_warmup.register,
                reproduce.register, ablation.register, sweep.register, pretrained.add_pretrained_commands,
-               terrain.register, compare_systems.register)
+               terrain.register, compare_systems.register, report.register)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,38 +1,55 @@
-"""The issue-18 summary (docs/results-2026-12-14/ablation-summary/) is generated from the results JSON, not typed:
-regenerating it gives the committed files, every ablation row is in it with its counts, and the report quotes it."""
-import importlib.util
+"""The results folders' tables and figures are generated from their committed JSON, not typed:
+`skatesim report` on a copy of docs/results-2026-12-14 rewrites the summary (ablation-summary/) and a
+best-of-n folder byte for byte, every ablation row is in the summary with its counts, and the report
+quotes it."""
 import json
+import shutil
 from pathlib import Path
 
 import pytest
+from skatesim.train.experiments.results_folders import DERIVED, FOLDERS, rebuild
+from skatesim.train.experiments.results_summary import ABLATION_DIRS, BAR, ENGINES
+
+from skatesim.cli import main
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results-2026-12-14"
 SUMMARY = RESULTS / "ablation-summary"
+CHECKED = ("ablation-summary", "ablation-wide-best-of-4")  # the summary, and one best-of-n folder (md and png)
 
 
 @pytest.fixture(scope="module")
-def make():
-    spec = importlib.util.spec_from_file_location("ablation_summary_make", SUMMARY / "make.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def regenerated(tmp_path_factory):
+    """A copy of the results directory after `skatesim report COPY --only ...`, and the files it wrote."""
+    copy = tmp_path_factory.mktemp("results") / "results"
+    shutil.copytree(RESULTS, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in CHECKED:  # the generator must make them, not leave the copied ones in place
+        for f in (copy / name).iterdir():
+            if f.suffix in (".md", ".png") or f.name == "summary.json":
+                f.unlink()
+    assert main(["report", str(copy), "--only", *CHECKED]) == 0
+    return copy
 
 
-@pytest.fixture(scope="module")
-def regenerated(make, tmp_path_factory):
-    out = tmp_path_factory.mktemp("summary")
-    make.main(out)
-    return out
+@pytest.mark.parametrize("name", ["ablation-summary/summary.json", "ablation-summary/summary.md",
+                                  "ablation-summary/summary.png", "ablation-wide-best-of-4/results.md",
+                                  "ablation-wide-best-of-4/results.png"])
+def test_skatesim_report_rewrites_the_committed_files_byte_for_byte(regenerated, name):
+    assert (regenerated / name).read_bytes() == (RESULTS / name).read_bytes()
 
 
-@pytest.mark.parametrize("name", ["summary.json", "summary.md"])
-def test_the_committed_summary_is_what_make_py_writes_from_the_results(regenerated, name):
-    assert (regenerated / name).read_text() == (SUMMARY / name).read_text()
+def test_the_generator_leaves_the_data_it_reads_untouched(regenerated):
+    for name in ("ablation-wide-best-of-4/results.json", *(f"{d}/ablation.json" for d in ABLATION_DIRS)):
+        assert (regenerated / name).read_bytes() == (RESULTS / name).read_bytes(), name
 
 
-def test_every_ablation_row_is_in_the_summary_with_its_counts(make):
+def test_every_generated_folder_and_kept_data_file_is_in_the_results_directory():
+    assert all((RESULTS / f.name).is_dir() for f in FOLDERS)
+    assert all((RESULTS / name).is_file() for name in DERIVED)
+
+
+def test_every_ablation_row_is_in_the_summary_with_its_counts():
     rows = json.loads((SUMMARY / "summary.json").read_text())["recipes"]
-    for rel in make.ABLATION_DIRS:
+    for rel in ABLATION_DIRS:
         d = json.loads((RESULTS / rel / "ablation.json").read_text())
         trained_in = d["config"]["backends"][0]
         for r in d["rows"]:
@@ -45,12 +62,12 @@ def test_every_ablation_row_is_in_the_summary_with_its_counts(make):
                 assert matches[0]["successes"][engine] == cell["per_seed"], (rel, r["variant"], engine)
 
 
-def test_the_best_by_the_criterion_has_the_most_seeds_at_the_bar_in_every_engine(make):
+def test_the_best_by_the_criterion_has_the_most_seeds_at_the_bar_in_every_engine():
     rows = json.loads((SUMMARY / "summary.json").read_text())["recipes"]
     full = [r for r in rows if r["seeds_at_bar_in_every_engine"] is not None]
     for r in full:  # the flag is recomputed from the counts, not trusted
         s = r["successes"]
-        assert r["seeds_at_bar_in_every_engine"] == sum(all(s[e][i] >= make.BAR for e in make.ENGINES)
+        assert r["seeds_at_bar_in_every_engine"] == sum(all(s[e][i] >= BAR for e in ENGINES)
                                                         for i in range(len(r["seeds"])))
     most = max(r["seeds_at_bar_in_every_engine"] for r in full)
     line = next(x for x in (SUMMARY / "summary.md").read_text().splitlines() if x.startswith("Best by"))
@@ -68,6 +85,21 @@ def test_the_report_quotes_the_summary_table_verbatim():
         assert t in report
 
 
-def test_a_missing_results_directory_is_named_not_a_traceback(make):
-    with pytest.raises(SystemExit, match="ablation-not-made"):
-        make._load("ablation-not-made", "ablation.json")
+def test_a_missing_results_folder_is_named_in_one_line_and_nothing_is_written(tmp_path, capsys):
+    (tmp_path / "ablation-wide-best-of-2").mkdir()
+    with pytest.raises(FileNotFoundError, match="ablation-wide-best-of-2/results.json"):
+        rebuild(tmp_path, ("ablation-wide-best-of-2",))
+    with pytest.raises(SystemExit) as end:
+        main(["report", str(tmp_path), "--only", "heldout-400"])
+    assert end.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "heldout-400" in err[0] and err[0].startswith("skatesim report: error:")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ablation-wide-best-of-2"]
+
+
+def test_a_folder_without_a_generator_is_refused_with_the_known_names(tmp_path, capsys):
+    with pytest.raises(SystemExit) as end:
+        main(["report", str(tmp_path), "--only", "ablation-nope"])
+    assert end.value.code == 2
+    err = capsys.readouterr().err
+    assert "no generator for ablation-nope" in err and "ablation-summary" in err
