@@ -11,6 +11,7 @@ from skatesim.train.experiments.presets import HELDOUT_EVAL_SEED, ReproduceConfi
 from skatesim.train.experiments.reproduce import gait_unit, goal_terrain_set
 
 STEPS = 300  # control steps: the gait reaches the 5 m goal in about 150 on flat ground
+WARP_STEPS = 40  # Warp on the CPU: one short episode (its comparison is of the episode, not a success)
 
 
 @pytest.fixture(scope="module")
@@ -19,15 +20,16 @@ def terrains(tmp_path_factory):
     return goal_terrain_set(tmp_path_factory.mktemp("gait") / "terrains", 3, 10000)
 
 
-@pytest.mark.parametrize("backend, count", [("mujoco", 3), ("pybullet", 2)])
-def test_cli_gait_successes_equal_the_reproductions_on_the_same_terrains(backend, count, terrains, capsys):
+@pytest.mark.parametrize("backend, count, steps", [("mujoco", 3, STEPS), ("pybullet", 2, STEPS),
+                                                   ("warp", 1, WARP_STEPS)])
+def test_cli_gait_successes_equal_the_reproductions_on_the_same_terrains(backend, count, steps, terrains, capsys):
     argv = ["eval", "--gait", "--system", "fs-cs", "--task", "skate-to-goal", "--terrains", str(terrains.parent),
-            "--backend", backend, "--episodes", str(count), "--episode-length", str(STEPS),
+            "--backend", backend, "--episodes", str(count), "--episode-length", str(steps),
             "--seed", str(HELDOUT_EVAL_SEED), "--json", "--quiet"]
     assert main(argv) == 0
     cli = json.loads(capsys.readouterr().out)
     cfg = goal_env_config(ReproduceConfig.preset("full"), backend).replace(seed=HELDOUT_EVAL_SEED,
-                                                                           episode_length=STEPS)
+                                                                           episode_length=steps)
     rep = gait_unit(cfg, count, load_terrain_set(terrains))
     assert cli["successes"] == rep["successes"] and cli["per_episode"] == rep["per_episode"]
     assert (cli["trained_on"], cli["evaluated_on"], cli["task"], cli["episodes"]) == (None, "fs-cs", "skate-to-goal",
