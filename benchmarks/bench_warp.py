@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_env import env_rate as mujoco_env_rate, raw_rate as mujoco_raw_rate  # noqa: E402
+# run as a script (python benchmarks/bench_warp.py), so its own folder is on sys.path and bench_env imports
+from bench_env import env_rate as mujoco_env_rate, raw_rate as mujoco_raw_rate
 
-from skatesim.envs.batch import SkateBatchEnv  # noqa: E402
-from skatesim.envs.config import EnvConfig  # noqa: E402
+from skatesim.envs.batch import SkateBatchEnv
+from skatesim.envs.config import EnvConfig
 
 CASES = (("ss", "table"), ("fs-cs", "table"), ("fs-js", "table"))
 

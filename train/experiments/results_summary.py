@@ -214,8 +214,8 @@ def summary(results: Path, out: Path | None = None) -> list[Path]:
              "largest over seeds and engines (negative: every other engine did better). Failures are counted in "
              "the training engine, sampled, over the seeds; their kinds come from the sampled episodes. A second "
              "stage's env steps and wall-clock include its first stage's (best-of-n: every candidate's). Made by "
-             "`python make.py` from the directories in the source column (a row's first listing there, in make.py's "
-             "order); figure: `summary.png`. A `-` is an engine with no evaluation in the row's JSON (NOTES.md has "
+             "`skatesim report docs/results-2026-12-14` from the directories in the source column (a row's first "
+             "listing there, in the order of `ABLATION_DIRS` in `skatesim.train.experiments.results_summary`); figure: `summary.png`. A `-` is an engine with no evaluation in the row's JSON (NOTES.md has "
              "Warp by hand for set 3's `staged` and `staged-averaged`: 87.3 and 89.7).", "",
              *table(rows), "",
              best_line(best, rows), "",
