@@ -14,7 +14,7 @@ from __future__ import annotations
 import importlib
 import time
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Literal
 
 import numpy as np
@@ -24,7 +24,7 @@ from skatesim.backends.options import EngineOptions, MujocoOptions, PyBulletOpti
 from skatesim.backends.servo import BatchState, ServoPlan, pd_torque, slewed_references
 from skatesim.description import Scene
 
-__all__ = ["BACKENDS", "ENGINES", "Backend", "BackendName", "BatchState", "Engine", "ServoPlan", "SimulationError",
+__all__ = ["BACKENDS", "ENGINES", "REFERENCE_ENGINE", "Backend", "BackendName", "BatchState", "Engine", "ServoPlan", "SimulationError",
            "check_workers", "engine", "make_backend", "pd_torque", "slewed_references"]
 
 BackendName = Literal["mujoco", "pybullet", "warp"]
@@ -41,6 +41,17 @@ class Engine:
     options: type[EngineOptions]
     arrays: Literal["numpy", "torch"]  # "torch": its state can stay on its device (device_state)
     worker_processes: bool  # EnvConfig.num_workers > 1 spreads the batch over processes
+    # what a unit of work stepping it holds on Ray: its rollout threads' CPUs ("threads") or
+    # one CPU, and GPUs; and one env step's cost relative to MuJoCo C, which orders the units
+    # (benchmarks/bench_ray.py: 0.60 ms MuJoCo, 1.53 ms PyBullet per env step on one CPU)
+    unit_cpus: Literal["threads", "one"] = "one"
+    unit_gpus: int = 0
+    step_cost: float = 1.0
+
+    @property
+    def option_names(self) -> frozenset[str]:
+        """The settings its options dataclass takes (``device`` only where the engine has one)."""
+        return frozenset(f.name for f in fields(self.options))
 
     def backend_class(self) -> type["Backend"]:
         """The engine's Backend subclass."""
@@ -48,10 +59,14 @@ class Engine:
 
 
 ENGINES: dict[str, Engine] = {e.name: e for e in (
-    Engine("mujoco", "skatesim.backends.mujoco_batch", "MujocoBatch", MujocoOptions, "numpy", True),
-    Engine("pybullet", "skatesim.backends.pybullet_batch", "PybulletBatch", PyBulletOptions, "numpy", True),
-    Engine("warp", "skatesim.backends.warp_batch", "WarpBatch", WarpOptions, "torch", False))}
+    Engine("mujoco", "skatesim.backends.mujoco_batch", "MujocoBatch", MujocoOptions, "numpy", True,
+           unit_cpus="threads"),
+    Engine("pybullet", "skatesim.backends.pybullet_batch", "PybulletBatch", PyBulletOptions, "numpy", True,
+           step_cost=2.5),
+    Engine("warp", "skatesim.backends.warp_batch", "WarpBatch", WarpOptions, "torch", False, unit_gpus=1))}
 BACKENDS = tuple(ENGINES)
+# the engine the cross-engine checks compare the others with (MuJoCo C, float64)
+REFERENCE_ENGINE: BackendName = "mujoco"
 
 
 def engine(name: str) -> Engine:
@@ -327,6 +342,12 @@ class Backend(ABC):
     @abstractmethod
     def mass_properties(self) -> dict[str, tuple[float, np.ndarray]]:
         """Per body: (mass, inertia matrix about the COM in the body frame), read back from the engine."""
+
+    @staticmethod
+    def inertia_stand_in(body) -> np.ndarray:
+        """Inertia (3x3, body frame) the engine adds to ``body`` in place of what it cannot say
+        (PyBullet: the joints' armature); zero where the engine models the description as written."""
+        return np.zeros((3, 3))
 
     def close(self) -> None:
         """Release the engine's resources (clients, thread pools, worker processes)."""

@@ -97,6 +97,7 @@ class PybulletBatch(PybulletBuild, Backend):
     """N PyBullet DIRECT clients, stepped one after another in the calling thread."""
 
     name = "pybullet"
+    inertia_stand_in = staticmethod(armature_augmentation)  # PyBullet has no armature (module doc)
 
     def __init__(self, scene: Scene, num_envs: int, solver_iterations: int = SOLVER_ITERATIONS):
         super().__init__(scene, num_envs)

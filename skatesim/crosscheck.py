@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from skatesim.backends.base import BACKENDS, make_backend
+from skatesim.backends.base import BACKENDS, REFERENCE_ENGINE, make_backend
 from skatesim.description import Scene
 from skatesim.progress import Progress
 from skatesim.robots import load_robot
@@ -31,15 +31,13 @@ def mass_error(engine: str, robot_name: str) -> float:
     robot = load_robot(robot_name)
     with make_backend(engine, Scene(robot), 1) as sim:
         props = sim.mass_properties()
-    if engine == "pybullet":
-        from skatesim.backends.pybullet_batch import armature_augmentation
+        stand_in = sim.inertia_stand_in
     worst = 0.0
     for b in robot.bodies:
         if b.inertial is None:
             continue
         m, inertia = props[b.name]
-        if engine == "pybullet":
-            inertia = inertia - armature_augmentation(b)  # the documented stand-in for armature
+        inertia = inertia - stand_in(b)  # what the engine adds in place of what it cannot say
         worst = max(worst, abs(m - b.inertial.mass) / b.inertial.mass,
                     float(np.abs(inertia - b.inertial.matrix).max() / np.abs(b.inertial.matrix).max()))
     return worst
@@ -60,7 +58,7 @@ def fk_disagreement(n: int = 100, seed: int = 0, engines=ENGINES) -> dict:
                 sim.reset([0], base_pos=(0, 0, 3.0), joint_pos=q[k])
                 out.append([p for _, p in sim.site_poses(0, robot.skate_sites)])
             pos[engine] = np.array(out)
-    return {e: float(np.abs(pos[e] - pos["mujoco"]).max()) for e in engines if e != "mujoco"}
+    return {e: float(np.abs(pos[e] - pos[REFERENCE_ENGINE]).max()) for e in engines if e != REFERENCE_ENGINE}
 
 
 def terrain_errors(n: int = 200, seed: int = 0, engines=ENGINES) -> dict:
@@ -143,8 +141,9 @@ def openloop_distances(steps: int = 1000, engines=ENGINES, tick=lambda: None) ->
     for system in ("ss", "fs-cs"):
         d = {e: distance(system, e) for e in engines}
         for e in engines:
-            if e != "mujoco":
-                d[f"ratio_{e}_over_mujoco"] = d[e] / d["mujoco"] if d["mujoco"] else math.nan
+            if e != REFERENCE_ENGINE:
+                ref = d[REFERENCE_ENGINE]
+                d[f"ratio_{e}_over_{REFERENCE_ENGINE}"] = d[e] / ref if ref else math.nan
         out[system] = d
     return out
 
@@ -176,8 +175,8 @@ def run_crosscheck(steps: int = 1000, engines=ENGINES, quiet: bool = False) -> d
     """Every check in every engine of ``engines`` (MuJoCo C first: the others are compared to it);
     checks done / total and the ETA on stderr unless ``quiet``."""
     engines = tuple(engines)
-    if engines[:1] != ("mujoco",):
-        raise ValueError(f"crosscheck engines must start with 'mujoco' (the reference), got {engines}")
+    if engines[:1] != (REFERENCE_ENGINE,):
+        raise ValueError(f"crosscheck engines must start with '{REFERENCE_ENGINE}' (the reference), got {engines}")
     E = len(engines)
     progress = Progress("crosscheck", total=2 * E + 2 + E + 2 * E + E, unit="checks", quiet=quiet)
 

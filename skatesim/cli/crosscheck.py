@@ -17,9 +17,11 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from skatesim.backends.base import REFERENCE_ENGINE
     from skatesim.crosscheck import format_table, run_crosscheck
 
-    res = run_crosscheck(args.steps, engines=("mujoco", *[e for e in args.engines if e != "mujoco"]))
+    others = [e for e in args.engines if e != REFERENCE_ENGINE]
+    res = run_crosscheck(args.steps, engines=(REFERENCE_ENGINE, *others))
     if args.json:
         print_json(res)
     else:

@@ -21,10 +21,6 @@ ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/base.py", "backends
 # Temporary allow-list: comparisons in modules other helpers own, by file and the comparison as
 # written, each with the replacement that removes it. Remove an entry when its comparison is gone.
 TEMPORARY = {
-    # engine-specific checks: a property on the backend (e.g. Backend.modelled_inertia(body));
-    # MuJoCo C is the reference engine: a REFERENCE_ENGINE constant beside ENGINES
-    "skatesim/cli/crosscheck.py": ('e != "mujoco"',),
-    "skatesim/crosscheck.py": ('engine == "pybullet"', 'e != "mujoco"', 'engines[:1] != ("mujoco",)'),
     # backend probes: a probe method on each backend (Backend.scratch_data(env_id))
     "skatesim/analysis/probes.py": ('sim.name == "mujoco"', 'sim.name == "pybullet"'),
     # get_system(cfg.system).skate_space
@@ -32,22 +28,18 @@ TEMPORARY = {
     "skatesim/analysis/references.py": ('cfg.system == "fs-js"',),
     # per-engine resources and workers: fields of the engine's registry entry (Engine.resources,
     # Engine.worker_processes) or EnvConfig.engine_options()
-    "train/jobs/units.py": ('backend == "warp"', 'backend == "pybullet"'),
     "train/evaluation/amplitude.py": ('backend == "pybullet"',),
     "train/evaluation/sweep.py": ('cell.engine == "mujoco"',),
     "train/experiments/presets.py": ('backend != "warp"',),
     "train/experiments/reproduce.py": ('backend == "pybullet"', 'system == "fs-cs"'),
     # the device flag is Warp's: "device" in {f.name for f in fields(cfg.env.engine.options)}
-    "train/experiments/launch.py": ('cfg.env.backend != "warp"',),
     # fs-cs is the system whose rows name an IK mode: get_system(system).needs_ik
-    "train/report/evidence.py": ('m["system"] != "fs-cs"',),
     # the report's rows compare named policies and engines of the paper's claims: a
     # REFERENCE_ENGINE constant, the claims' own system names
     "train/report/claims.py": ('fastest == "ss"',),
     "train/report/quick_evidence.py": ('engine == "mujoco"', 'trained == "mujoco"'),
     "train/experiments/quick.py": ('(backend, policy) == ("mujoco", GOAL)',),
     # task_type(task).has_success
-    "train/deploy/pretrained.py": ('task == "skate-to-goal"',),
 }
 
 

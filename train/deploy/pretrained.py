@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from skatesim import pretrained
+from skatesim.tasks import task_type
 from skatesim.train.runs.checkpoints import checkpoint_meta, latest_checkpoint, load_checkpoint
 from skatesim.train.runs.rundir import atomic_write_bytes
 from skatesim.train.runs.provenance import read_environment
@@ -70,7 +71,7 @@ class MetricSpec:
 
 def metric_specs(task: str, backend: str) -> list[MetricSpec]:
     """What a shipped policy of ``task`` trained in ``backend`` is checked on."""
-    if task == "skate-to-goal":
+    if task_type(task).has_success:
         return [MetricSpec("successes", backend, CHECK_TERRAINS["count"], terrains=True, absolute_tolerance=GOAL_TOLERANCE)]
     return [MetricSpec("mean_forward_speed_mps", backend, STRAIGHT_EPISODES, relative_tolerance=SPEED_TOLERANCE)]
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping
 
+from skatesim.backends.base import ENGINES
 from skatesim.envs.config import EnvConfig
 from skatesim.train.experiments.recipes import RECIPES, apply_recipe, candidate_seeds, second_stage_seeds
 from skatesim.train.ppo.config import TrainConfig, apply_overrides
@@ -132,8 +133,10 @@ def _new_run(req: TrainRequest) -> Launch:
         missing = missing_first_stage(req.recipe, cfg.seed)
         if missing:
             raise ValueError(missing)
-    if cfg.env.device is not None and cfg.env.backend != "warp":
-        raise ValueError(f"--device {cfg.env.device} is for --backend warp (got --backend {cfg.env.backend})")
+    if cfg.env.device is not None and "device" not in cfg.env.engine.option_names:
+        with_device = [name for name, e in ENGINES.items() if "device" in e.option_names]
+        raise ValueError(f"--device {cfg.env.device} is for --backend {' or '.join(with_device)} "
+                         f"(got --backend {cfg.env.backend})")
     note = steps_note(cfg)
     return Launch(cfg, resume=False, notes=(note,) if note else ())
 

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from skatesim.backends.base import ENGINES, engine
+
 RETRIES = 3  # resubmissions of a unit whose worker process or node was lost
 
 
@@ -53,18 +55,17 @@ class Outcome:
     error: str | None = None
 
 
-# one env step's cost per engine, relative to MuJoCo (benchmarks/bench_ray.py measures 0.60 ms
-# for MuJoCo and 1.53 ms for PyBullet per env step on one CPU): only the units' order uses it
-ENGINE_STEP_COST = {"mujoco": 1.0, "pybullet": 2.5, "warp": 1.0}
+# one env step's cost per engine, relative to MuJoCo (the engine registry's step_cost): only
+# the units' order uses it
+ENGINE_STEP_COST = {name: e.step_cost for name, e in ENGINES.items()}
 
 
 def unit_resources(backend: str, threads: int = 1) -> dict:
-    """What a unit stepping ``backend`` holds: MuJoCo its rollout threads, PyBullet one CPU, Warp a GPU."""
-    if backend == "warp":
-        return {"num_cpus": 1, "num_gpus": 1}
-    if backend == "pybullet":
-        return {"num_cpus": 1, "num_gpus": 0}
-    return {"num_cpus": max(int(threads), 1), "num_gpus": 0}
+    """What a unit stepping ``backend`` holds (the engine registry says): MuJoCo its rollout
+    threads, PyBullet one CPU, Warp one CPU and a GPU."""
+    e = engine(backend)
+    cpus = max(int(threads), 1) if e.unit_cpus == "threads" else 1
+    return {"num_cpus": cpus, "num_gpus": e.unit_gpus}
 
 
 def fitted_resources(units: list[Unit], nodes: list[dict]) -> list[tuple[float, float]]:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from skatesim.envs.config import EnvConfig
+from skatesim.systems import get_system
 from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Results, typed
 
 PARTS = ("straight", "transfer", "goal", "skates", "engines", "amplitude")
@@ -17,7 +18,7 @@ def training_groups(results: Results) -> dict[str, list[dict]]:
     groups: dict[str, list] = {}
     for r in results.rows("training"):
         m = r.metrics
-        key = m["system"] if m["system"] != "fs-cs" else f"fs-cs ({m['ik']})"
+        key = f"{m['system']} ({m['ik']})" if get_system(m["system"]).needs_ik else m["system"]
         curve = {k: np.array(v, dtype=float) for k, v in m["curve"].items()}
         groups.setdefault(key, []).append({**m, "curve": curve})
     return groups
