@@ -236,7 +236,7 @@ def run_jobs(root: Path, smoke_reproduction) -> dict[str, dict]:
         r = json.loads(line)
         out[r["id"]] = r
     log = proc.stdout + "\n--- stderr ---\n" + proc.stderr
-    return {j.id: {**out.get(j.id, {"results": []}), "log": log} for j in jobs()}
+    return {j.id: {**out.get(j.id, {"results": []}), "log": log, "stderr": proc.stderr} for j in jobs()}
 
 
 def _failure(job: Job, run: dict) -> str | None:
@@ -249,7 +249,8 @@ def _failure(job: Job, run: dict) -> str | None:
     log = run["log"]
     at = log.rfind(f"@@ {job.id}:")
     return (f"{job.id}: {failed or 'no result'} ({len(results)} of {n} ran)\n"
-            f"output from there:\n{log[at:at + 4000] if at >= 0 else log[-4000:]}")
+            f"output from there:\n{log[at:at + 3000] if at >= 0 else log[-3000:]}\n"
+            f"stderr (every job's), its end:\n{run['stderr'][-3000:]}")
 
 
 # One test, not one per page: the pages share one Python process (one import of torch and
