@@ -11,7 +11,6 @@ import io
 import json
 import logging
 import os
-import pickle
 import sys
 from pathlib import Path
 
@@ -45,20 +44,10 @@ def load_checkpoint(path) -> dict:
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint '{path}' does not exist")
     try:
-        ckpt = torch.load(path, weights_only=True, map_location="cpu")
-    except pickle.UnpicklingError as e:
-        # torch words every failure "Weights only load failed"; its detail line says which:
-        # a GLOBAL (a class or function to call) is an object refused unloaded, anything
-        # else is bytes that are no checkpoint at all
-        lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
-        detail = next((ln for ln in lines if "GLOBAL" in ln), None)
-        if detail is None:
-            why = next((ln for ln in lines if "operand" in ln.lower()), lines[0] if lines else type(e).__name__)
-            raise CheckpointError(f"checkpoint '{path}' cannot be read (not a checkpoint: {why})") from None
-        raise CheckpointError(f"checkpoint '{path}' holds more than plain data (tensors, numbers, strings) "
-                              f"and is refused unloaded: {detail}") from None
-    except Exception as e:  # noqa: BLE001 - a truncated or foreign file, whatever torch raises
-        raise CheckpointError(f"checkpoint '{path}' cannot be read ({type(e).__name__}: {e})") from None
+        data = path.read_bytes()
+    except OSError as e:
+        raise CheckpointError(f"checkpoint '{path}' cannot be read ({type(e).__name__}: {e.strerror})") from None
+    ckpt = pretrained.load_plain(path, data, error=CheckpointError)
     check_structure(path, ckpt)
     return ckpt
 
