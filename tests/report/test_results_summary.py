@@ -1,6 +1,6 @@
 """The results folders' tables and figures are generated from their committed JSON, not typed:
-`skatesim report` on a copy of docs/results-2026-12-14 rewrites the summary (ablation-summary/) and a
-best-of-n folder byte for byte, every ablation row is in the summary with its counts, and the report
+`skatesim report` on a copy of docs/results-2026-12-14 rewrites the summary (ablation-summary/), a
+best-of-n folder and an ablation folder byte for byte, every ablation row is in the summary with its counts, and the report
 quotes it."""
 import json
 import shutil
@@ -14,7 +14,8 @@ from skatesim.cli import main
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results-2026-12-14"
 SUMMARY = RESULTS / "ablation-summary"
-CHECKED = ("ablation-summary", "ablation-wide-best-of-4")  # the summary, and one best-of-n folder (md and png)
+# the summary, one best-of-n folder and one `skatesim ablation` folder (their md and png)
+CHECKED = ("ablation-summary", "ablation-wide-best-of-4", "ablation-tight")
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +33,8 @@ def regenerated(tmp_path_factory):
 
 @pytest.mark.parametrize("name", ["ablation-summary/summary.json", "ablation-summary/summary.md",
                                   "ablation-summary/summary.png", "ablation-wide-best-of-4/results.md",
-                                  "ablation-wide-best-of-4/results.png"])
+                                  "ablation-wide-best-of-4/results.png", "ablation-tight/ablation.md",
+                                  "ablation-tight/ablation.png"])
 def test_skatesim_report_rewrites_the_committed_files_byte_for_byte(regenerated, name):
     assert (regenerated / name).read_bytes() == (RESULTS / name).read_bytes()
 

@@ -393,9 +393,9 @@ def ablation_markdown(table: dict) -> str:
 
 def ablation_figure(table: dict, out: Path) -> str:
     """``ablation.png``: successes per variant (mean, std, each seed) per evaluation, and the gait."""
-    from skatesim.train.report.figures import _plt, _save
+    from skatesim.train.runs.figures import pyplot, save_figure
 
-    plt = _plt()
+    plt = pyplot()
     rows = table["rows"]
     series = [("stochastic", lambda r: r["stochastic"]), ("deterministic", lambda r: r["deterministic"])]
     series += [(f"{e} (stochastic)", lambda r, e=e: r["other_engines"][e]) for e in rows[0]["other_engines"]]
@@ -414,7 +414,8 @@ def ablation_figure(table: dict, out: Path) -> str:
     ax.set_ylabel(f"successes / {table['terrains']} held-out terrains")
     ax.set_ylim(0, table["terrains"] * 1.05)
     ax.legend(fontsize=7)
-    return _save(fig, plt, out, "ablation.png")
+    save_figure(fig, Path(out) / "ablation.png")
+    return "ablation.png"
 
 
 def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dict[str, dict], dict]:

@@ -1,8 +1,9 @@
 """One generator for a results folder's tables and figures: ``rebuild(DIR)`` rewrites, from the
-committed data (JSON) alone, every results.md, summary.* and PNG the registry below names.
+committed data (JSON) alone, every ablation.md, results.md, summary.* and PNG the registry below names.
 
-Each generator is a function (folder) -> files written. A folder's results.json that came from raw
-evaluations and runs that are not committed (`DERIVED`) is data: no generator writes it."""
+Each generator is a function (folder) -> files written. The JSON is data: an ablation folder's
+ablation.json is what `skatesim ablation` wrote, and a folder's results.json that came from raw
+evaluations and runs that are not committed is listed in `DERIVED`; no generator writes either."""
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -12,7 +13,10 @@ from pathlib import Path
 from skatesim.train.experiments import results_best_of as best_of
 from skatesim.train.experiments import results_probes as probes
 from skatesim.train.experiments import results_second_stage as second
-from skatesim.train.experiments.results_summary import summary_folder
+from skatesim.train.experiments.ablation import ablation_figure, ablation_markdown
+from skatesim.train.experiments.results_files import read_json
+from skatesim.train.experiments.results_summary import ABLATION_DIRS, summary_folder
+from skatesim.train.runs.rundir import atomic_write_bytes
 
 Generator = Callable[[Path], list[Path]]
 
@@ -24,8 +28,17 @@ class Folder:
     make: Generator
 
 
-# in dependency order: the summary reads the best-of-n folders' results.json (data), not their figures
-FOLDERS = (
+def ablation_folder(folder: Path) -> list[Path]:
+    """A `skatesim ablation` folder's ablation.md and ablation.png, drawn from its ablation.json as the
+    command draws them when it finishes."""
+    table = read_json(folder / "ablation.json")
+    ablation_figure(table, folder)
+    atomic_write_bytes(folder / "ablation.md", ablation_markdown(table).encode())
+    return [folder / "ablation.md", folder / "ablation.png"]
+
+
+# the summary reads the other folders' JSON (data), not their tables or figures
+FOLDERS = tuple(Folder(name, ablation_folder) for name in ABLATION_DIRS) + (
     Folder("ablation-wide-best-of-2", best_of.best_of_2),
     Folder("ablation-wide-best-of-3", best_of.best_of_n),
     Folder("ablation-wide-best-of-4", best_of.best_of_n),
@@ -40,7 +53,7 @@ FOLDERS = (
 )
 
 # committed outputs made from raw evaluations or runs that are not in the repository: kept as data
-DERIVED = tuple(f"{f.name}/results.json" for f in FOLDERS if f.name != "ablation-summary") + (
+DERIVED = tuple(f"{f.name}/results.json" for f in FOLDERS if f.make not in (ablation_folder, summary_folder)) + (
     "ablation-no-obs-norm/training_curves.md", "ablation-no-obs-norm/training_curves.png")
 
 
