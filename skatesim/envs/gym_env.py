@@ -90,7 +90,26 @@ def core_from_snapshot(cfg: EnvConfig, snapshot: dict) -> SkateBatchEnv:
     return core
 
 
-class SkateEnv(gym.Env):
+class PicklesCore:
+    """Pickling for an env that holds a :class:`SkateBatchEnv` as ``core`` and its config as
+    ``cfg``: everything but ``_not_pickled`` plus :func:`core_snapshot`; unpickling rebuilds the
+    simulator from the config and puts the state back (the unpickled attributes are None)."""
+    _not_pickled: tuple[str, ...] = ("core",)
+
+    def __getstate__(self) -> dict:
+        self._check_open("pickling")
+        state = {k: val for k, val in self.__dict__.items() if k not in self._not_pickled}
+        state["_snapshot"] = core_snapshot(self.core)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state = dict(state)
+        snapshot = state.pop("_snapshot")
+        self.__dict__.update(state, **{k: None for k in self._not_pickled})
+        self.core = core_from_snapshot(self.cfg, snapshot)
+
+
+class SkateEnv(PicklesCore, gym.Env):
     """One skating environment with Gymnasium's Env API and MultiDiscrete(3) actions.
 
     Picklable: a copy rebuilds its simulator and continues as the original (see the
@@ -185,17 +204,4 @@ class SkateEnv(gym.Env):
             self._renderer = None
         self.core.close()
 
-    def __getstate__(self) -> dict:
-        """Everything but the simulator and the renderer: the config and :func:`core_snapshot`."""
-        self._check_open("pickling")
-        state = {k: val for k, val in self.__dict__.items() if k not in ("core", "_renderer")}
-        state["_snapshot"] = core_snapshot(self.core)
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        """Rebuild the simulator from the config and put the pickled state back."""
-        state = dict(state)
-        snapshot = state.pop("_snapshot")
-        self.__dict__.update(state)
-        self._renderer = None
-        self.core = core_from_snapshot(self.cfg, snapshot)
+    _not_pickled = ("core", "_renderer")  # the simulator and the renderer are rebuilt on unpickling

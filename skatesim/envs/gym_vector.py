@@ -36,12 +36,12 @@ from gymnasium.vector.utils import batch_space
 
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
-from skatesim.envs.gym_env import core_from_snapshot, core_snapshot, env_settings, gym_to_ternary
+from skatesim.envs.gym_env import PicklesCore, env_settings, gym_to_ternary
 
 INFO_KEYS = ("success", "fell", "diverged")
 
 
-class SkateVectorEnv(VectorEnv):
+class SkateVectorEnv(PicklesCore, VectorEnv):
     """``num_envs`` skating environments behind Gymnasium's VectorEnv API.
 
     ``step`` needs every env reset first (``ResetNeeded``); after ``close`` every call but
@@ -140,16 +140,3 @@ class SkateVectorEnv(VectorEnv):
         """Release the backend (worker processes, PyBullet clients)."""
         self.core.close()
 
-    def __getstate__(self) -> dict:
-        """Everything but the simulator: the config and the core's state, per-env streams included."""
-        self._check_open("pickling")
-        state = {k: val for k, val in self.__dict__.items() if k != "core"}
-        state["_snapshot"] = core_snapshot(self.core)
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        """Rebuild the simulator from the config and put the pickled state back."""
-        state = dict(state)
-        snapshot = state.pop("_snapshot")
-        self.__dict__.update(state)
-        self.core = core_from_snapshot(self.cfg, snapshot)
