@@ -210,6 +210,7 @@ def jobs() -> list[Job]:
 # `reproduce --smoke` is what the session's `smoke_reproduction` fixture runs (the reproduction
 # tests share it); a page's `reproduce --smoke --out DIR` starts from a copy of it in DIR, so
 # the command runs (and finds its parts done) without training the smoke preset again.
+RESULTS = "docs/results-2026-12-14"
 SMOKE_REPRODUCTION = re.compile(r"^skatesim reproduce --smoke .*--out (\S+)")
 
 
@@ -224,6 +225,8 @@ def run_jobs(root: Path, smoke_reproduction) -> dict[str, dict]:
         (d / "benchmarks").symlink_to(ROOT / "benchmarks")
         for out in {m.group(1) for m in map(SMOKE_REPRODUCTION.match, job.commands) if m}:
             shutil.copytree(smoke_reproduction(), d / out)
+        if any(RESULTS in c for c in job.commands):  # `skatesim report` rewrites the folder: a copy
+            shutil.copytree(ROOT / RESULTS, d / RESULTS, ignore=shutil.ignore_patterns("__pycache__"))
         specs.append({"id": job.id, "dir": str(d), **({"cmds": list(job.commands)} if job.commands
                                                        else {"code": job.code})})
     env = {**os.environ, "PATH": f"{os.path.dirname(sys.executable)}{os.pathsep}{os.environ.get('PATH', '')}",
