@@ -214,11 +214,11 @@ RESULTS = "docs/results-2026-12-14"
 SMOKE_REPRODUCTION = re.compile(r"^skatesim reproduce --smoke .*--out (\S+)")
 
 
-def run_jobs(root: Path, smoke_reproduction) -> dict[str, dict]:
+def run_jobs(todo: list[Job], root: Path, smoke_reproduction) -> dict[str, dict]:
     """Every job run once, each in its own fresh directory under ``root``:
     ``{id: {"results": [...], "log": str}}``. ``smoke_reproduction()`` gives the folder to copy."""
     specs = []
-    for k, job in enumerate(jobs()):
+    for k, job in enumerate(todo):
         d = root / f"job{k}"
         d.mkdir()
         # benchmark scripts are named relative to the checkout; everything else writes into d
@@ -239,7 +239,7 @@ def run_jobs(root: Path, smoke_reproduction) -> dict[str, dict]:
         r = json.loads(line)
         out[r["id"]] = r
     log = proc.stdout + "\n--- stderr ---\n" + proc.stderr
-    return {j.id: {**out.get(j.id, {"results": []}), "log": log, "stderr": proc.stderr} for j in jobs()}
+    return {j.id: {**out.get(j.id, {"results": []}), "log": log, "stderr": proc.stderr} for j in todo}
 
 
 def _failure(job: Job, run: dict) -> str | None:
@@ -259,11 +259,11 @@ def _failure(job: Job, run: dict) -> str | None:
 # One test, not one per page: the pages share one Python process (one import of torch and
 # the engines), which a test per page would start again on each pytest-xdist worker.
 def test_every_documented_command_and_python_block_runs_at_smoke_size(tmp_path, request):
-    assert any(j.commands for j in jobs()) and any(j.code is not None for j in jobs())
-    runs = run_jobs(tmp_path, lambda: request.getfixturevalue("smoke_reproduction"))
-    failures = [f for j in jobs() if (f := _failure(j, runs[j.id]))]
-    timings = [f"{r['s']:6.1f} s  {j.id}: {r['cmd'] or 'python block'}"
-               for j in jobs() for r in runs[j.id]["results"]]
+    todo = jobs()  # read once: the pages may change while this runs
+    assert any(j.commands for j in todo) and any(j.code is not None for j in todo)
+    runs = run_jobs(todo, tmp_path, lambda: request.getfixturevalue("smoke_reproduction"))
+    failures = [f for j in todo if (f := _failure(j, runs[j.id]))]
+    timings = [f"{r['s']:6.1f} s  {j.id}: {r['cmd'] or 'python block'}" for j in todo for r in runs[j.id]["results"]]
     print("\n".join(timings))  # shown with pytest -s or -rP
     assert not failures, "\n\n".join(failures) + "\n\ntimings:\n" + "\n".join(timings)
 
