@@ -1,4 +1,4 @@
-"""The batch API every backend provides, the one servo law they share, and the engines' registry.
+"""The batch API every backend provides (the engines' registry is ``backends/engines.py``).
 
 A backend compiles a :class:`~skatesim.description.Scene` and steps N
 independent copies of it. It knows nothing of tasks or rewards: targets in,
@@ -7,73 +7,20 @@ an engine with ``has_device_state`` (MuJoCo Warp) after :meth:`Backend.use_devic
 torch tensors on its device (state, servo references and the targets it accepts).
 
 Adding an engine: a :class:`Backend` subclass in its own module, its options dataclass in
-``backends/options.py`` and one :data:`ENGINES` entry.
+``backends/options.py`` and one entry in ``backends/engines.py``'s ``ENGINES``.
 """
 from __future__ import annotations
 
-import importlib
 import time
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, fields
-from typing import Literal
 
 import numpy as np
 
 from skatesim.arrays import NUMPY, array_namespace, torch_namespace
-from skatesim.backends.options import EngineOptions, MujocoOptions, PyBulletOptions, WarpOptions
-from skatesim.backends.servo import BatchState, ServoPlan, pd_torque, slewed_references
+from skatesim.backends.servo import BatchState, ServoPlan
 from skatesim.description import Scene
 
-__all__ = ["BACKENDS", "ENGINES", "REFERENCE_ENGINE", "Backend", "BackendName", "BatchState", "Engine", "ServoPlan", "SimulationError",
-           "check_workers", "engine", "make_backend", "pd_torque", "slewed_references"]
-
-BackendName = Literal["mujoco", "pybullet", "warp"]
-
-
-@dataclass(frozen=True)
-class Engine:
-    """One engine of the registry: where its Backend class lives (imported on first use:
-    each pulls in its simulator), its options dataclass, the array namespace an env core
-    over it defaults to, and whether worker processes may split its batch."""
-    name: str
-    module: str
-    cls: str
-    options: type[EngineOptions]
-    arrays: Literal["numpy", "torch"]  # "torch": its state can stay on its device (device_state)
-    worker_processes: bool  # EnvConfig.num_workers > 1 spreads the batch over processes
-    # what a unit of work stepping it holds on Ray: its rollout threads' CPUs ("threads") or
-    # one CPU, and GPUs; and one env step's cost relative to MuJoCo C, which orders the units
-    # (benchmarks/bench_ray.py: 0.60 ms MuJoCo, 1.53 ms PyBullet per env step on one CPU)
-    unit_cpus: Literal["threads", "one"] = "one"
-    unit_gpus: int = 0
-    step_cost: float = 1.0
-
-    @property
-    def option_names(self) -> frozenset[str]:
-        """The settings its options dataclass takes (``device`` only where the engine has one)."""
-        return frozenset(f.name for f in fields(self.options))
-
-    def backend_class(self) -> type["Backend"]:
-        """The engine's Backend subclass."""
-        return getattr(importlib.import_module(self.module), self.cls)
-
-
-ENGINES: dict[str, Engine] = {e.name: e for e in (
-    Engine("mujoco", "skatesim.backends.mujoco_batch", "MujocoBatch", MujocoOptions, "numpy", True,
-           unit_cpus="threads"),
-    Engine("pybullet", "skatesim.backends.pybullet_batch", "PybulletBatch", PyBulletOptions, "numpy", True,
-           step_cost=2.5),
-    Engine("warp", "skatesim.backends.warp_batch", "WarpBatch", WarpOptions, "torch", False, unit_gpus=1))}
-BACKENDS = tuple(ENGINES)
-# the engine the cross-engine checks compare the others with (MuJoCo C, float64)
-REFERENCE_ENGINE: BackendName = "mujoco"
-
-
-def engine(name: str) -> Engine:
-    """The engine called ``name``, or SimulationError naming the choices."""
-    if name not in ENGINES:
-        raise SimulationError(f"unknown backend '{name}'; choose one of {BACKENDS}")
-    return ENGINES[name]
+__all__ = ["Backend", "SimulationError", "check_workers"]
 
 
 class SimulationError(RuntimeError):
@@ -390,23 +337,3 @@ def check_workers(workers) -> int:
     if not (isinstance(workers, (int, np.integer)) and workers >= 1):
         raise SimulationError(f"workers must be a positive integer, got {workers!r}")
     return int(workers)
-
-
-def make_backend(name: str, scene: Scene, num_envs: int, workers: int = 1, options: EngineOptions | None = None,
-                 **kwargs) -> Backend:
-    """Pick an engine by name (:data:`ENGINES`). ``options`` is the engine's options dataclass
-    (its ``workers`` > 1 spreads the environments over that many processes,
-    :class:`~skatesim.backends.parallel.WorkerBatch`); without it, ``workers`` and ``kwargs``
-    (the engine class's keyword arguments) say the same."""
-    spec = engine(name)
-    if options is not None:
-        if not isinstance(options, spec.options):
-            raise SimulationError(f"backend '{name}' takes {spec.options.__name__}, got {type(options).__name__}")
-        workers, kwargs = options.workers, {**options.engine_kwargs(), **kwargs}
-    check_workers(workers)
-    if min(workers, num_envs) > 1:
-        if not spec.worker_processes:
-            raise SimulationError(f"backend '{name}' runs on one device: workers must be 1, got {workers}")
-        from skatesim.backends.parallel import WorkerBatch  # parallel imports this module
-        return WorkerBatch(name, scene, num_envs, workers=workers, **kwargs)
-    return spec.backend_class()(scene, num_envs, **kwargs)

@@ -14,7 +14,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError
+from skatesim.backends.base import Backend, SimulationError
+from skatesim.backends.servo import BatchState, ServoPlan
 from skatesim.backends.mujoco_compile import batch_state, compile_scene, mass_table, place_terrain
 from skatesim.description import Scene
 from skatesim.rotations import rotate_inverse

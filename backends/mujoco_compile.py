@@ -303,7 +303,7 @@ def batch_state(c: CompiledScene, qpos: np.ndarray, qvel: np.ndarray, sensors: n
     sensordata: numpy arrays, or torch tensors on their device (MJWarp's state seen
     through ``wp.to_torch``)."""
     from skatesim.arrays import array_namespace
-    from skatesim.backends.base import BatchState
+    from skatesim.backends.servo import BatchState
     from skatesim.rotations import rotate
 
     xp = array_namespace(qpos)

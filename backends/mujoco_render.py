@@ -14,7 +14,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from skatesim.backends.base import BatchState  # noqa: E402
+from skatesim.backends.servo import BatchState# noqa: E402
 from skatesim.backends.mujoco_compile import compile_scene, place_terrain  # noqa: E402
 from skatesim.description import Scene  # noqa: E402
 

@@ -20,14 +20,15 @@ from dataclasses import fields
 
 import numpy as np
 
-from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError, check_workers, make_backend
+from skatesim.backends.base import Backend, SimulationError, check_workers
+from skatesim.backends.servo import BatchState, ServoPlan
 from skatesim.description import Scene
 
 
-def _serve(conn, name: str, scene: Scene, num_envs: int, kwargs: dict) -> None:
+def _serve(conn, backend_class: type[Backend], scene: Scene, num_envs: int, kwargs: dict) -> None:
     """Worker loop: one backend of ``num_envs`` environments, driven over ``conn``."""
     try:
-        sim = make_backend(name, scene, num_envs, **kwargs)
+        sim = backend_class(scene, num_envs, **kwargs)
     except BaseException:  # noqa: BLE001 - reported to the parent, which raises
         conn.send(("error", traceback.format_exc()))
         return
@@ -58,14 +59,16 @@ class WorkerBatch(Backend):
     """``num_envs`` environments of backend ``name`` spread over ``workers`` processes.
 
     Args:
-        name: the engine each worker runs ('mujoco' or 'pybullet').
+        name: the engine each worker runs ('mujoco' or 'pybullet'), for messages.
         scene: the scene every environment holds.
         num_envs: total environments; worker k holds a contiguous slice.
         workers: number of processes (at most ``num_envs``).
+        backend_class: that engine's Backend class (``engines.make_backend`` passes it).
         **kwargs: passed to each worker's backend.
     """
 
-    def __init__(self, name: str, scene: Scene, num_envs: int, workers: int = 2, **kwargs):
+    def __init__(self, name: str, scene: Scene, num_envs: int, workers: int = 2, *,
+                 backend_class: type[Backend], **kwargs):
         super().__init__(scene, num_envs)
         workers = min(check_workers(workers), self.num_envs)
         self.name = name
@@ -76,7 +79,7 @@ class WorkerBatch(Backend):
         try:
             for a, b in self._slices:
                 parent, child = ctx.Pipe()
-                p = ctx.Process(target=_serve, args=(child, name, scene, b - a, kwargs), daemon=True)
+                p = ctx.Process(target=_serve, args=(child, backend_class, scene, b - a, kwargs), daemon=True)
                 p.start()
                 child.close()
                 self._conns.append(parent)

@@ -83,7 +83,8 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 
-from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError, pd_torque
+from skatesim.backends.base import Backend, SimulationError
+from skatesim.backends.servo import BatchState, ServoPlan, pd_torque
 from skatesim.backends.pybullet_build import (AMPLITUDE_CAPACITY, CONTACT_DISTANCE, RAY_BATCH, RAY_TOP,
                                               SOLVER_ITERATIONS, PybulletBuild, armature_augmentation, wxyz,
                                               xyzw)

@@ -42,7 +42,8 @@ import mujoco
 import numpy as np
 
 from skatesim.arrays import is_tensor
-from skatesim.backends.base import Backend, BatchState, ServoPlan, SimulationError
+from skatesim.backends.base import Backend, SimulationError
+from skatesim.backends.servo import BatchState, ServoPlan
 from skatesim.backends.mujoco_compile import (batch_state, compile_scene, mass_table, terrain_elevation,
                                               terrain_positions)
 from skatesim.backends.warp_kernels import default_cache_dir, init_warp, kernels

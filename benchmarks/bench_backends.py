@@ -14,7 +14,7 @@ import argparse
 import json
 import time
 
-from skatesim.backends.base import make_backend
+from skatesim.backends.engines import make_backend
 from skatesim.description import Scene
 from skatesim.robots import load_robot
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from skatesim.backends.base import BACKENDS, REFERENCE_ENGINE, make_backend
+from skatesim.backends.engines import BACKENDS, REFERENCE_ENGINE, make_backend
 from skatesim.description import Scene
 from skatesim.progress import Progress
 from skatesim.robots import load_robot

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from skatesim.backends.base import make_backend
+from skatesim.backends.engines import make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.gait import OpenLoopGait
 from skatesim.ik import make_ik

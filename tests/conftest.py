@@ -8,7 +8,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from skatesim.backends.base import BACKENDS  # noqa: E402
+from skatesim.backends.engines import BACKENDS# noqa: E402
 from skatesim.robots.probes import free_ball  # noqa: E402
 from skatesim.terrain import sinusoid_heightfield  # noqa: E402
 

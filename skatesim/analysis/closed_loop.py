@@ -15,12 +15,12 @@ from typing import Callable
 import numpy as np
 
 from skatesim import validation as v
-from skatesim.analysis.references import JointRateSlew
-from skatesim.backends.base import make_backend
+from skatesim.backends.engines import make_backend
 from skatesim.description import Robot, Scene
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
 from skatesim.ik import make_ik
+from skatesim.ik.slew import TaskSpaceSlew
 from skatesim.kinematics import ForwardKinematics
 
 
@@ -60,7 +60,7 @@ def _swap_robot(env: SkateBatchEnv, robot: Robot) -> None:
     env.robot = robot
 
 
-def _slew_for(env: SkateBatchEnv, limbs: Robot | None) -> JointRateSlew:
+def _slew_for(env: SkateBatchEnv, limbs: Robot | None) -> TaskSpaceSlew:
     """The slew on the env's own IK (fs-cs) or, for the simple system, on ``limbs``' IK."""
     robot = env.robot if env.actions.ik is not None else limbs
     if robot is None:
@@ -68,14 +68,14 @@ def _slew_for(env: SkateBatchEnv, limbs: Robot | None) -> JointRateSlew:
                "or slew_limbs (the hinge-limbed robot whose joint rates bound the slew)")
     vmax = min(a.velocity_limit for a in robot.actuators)
     # slewed references leave the lattice, so a live solver (the table's values on the lattice)
-    return JointRateSlew(make_ik(robot, "function", box=env.actions.box), env.control_dt, vmax)
+    return TaskSpaceSlew(make_ik(robot, "function", box=env.actions.box), env.control_dt, vmax)
 
 
-def _slewed_targets(env: SkateBatchEnv, slew: JointRateSlew) -> np.ndarray:
-    offsets = slew(np.array(env.actions.offsets[0], dtype=float))
+def _slewed_targets(env: SkateBatchEnv, slew: TaskSpaceSlew) -> np.ndarray:
+    offsets = slew(np.array(env.actions.offsets[:1], dtype=float))
     if env.actions.ik is None:  # the simple system's servo targets are the offsets themselves
         return offsets.reshape(1, -1)
-    return slew.ik.kin.actuated(slew.q[None])
+    return slew.targets()
 
 
 def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: Robot | None = None,
@@ -83,7 +83,7 @@ def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: R
                slew_limbs: Robot | None = None) -> PolicyRun:
     """One episode of ``act`` (observations (1, num_obs) -> actions) on ``cfg``'s system, one
     env, seed ``cfg.seed``; ``robot`` replaces the system's robot (same kinematics only). With
-    ``task_space_slew`` (fs-cs) the lattice references pass through :class:`JointRateSlew` at
+    ``task_space_slew`` (fs-cs) the lattice references pass through :class:`TaskSpaceSlew` at
     the joints' speed rating before the IK (the factor study's candidate fix); on ss the slew
     runs on ``slew_limbs``' IK (the full robot), so the slides get the limbs' joint-rate budget."""
     steps = v.integer("run_policy", "steps", steps if steps is not None else cfg.episode_length, minimum=1)
@@ -101,7 +101,7 @@ def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: R
             else:
                 env.actions.apply(act(obs))  # moves the lattice references; targets come from the slew
                 obs, reward, term, trunc, info = env.step_targets(_slewed_targets(env, slew))
-                slewed.append(slew.offsets.copy())
+                slewed.append(slew.offsets[0].copy())
             total += float(reward[0])
             if env.cfg.system != "fs-js":
                 offsets.append(np.array(env.actions.offsets[0], dtype=float))

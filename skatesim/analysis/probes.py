@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from skatesim.backends.base import Backend, BatchState
+from skatesim.backends.base import Backend
+from skatesim.backends.servo import BatchState
 from skatesim.description import Robot
 from skatesim.kinematics import ForwardKinematics
 from skatesim.rotations import rotate

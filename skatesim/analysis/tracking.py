@@ -18,7 +18,8 @@ import numpy as np
 from skatesim import validation as v
 from skatesim.analysis.probes import WheelKinematics, wheel_loads
 from skatesim.analysis.references import AXES, SKATE_NAMES, References
-from skatesim.backends.base import BACKENDS, make_backend, pd_torque
+from skatesim.backends.engines import BACKENDS, make_backend
+from skatesim.backends.servo import pd_torque
 from skatesim.description import Robot, Scene, Terrain
 from skatesim.ik import make_ik, nominal_skate_states
 from skatesim.ik.chain import SkateKinematics

@@ -10,7 +10,8 @@ import math
 import sys
 from typing import Callable
 
-from skatesim.backends.base import BACKENDS, SimulationError
+from skatesim.backends.base import SimulationError
+from skatesim.backends.engines import BACKENDS
 from skatesim.train.runs.rundir import RunDirLocked
 from skatesim.validation import positive_int_arg
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from skatesim.backends.base import BACKENDS
+from skatesim.backends.engines import BACKENDS
 from skatesim.cli.common import command
 
 

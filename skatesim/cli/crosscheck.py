@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from skatesim.backends.base import BACKENDS
+from skatesim.backends.engines import BACKENDS
 from skatesim.cli.common import command, positive_int, print_json
 
 
@@ -17,7 +17,7 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from skatesim.backends.base import REFERENCE_ENGINE
+    from skatesim.backends.engines import REFERENCE_ENGINE
     from skatesim.crosscheck import format_table, run_crosscheck
 
     others = [e for e in args.engines if e != REFERENCE_ENGINE]

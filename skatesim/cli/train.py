@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from skatesim.backends.base import BACKENDS
+from skatesim.backends.engines import BACKENDS
 from skatesim.cli.common import (
     command,
     positive_int,

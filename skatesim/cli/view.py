@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from skatesim.backends.base import BACKENDS
+from skatesim.backends.engines import BACKENDS
 from skatesim.cli.common import command
 
 

@@ -25,7 +25,8 @@ import numpy as np
 
 from skatesim.action_spaces import ActionError, JointActions
 from skatesim.arrays import ARRAYS, NUMPY, torch_namespace
-from skatesim.backends.base import BatchState, make_backend
+from skatesim.backends.engines import make_backend
+from skatesim.backends.servo import BatchState
 from skatesim.description import Scene, Terrain
 from skatesim.envs.config import EnvConfig
 from skatesim.envs.episodes import EpisodeDraws, build_terrain

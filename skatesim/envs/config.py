@@ -9,15 +9,20 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 from skatesim import validation as v
-from skatesim.backends.base import BACKENDS, BackendName, Engine, engine
+from skatesim.backends.engines import BACKENDS, BackendName, Engine, engine
 from skatesim.backends.options import EngineOptions
-from skatesim.systems import DEFAULT_GOAL, IK_MODES, SYSTEMS, IKMode, System, SystemName, get_system
+from skatesim.systems import (DEFAULT_GOAL, IK_MODES, REFERENCE_SLEWS, SYSTEMS, IKMode, ReferenceSlew, System,
+                              SystemName, get_system)
 from skatesim.tasks import TASKS, Task, TaskName, task_type
 
 # Integer fields and their upper limits: past these a run would not fit in
 # memory (decimation and num_envs size the per-step arrays) or make no sense.
 INTEGER_LIMITS = {"num_envs": 2**16, "episode_length": 10**7, "decimation": 1000, "num_workers": 256,
                   "seed": 2**63 - 1, "terrain_seed": 2**32 - 1, "warp_nconmax": 2**24, "warp_njmax": 2**20}
+# Fields added after runs were written and policies shipped, with the value that reproduces
+# them: a config.yaml or shipped manifest without the key means that value (read_config fills
+# it in; a shipped policy is no different for lacking it, skatesim.pretrained.differences).
+ADDED_LATER: dict[str, object] = {"reference_slew": "joint"}
 
 
 @dataclass(frozen=True)
@@ -28,6 +33,10 @@ class EnvConfig:
     backend: BackendName = "mujoco"
     num_envs: int = 64
     ik_mode: IKMode = "table"  # systems that need IK (fs-cs) only
+    # systems that need IK (fs-cs) only, refused on the others: 'joint' slews each joint target
+    # on its own (the backends', the paper's set-up), 'task' slews the skate references before
+    # the IK so the step keeps its direction (skatesim/ik/slew.py)
+    reference_slew: ReferenceSlew = "joint"
     episode_length: int = 1000  # control steps (paper)
     dt: float = 0.002  # physics step (s)
     decimation: int = 10  # physics steps per control step: 50 Hz control
@@ -94,6 +103,11 @@ class EnvConfig:
         v.choice(where, "system", self.system, SYSTEMS)
         v.choice(where, "backend", self.backend, BACKENDS)
         v.choice(where, "ik_mode", self.ik_mode, IK_MODES)
+        v.choice(where, "reference_slew", self.reference_slew, REFERENCE_SLEWS)
+        if self.reference_slew != "joint" and not self.system_spec.needs_ik:
+            ik_systems = [n for n in SYSTEMS if get_system(n).needs_ik]
+            v.fail(where, "reference_slew", self.reference_slew, f"needs a system with IK ({', '.join(ik_systems)}; "
+                   f"system '{self.system}' has none)")
         for f, hi in INTEGER_LIMITS.items():
             keep(f, v.integer(where, f, getattr(self, f), minimum=0 if f in ("seed", "terrain_seed") else 1,
                               maximum=hi))
@@ -177,8 +191,9 @@ class EnvConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "EnvConfig":
-        """Rebuild a config from :meth:`to_dict`'s output (JSON lists back to tuples)."""
-        env = dict(d)
+        """Rebuild a config from :meth:`to_dict`'s output (JSON lists back to tuples); a field
+        added later that ``d`` lacks takes the value it had before (:data:`ADDED_LATER`)."""
+        env = {**ADDED_LATER, **d}
         for k in ("friction_range", "shift_range", "terrain_amplitude_range", "goal"):
             if env.get(k) is not None:
                 env[k] = tuple(env[k])

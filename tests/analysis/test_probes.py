@@ -7,7 +7,7 @@ import pytest
 
 from skatesim.analysis.probes import WheelKinematics, _horizontal
 from skatesim.analysis.references import gait_references
-from skatesim.backends.base import make_backend
+from skatesim.backends.engines import make_backend
 from skatesim.description import Scene
 from skatesim.ik import make_ik, nominal_skate_states
 from skatesim.robots import load_robot

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skatesim.backends.base import SimulationError, make_backend
+from skatesim.backends.base import SimulationError
+from skatesim.backends.engines import make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.robots import load_robot
 from skatesim.terrain import interpolate_height

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from skatesim.backends.base import ENGINES, Backend, ServoPlan, SimulationError, engine, make_backend, slewed_references
+from skatesim.backends.base import Backend, SimulationError
+from skatesim.backends.engines import ENGINES, engine, make_backend
+from skatesim.backends.servo import ServoPlan, slewed_references
 from skatesim.backends.mujoco_compile import terrain_positions
 from skatesim.backends.options import MujocoOptions, PyBulletOptions, WarpOptions
 from skatesim.backends.parallel import WorkerBatch

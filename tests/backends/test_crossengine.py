@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from skatesim.backends.base import make_backend
+from skatesim.backends.engines import make_backend
 from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.backends.pybullet_batch import PybulletBatch, armature_augmentation
 from skatesim.crosscheck import G, free_fall, slope_acceleration

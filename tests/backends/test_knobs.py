@@ -5,7 +5,8 @@ gain, and is unchanged with both doubled."""
 import numpy as np
 import pytest
 
-from skatesim.backends.base import SimulationError, make_backend
+from skatesim.backends.base import SimulationError
+from skatesim.backends.engines import make_backend
 from skatesim.description import Scene
 from skatesim.robots import load_robot
 

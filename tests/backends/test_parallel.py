@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skatesim.backends.base import SimulationError, make_backend
+from skatesim.backends.base import SimulationError
+from skatesim.backends.engines import make_backend
 from skatesim.description import Scene, Terrain
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig

@@ -8,7 +8,8 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from skatesim.backends.base import SimulationError, make_backend
+from skatesim.backends.base import SimulationError
+from skatesim.backends.engines import make_backend
 from skatesim.backends.mujoco_batch import MujocoBatch
 from skatesim.backends.pybullet_batch import AMPLITUDE_CAPACITY, PybulletBatch
 from skatesim.description import Body, Geom, Robot, Scene

@@ -16,7 +16,8 @@ import pytest
 
 pytest.importorskip("mujoco_warp")
 
-from skatesim.backends.base import SimulationError, make_backend  # noqa: E402
+from skatesim.backends.base import SimulationError# noqa: E402
+from skatesim.backends.engines import make_backend
 from skatesim.backends.mujoco_batch import MujocoBatch  # noqa: E402
 from skatesim.backends.warp_batch import WarpBatch  # noqa: E402
 from skatesim.description import Scene  # noqa: E402

@@ -9,7 +9,7 @@ import io
 import tokenize
 from pathlib import Path
 
-from skatesim.backends.base import ENGINES
+from skatesim.backends.engines import ENGINES
 from skatesim.systems import REGISTRY as SYSTEM_REGISTRY
 from skatesim.tasks import TASKS
 
@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("skatesim", "backends", "robots", "terrain", "train")
 NAMES = frozenset(SYSTEM_REGISTRY) | frozenset(TASKS) | frozenset(ENGINES)
 # where the names are defined: the registries (the CLI's parsers take their choices from them)
-ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/base.py", "backends/options.py")
+ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/engines.py", "backends/options.py")
 # Temporary allow-list: comparisons in modules other helpers own, by file and the comparison as
 # written, each with the replacement that removes it. Remove an entry when its comparison is gone.
 TEMPORARY = {

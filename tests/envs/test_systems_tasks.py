@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from skatesim.action_spaces import JointActions, SkateActions
-from skatesim.backends.base import BatchState
+from skatesim.backends.servo import BatchState
 from skatesim.backends.options import MujocoOptions, PyBulletOptions, WarpOptions
 from skatesim.envs import config as config_module
 from skatesim.envs.batch import SkateBatchEnv

@@ -500,7 +500,7 @@ def test_one_message_format_for_every_validated_input():
 
 def test_constants_are_defined_once():
     from skatesim import cli, systems
-    from skatesim.backends.base import BACKENDS
+    from skatesim.backends.engines import BACKENDS
     from skatesim.envs import config
     from skatesim.cli import terrain as terrain_cli
 

@@ -21,7 +21,7 @@ heldout       part 5 goal policy x engine on part 3's held-out terrains
 sweep         a policy x engine x knob value (part 5, and ``skatesim sweep``)
 ============  =====================================================================
 
-Evaluation rows (matrix, heldout, sweep, goal) hold ``sweep.METRICS`` (episodes,
+Evaluation rows (matrix, heldout, sweep, goal) hold ``knobs.METRICS`` (episodes,
 mean_return, mean_forward_speed_mps, success_rate and successes for skate-to-goal,
 fell_rate), or ``error`` alone for a cell that failed.
 

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from skatesim.train.evaluation.results import Record
-from skatesim.train.evaluation.sweep import KNOBS, METRICS
+from skatesim.train.evaluation.knobs import KNOBS, METRICS
 from skatesim.train.runs.figures import pyplot
 
 from skatesim.atomic import write_all

@@ -64,7 +64,7 @@ class AblationConfig:
     jobs: int | None = None  # CPUs of the local Ray instance (None: every core; 1: in process, no Ray)
 
     def __post_init__(self):
-        from skatesim.backends.base import BACKENDS
+        from skatesim.backends.engines import BACKENDS
 
         where = "AblationConfig"
         for name, options in (("variants", tuple(RECIPES)), ("backends", BACKENDS)):

@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping
 
-from skatesim.backends.base import ENGINES
+from skatesim.backends.engines import ENGINES
 from skatesim.envs.config import EnvConfig
 from skatesim.train.experiments.recipes import RECIPES, apply_recipe, candidate_seeds, second_stage_seeds
 from skatesim.train.ppo.config import TrainConfig, apply_overrides

@@ -119,7 +119,7 @@ class ReproduceConfig:
     def __post_init__(self):
         # every field is checked here, so a preset edited by hand or a replace() with a bad
         # value fails at once, naming the field, instead of a 0 silently meaning "the default"
-        from skatesim.backends.base import BACKENDS
+        from skatesim.backends.engines import BACKENDS
 
         where = "ReproduceConfig"
         if not isinstance(self.name, str) or not self.name:

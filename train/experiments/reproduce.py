@@ -34,7 +34,8 @@ from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Record, Results
 from skatesim.train.runs.checkpoints import latest_checkpoint
 from skatesim.train.runs.rundir import atomic_write_bytes, every, hold_run_dir
 from skatesim.train.jobs.training import train_runs
-from skatesim.train.evaluation.sweep import METRICS, Cell, grid, run_cells
+from skatesim.train.evaluation.knobs import METRICS
+from skatesim.train.evaluation.sweep import Cell, grid, run_cells
 from skatesim.train.experiments.presets import (HELDOUT_EVAL_SEED, MATRIX_EVAL_SEED, SKATES_TRACE_SEED, SWEEP_EVAL_SEED,
                                                TRANSFER_EVAL_SEED, ReproduceConfig, goal_env_config)
 from skatesim.train.experiments.quick import run_quick

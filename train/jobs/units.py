@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from skatesim.backends.base import ENGINES, engine
+from skatesim.backends.engines import ENGINES, engine
 
 RETRIES = 3  # resubmissions of a unit whose worker process or node was lost
 
