@@ -1,8 +1,8 @@
 """Issue 49: the ss policy on fs-cs with and without the task-space joint-rate slew.
 
     nice -n 10 python benchmarks/compare_systems_transfer.py seeds --backend mujoco
-        closed loop, episode seeds 0-2: ss, simple-derived, ss + JointRateSlew on the full robot's
-        IK, fs-cs, fs-cs + JointRateSlew
+        closed loop, episode seeds 0-2: ss, simple-derived, ss + TaskSpaceSlew on the full robot's
+        IK, fs-cs, fs-cs + TaskSpaceSlew
     nice -n 10 python benchmarks/compare_systems_transfer.py gaps --backend mujoco
         open loop on the policy's own ss references: body speed and the RMS y / phi gap of each
         ss variant to fs-cs, plain and slewed

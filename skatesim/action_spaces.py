@@ -20,6 +20,7 @@ import numpy as np
 from skatesim.arrays import NUMPY
 from skatesim.description import Robot
 from skatesim.ik import SkateBox, SkateIKMode
+from skatesim.ik.slew import TaskSpaceSlew
 
 
 class ActionError(ValueError):
@@ -55,13 +56,16 @@ def _check_tensor_actions(actions, num_envs: int, num_actions: int, xp):
 
 class SkateActions:
     """Skate-space references (ss and fs-cs). ``ik`` maps absolute skate
-    references (N, 4, 4) to joint targets; None means the simple system."""
+    references (N, 4, 4) to joint targets; None means the simple system. ``slew`` (fs-cs,
+    reference_slew 'task'): the lattice references pass through it before the IK, and the
+    joint targets are its solution."""
 
     def __init__(self, robot: Robot, num_envs: int, box: SkateBox | None = None, ik: SkateIKMode | None = None,
-                 nominal: np.ndarray | None = None, xp=NUMPY):
+                 nominal: np.ndarray | None = None, xp=NUMPY, slew: TaskSpaceSlew | None = None):
         self.robot, self.num_envs = robot, num_envs
         self.box = box or SkateBox()
         self.ik = ik
+        self.slew = slew
         self.nominal = nominal
         self.xp = xp
         if ik is not None and nominal is None:
@@ -83,6 +87,8 @@ class SkateActions:
         self.index[env_ids] = 0
         if self.ik is not None:  # a live IK restarts its warm start at the nominal pose
             self.ik.reset(env_ids)
+        if self.slew is not None:
+            self.slew.reset(env_ids)
 
     def apply(self, actions) -> np.ndarray:
         """Move each lattice index by the action, clipped to the box; the new targets."""
@@ -90,6 +96,8 @@ class SkateActions:
         a = check_actions(actions, self.num_envs, self.num_actions, xp)
         self.index[:, :, self._active] += a.reshape(self.num_envs, 4, -1)
         xp.clip(self.index, self._lo, self._hi, out=self.index)
+        if self.slew is not None:  # one control step of the slew toward the new references
+            self.slew(self.offsets)
         return self.targets()
 
     def targets(self) -> np.ndarray:
@@ -97,6 +105,8 @@ class SkateActions:
         if self.ik is None:
             # the simple system's actuators: slide x, y, z and yaw per skate, in skate order
             return self.offsets.reshape(self.num_envs, -1)
+        if self.slew is not None:
+            return self.slew.targets()
         # on xp: the table by the integers themselves, the live modes from nominal + index * eps
         return self.ik.solve_index(self.index, self.nominal)
 

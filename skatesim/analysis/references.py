@@ -16,6 +16,7 @@ from skatesim import validation as v
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
 from skatesim.gait import OpenLoopGait
+from skatesim.ik.slew import TaskSpaceSlew
 
 Axis = Literal["x", "y", "z", "phi"]
 AXES: tuple[Axis, ...] = ("x", "y", "z", "phi")
@@ -126,41 +127,12 @@ def upsampled(refs: References, factor: int) -> References:
     return References(f"{refs.name}-x{factor}", refs.control_dt / factor, fine.reshape(-1, 4, 4))
 
 
-class JointRateSlew:
-    """Skate references slewed in task space so that the IK's joint targets (``ik``: a skate IK
-    mode of a hinge-limbed robot, one env) move at most ``vmax`` rad/s per joint: each control
-    step of ``control_dt`` goes the fraction of the way to its reference that the most loaded
-    joint of that skate can cover, in the reference's own direction. A joint-space slew (the
-    backends') clips each joint on its own instead, and so moves the skate off that direction
-    whenever a joint saturates."""
-
-    def __init__(self, ik, control_dt: float, vmax: float = 1.0):
-        self.ik, self.budget = ik, vmax * control_dt
-        self.offsets = np.zeros((4, 4))
-        self.q = self._limbs(self.offsets)
-
-    def _limbs(self, offsets: np.ndarray) -> np.ndarray:
-        return self.ik.kin.limb_q(self.ik.solve(self.ik.nominal[None] + offsets[None]))[0]
-
-    def __call__(self, want: np.ndarray) -> np.ndarray:
-        """The next slewed offsets (4, 4) toward ``want``; ``self.q`` holds their IK solution."""
-        frac = np.ones(4)
-        for _ in range(6):  # the IK is not linear: shrink each skate's fraction until it fits
-            step = self.offsets + frac[:, None] * (want - self.offsets)
-            q = self._limbs(step)
-            load = np.max(np.abs(q - self.q), axis=-1)  # (4,) the worst joint per skate
-            over = load > self.budget * (1 + 1e-6)
-            if not over.any():
-                break
-            frac = np.where(over, frac * self.budget / load, frac)
-        self.offsets, self.q = step, q
-        return step
-
-
 def joint_rate_slewed(refs: References, ik, vmax: float = 1.0) -> References:
-    """``refs`` through :class:`JointRateSlew` (from the nominal pose)."""
-    slew = JointRateSlew(ik, refs.control_dt, vmax)
-    return References(f"{refs.name}-joint-slewed", refs.control_dt, np.stack([slew(w) for w in refs.offsets]))
+    """``refs`` through the env core's task-space slew (:class:`TaskSpaceSlew`, one env, from
+    the nominal pose) on ``ik``, a skate IK mode of a hinge-limbed robot that solves off the lattice."""
+    slew = TaskSpaceSlew(ik, refs.control_dt, vmax)
+    return References(f"{refs.name}-joint-slewed", refs.control_dt,
+                      np.stack([slew(w[None])[0] for w in refs.offsets]))
 
 
 def policy_references(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, steps: int = 1000,

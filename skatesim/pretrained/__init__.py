@@ -209,14 +209,20 @@ def robot_description_hash(system: str) -> str:
 
 def canonical_env_config(env_dict: dict) -> dict:
     """An env config dict as the current EnvConfig reads and writes it back (fields the
-    code no longer has are dropped, new ones take their defaults)."""
+    code no longer has are dropped, new ones take their defaults, fields added later are
+    left out at the value they had before, :data:`skatesim.envs.config.ADDED_LATER`)."""
     import dataclasses
 
     from skatesim.envs.config import EnvConfig
 
+    from skatesim.envs.config import ADDED_LATER
+
     known = {f.name for f in dataclasses.fields(EnvConfig)}
     kept = {k: v for k, v in env_dict.items() if k in known}
-    return json.loads(json.dumps(EnvConfig.from_dict(kept).to_dict()))
+    out = json.loads(json.dumps(EnvConfig.from_dict(kept).to_dict()))
+    # a field added later, at the value that reproduces the policies shipped before it, is left
+    # out: their manifests lack it and mean that value, so it is no difference and no new hash
+    return {k: v for k, v in out.items() if not (k in ADDED_LATER and v == ADDED_LATER[k])}
 
 
 def env_config_hash(env_dict: dict) -> str:

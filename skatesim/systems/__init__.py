@@ -5,7 +5,7 @@
 """
 from __future__ import annotations
 
-from skatesim.systems.base import DEFAULT_GOAL, IK_MODES, IKMode, System, SystemName
+from skatesim.systems.base import DEFAULT_GOAL, IK_MODES, REFERENCE_SLEWS, IKMode, ReferenceSlew, System, SystemName
 from skatesim.systems.fs_cs import CartesianSystem
 from skatesim.systems.fs_js import JointSystem
 from skatesim.systems.ss import SimpleSystem
@@ -14,7 +14,7 @@ REGISTRY: dict[str, System] = {s.name: s for s in (SimpleSystem(), CartesianSyst
 SYSTEMS: tuple[str, ...] = tuple(REGISTRY)
 ROBOT_OF_SYSTEM = {name: s.robot for name, s in REGISTRY.items()}
 
-__all__ = ["DEFAULT_GOAL", "IK_MODES", "IKMode", "REGISTRY", "ROBOT_OF_SYSTEM", "SYSTEMS", "System", "SystemName",
+__all__ = ["DEFAULT_GOAL", "IK_MODES", "IKMode", "REFERENCE_SLEWS", "REGISTRY", "ReferenceSlew", "ROBOT_OF_SYSTEM", "SYSTEMS", "System", "SystemName",
            "check_system", "get_system"]
 
 

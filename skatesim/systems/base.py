@@ -18,6 +18,11 @@ SystemName = Literal["ss", "fs-cs", "fs-js"]
 IKMode = Literal["function", "table", "cache"]
 # How fs-cs turns skate offsets into joint targets (skatesim.ik): live solve, lattice table, memo cache.
 IK_MODES: tuple[str, ...] = MODES
+# Where a skate reference's step is slowed to the joints' speed (systems with IK only):
+# 'joint': each joint target on its own, by the backends' slew (the paper's set-up);
+# 'task': the skate references before the IK, in the direction asked (skatesim/ik/slew.py).
+ReferenceSlew = Literal["joint", "task"]
+REFERENCE_SLEWS: tuple[str, ...] = ("joint", "task")
 # The skate-to-goal task's goal (m, world frame); the robot starts at the origin.
 DEFAULT_GOAL = (5.0, 0.0)
 SKATES = ("fr", "rr", "rl", "fl")
@@ -31,6 +36,9 @@ class ActionSettings(Protocol):
     box_y: float
     box_phi: float
     ik_mode: str
+    reference_slew: str
+    dt: float
+    decimation: int
 
 
 def skate_box(cfg: ActionSettings) -> SkateBox:

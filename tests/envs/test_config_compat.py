@@ -8,7 +8,7 @@ import dataclasses
 import yaml
 
 from skatesim.backends.options import WarpOptions
-from skatesim.envs.config import EnvConfig
+from skatesim.envs.config import ADDED_LATER, EnvConfig
 
 # the env section of a run's config.yaml as skatesim wrote it before this change
 OLD_ENV_SECTION = """\
@@ -55,9 +55,11 @@ warp_njmax: 512
 
 def test_an_old_env_section_has_exactly_the_config_fields_and_reads_back():
     data = yaml.safe_load(OLD_ENV_SECTION)
-    assert list(data) == [f.name for f in dataclasses.fields(EnvConfig)]  # the strict reader's key check
+    # the strict reader's key check: every field but those added later (absent: the value they had)
+    assert list(data) == [f.name for f in dataclasses.fields(EnvConfig) if f.name not in ADDED_LATER]
     cfg = EnvConfig.from_dict(data)
-    assert cfg.to_dict() == {**data, "friction_range": (0.5, 1.0), "shift_range": (-1.0, 1.0), "goal": (5.0, 0.0)}
+    assert cfg.to_dict() == {**data, **ADDED_LATER, "friction_range": (0.5, 1.0), "shift_range": (-1.0, 1.0),
+                             "goal": (5.0, 0.0)}
 
 
 def test_an_old_configs_warp_limits_reach_the_engine_as_warp_options():

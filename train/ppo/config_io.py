@@ -7,6 +7,7 @@ from pathlib import Path
 
 import yaml
 
+from skatesim.envs.config import ADDED_LATER as ENV_ADDED_LATER
 from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import PPOConfig, TrainConfig
 from skatesim.train.runs.rundir import atomic_write_bytes
@@ -35,7 +36,8 @@ _SECTIONS = {"env": EnvConfig, "ppo": PPOConfig}
 
 # settings added after runs were already being written, with the value every run written
 # before them had: their absence is no silent default but what such a run did
-ADDED_LATER = {"average_from": None, "torch_threads": None}
+# (the env's are skatesim.envs.config.ADDED_LATER, the one table the shipped policies' check reads too)
+ADDED_LATER = {"average_from": None, "torch_threads": None, **{f"env.{k}": v for k, v in ENV_ADDED_LATER.items()}}
 
 
 def read_config(path) -> TrainConfig:
