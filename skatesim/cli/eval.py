@@ -18,10 +18,10 @@ from skatesim.cli.common import (
     success_named,
 )
 from skatesim.progress import Progress
-from skatesim.systems import IK_MODES, SYSTEMS, get_system
+from skatesim.systems import IK_MODES, REFERENCE_SLEWS, SYSTEMS, get_system
 
 GAIT_SYSTEM = "fs-cs"  # the paper's baseline runs on the full robot
-POLICY_ONLY = ("stochastic",)  # flags a gait evaluation has no use for
+POLICY_ONLY = ("stochastic", "reference_slew")  # flags a gait evaluation has no use for (it sets targets itself)
 GAIT_ONLY = ("task",)  # a policy runs the task it trained on
 
 
@@ -37,6 +37,9 @@ def register(sub) -> argparse.ArgumentParser:
     e.add_argument("--ik", choices=IK_MODES, default=None,
                    help="a policy's IK mode on a system that uses IK (default: the policy's own, else table; "
                         "the gait solves its IK live)")
+    e.add_argument("--reference-slew", choices=REFERENCE_SLEWS, default=None,
+                   help="a policy's reference slew on a system that uses IK (default: the policy's own): 'task' "
+                        "slews the skate references before the IK so each joint keeps its speed rating")
     e.add_argument("--task", choices=("skate-straight", "skate-to-goal"), default=None,
                    help="--gait only: the task it is scored on (default: skate-straight)")
     e.add_argument("--episode-length", type=positive_int, default=None,
@@ -73,6 +76,8 @@ def env_overrides(args) -> dict:
         if args.system is not None and not get_system(args.system).needs_ik:
             raise CliError(f"--ik applies to a system that uses IK (fs-cs), not '{args.system}'")
         over["ik_mode"] = args.ik
+    if args.reference_slew is not None:
+        over["reference_slew"] = args.reference_slew
     if args.episode_length is not None:
         over["episode_length"] = args.episode_length
     return over
