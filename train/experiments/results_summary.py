@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from skatesim.backends.engines import REFERENCE_ENGINE
 from skatesim.train.experiments.recipes import read_recipe
 from skatesim.train.experiments.results_best_of import BAR
 from skatesim.train.experiments.results_files import (
@@ -47,7 +48,9 @@ def ablation_rows(results: Path) -> list[dict]:
         paper = next((r for r in d["rows"] if r["variant"] == "paper"), None)
         file_set = FIRST_STAGE_SETS.get(tuple(paper["stochastic"]["per_seed"])) if paper else None
         for r in d["rows"]:
-            recipe = r["variant"] if trained_in == "mujoco" else f"{r['variant']} (trained in {LABELS[trained_in]})"
+            # a row trained in the reference engine (the ablation's default) needs no note
+            recipe = (r["variant"] if trained_in == REFERENCE_ENGINE
+                      else f"{r['variant']} (trained in {LABELS[trained_in]})")
             if r["variant"] == "paper":
                 first = f"is {file_set}" if file_set else "none"
             elif r.get("starts_from") == "paper":
