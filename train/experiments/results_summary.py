@@ -12,15 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from skatesim.backends.engines import REFERENCE_ENGINE
 from skatesim.train.experiments.recipes import read_recipe
 from skatesim.train.experiments.results_best_of import BAR
-from skatesim.train.experiments.results_files import (
-    read_json,
-    write_json,
-    write_lines,
-    write_png,
-)
+from skatesim.train.experiments.results_files import read_json, write_json, write_lines, write_png
 from skatesim.train.runs.figures import pyplot
 
 ENGINES = ("mujoco", "pybullet", "warp")
