@@ -13,7 +13,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from skatesim.arrays import array_namespace
+from skatesim.backends.servo import BatchState
 from skatesim.description import Geom, Scene
+from skatesim.rotations import rotate
 
 TERRAIN_GEOM = "terrain"
 ROOT_JOINT = "root"
@@ -302,10 +305,6 @@ def batch_state(c: CompiledScene, qpos: np.ndarray, qvel: np.ndarray, sensors: n
     """The BatchState of N MuJoCo states (rows of qpos, qvel) and their accumulated
     sensordata: numpy arrays, or torch tensors on their device (MJWarp's state seen
     through ``wp.to_torch``)."""
-    from skatesim.arrays import array_namespace
-    from skatesim.backends.servo import BatchState
-    from skatesim.rotations import rotate
-
     xp = array_namespace(qpos)
     quat = qpos[:, 3:7]
     return BatchState(
