@@ -6,6 +6,9 @@ takes its servos and masses from the full robot's limbs (``robots/derive.py``)."
 from __future__ import annotations
 
 from skatesim.description import Robot
+from skatesim.robots.derive import derived_simple_params
+from skatesim.robots.robosimian import robosimian
+from skatesim.robots.simple import simple
 
 ROBOTS = ("simple", "simple-stiff", "simple-derived", "robosimian")
 
@@ -13,14 +16,9 @@ ROBOTS = ("simple", "simple-stiff", "simple-derived", "robosimian")
 def load_robot(name: str) -> Robot:
     """The robot description called ``name`` (ValueError naming the choices if unknown)."""
     if name in ("simple", "simple-stiff"):
-        from skatesim.robots.simple import simple
         return simple(name)
     if name == "simple-derived":
-        from skatesim.robots.derive import derived_simple_params
-        from skatesim.robots.robosimian import robosimian
-        from skatesim.robots.simple import simple
         return simple(name, derived_simple_params(robosimian()))
     if name == "robosimian":
-        from skatesim.robots.robosimian import robosimian
         return robosimian()
     raise ValueError(f"unknown robot '{name}'; choose one of {ROBOTS}")

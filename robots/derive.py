@@ -30,6 +30,8 @@ import numpy as np
 
 from skatesim.description import Robot
 from skatesim.kinematics import ForwardKinematics
+from skatesim.robots import robosimian as rs
+from skatesim.robots.simple import SimpleParams
 
 AXES = ("x", "y", "z", "phi")
 _ROWS = {"x": 0, "y": 1, "z": 2, "phi": 5}  # task axis -> row of the (v, omega) Jacobian
@@ -155,9 +157,6 @@ def derived_simple_params(full: Robot):
     PUSH_AXIS, the yaw link's inertia about its hinge makes up the reflected phi inertia, and
     the rest of each limb's mass is a point mass on the torso at that limb's centre of mass
     in the nominal pose, so the total mass and its centre stay the full robot's."""
-    from skatesim.robots import robosimian as rs
-    from skatesim.robots.simple import SimpleParams
-
     table = skate_servo_table(full)
 
     def mean(axis: str, f: str) -> float:

@@ -34,6 +34,7 @@ import math
 import numpy as np
 
 from skatesim.description import Actuator, Body, Geom, Inertial, Joint, Robot, Site
+from skatesim.kinematics import ForwardKinematics
 from skatesim.rotations import quat_from_matrix, quat_from_rpy, quat_mul
 
 PI = math.pi
@@ -169,8 +170,6 @@ def nominal_qpos() -> dict[str, float]:
 def _orient_skate_sites(bodies: list[Body], q: dict[str, float]) -> list[Body]:
     """Give each skate site the frame (x rolling direction, y axle, z up) at the
     nominal pose, expressed in the wheel mount's frame."""
-    from skatesim.kinematics import ForwardKinematics
-
     proto = Robot("proto", tuple(bodies), (), (), ())
     fk = ForwardKinematics(proto)
     qv = np.array([q.get(n, 0.0) for n in proto.joint_names])
@@ -230,8 +229,6 @@ def robosimian() -> Robot:
 
 
 def _with_standing_height(robot: Robot) -> Robot:
-    from skatesim.kinematics import ForwardKinematics
-
     skates = ForwardKinematics(robot).skate_states(robot.default_joint_vector())
     h = float(-skates[:, 2].mean() + WHEEL_RADIUS)
     return Robot(robot.name, robot.bodies, robot.actuators, robot.skate_sites, robot.skate_bodies,
@@ -240,7 +237,5 @@ def _with_standing_height(robot: Robot) -> Robot:
 
 def nominal_skate_states() -> np.ndarray:
     """(4, 4) skate (x, y, z, phi) in the body frame at the nominal pose."""
-    from skatesim.kinematics import ForwardKinematics
-
     r = robosimian()
     return ForwardKinematics(r).skate_states(r.default_joint_vector())
