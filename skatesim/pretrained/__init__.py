@@ -28,6 +28,7 @@ matches the current code still loads, with a warning naming what differs;
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -36,6 +37,10 @@ import pickle
 import tempfile
 import warnings
 from pathlib import Path
+
+from skatesim.envs.config import ADDED_LATER, EnvConfig
+from skatesim.robots import load_robot
+from skatesim.systems import ROBOT_OF_SYSTEM
 
 PREFIX = "pretrained:"
 # SKATESIM_PRETRAINED_DIR points at another folder of the same layout (tests, own policies)
@@ -201,9 +206,6 @@ def sha256_text(text: str) -> str:
 
 def robot_description_hash(system: str) -> str:
     """sha256 of the robot description ``system`` compiles from (every physical parameter)."""
-    from skatesim.robots import load_robot
-    from skatesim.systems import ROBOT_OF_SYSTEM
-
     return sha256_text(repr(load_robot(ROBOT_OF_SYSTEM[system])))
 
 
@@ -211,12 +213,6 @@ def canonical_env_config(env_dict: dict) -> dict:
     """An env config dict as the current EnvConfig reads and writes it back (fields the
     code no longer has are dropped, new ones take their defaults, fields added later are
     left out at the value they had before, :data:`skatesim.envs.config.ADDED_LATER`)."""
-    import dataclasses
-
-    from skatesim.envs.config import EnvConfig
-
-    from skatesim.envs.config import ADDED_LATER
-
     known = {f.name for f in dataclasses.fields(EnvConfig)}
     kept = {k: v for k, v in env_dict.items() if k in known}
     out = json.loads(json.dumps(EnvConfig.from_dict(kept).to_dict()))
