@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.train.evaluation.evaluate import evaluate
 from skatesim.train.runs.figures import pyplot, save_figure
 
 SYSTEMS = ("ss", "fs-cs")
@@ -24,8 +25,6 @@ def amplitude_sweep(checkpoint, amplitudes, backends=("mujoco", "pybullet"), epi
                     workers: int = 1) -> list[dict]:
     """Deterministic skate-straight episodes of the ss policy ``checkpoint`` on ss and on fs-cs
     (IK table) over sinusoid ``amplitudes`` (m, period 2 pi m), per engine: one record each."""
-    from skatesim.train.evaluation.evaluate import evaluate
-
     rows = []
     for backend in backends:
         for system in SYSTEMS:

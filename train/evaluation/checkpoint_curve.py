@@ -16,6 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.terrain import load_terrain_set
+from skatesim.train.evaluation.sweep import Cell, run_cells
+from skatesim.train.jobs.units import JobRunner
+from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint
 from skatesim.train.runs.figures import pyplot, save_figure
 from skatesim.train.runs.rundir import atomic_write_bytes
 
@@ -48,18 +52,12 @@ def checkpoint_curve(runs, out, settings: CurveSettings = CurveSettings(), every
     Each checkpoint is a cell of ``sweep.run_cells``, the route ablation and reproduce evaluate by
     (kept cells in ``out/cells``, terrain shards on Ray with ``jobs`` > 1); ``progress()`` is called
     as each cell ends. Returns curve.json's content."""
-    from skatesim.train.jobs.units import JobRunner
-    from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint
-    from skatesim.train.evaluation.sweep import Cell, run_cells
-
     out = Path(out)
     names = [Path(r).name for r in runs]
     if len(set(names)) != len(names):
         raise ValueError(f"runs must have distinct directory names, got {', '.join(names)}")
     terrain_sets = {}
     if settings.terrains is not None:
-        from skatesim.terrain import load_terrain_set
-
         index = Path(settings.terrains)
         terrain_sets["set"] = load_terrain_set(index / "index.json" if index.is_dir() else index)
         if settings.episodes > len(terrain_sets["set"]):

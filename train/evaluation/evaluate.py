@@ -15,7 +15,11 @@ import numpy as np
 
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
+from skatesim.gait import OpenLoopGait
+from skatesim.ik import make_ik
 from skatesim.tasks import task_type
+from skatesim.terrain import load_terrain_set
+from skatesim.train.ppo.config import TrainConfig
 
 
 # what a policy's training config randomised or shaped that its evaluation does not: evaluations
@@ -187,8 +191,6 @@ def policy_controller(policy, stochastic: bool, seed: int = 0):
 
 def gait_controller(gait=None):
     """The open-loop gait through the env's IK (fs-cs) or slides (ss), ignoring observations."""
-    from skatesim.gait import OpenLoopGait
-
     gait = gait or OpenLoopGait()
     live_ik = {}
 
@@ -197,8 +199,6 @@ def gait_controller(gait=None):
         if env.system.skate_space and not env.system.needs_ik:  # ss: the offsets are the servo targets
             return "targets", off.reshape(env.num_envs, -1).copy()
         if "ik" not in live_ik:  # the gait leaves the action lattice: solve IK live
-            from skatesim.ik import make_ik
-
             live_ik["ik"] = make_ik(env.robot, "function")
         return "targets", live_ik["ik"].solve(env.nominal_skates[None] + off)
     return control
@@ -221,8 +221,6 @@ def evaluation_configs(cfg: EnvConfig, episodes: int, terrains_dir=None, batch: 
     if isinstance(terrains_dir, (list, tuple)):
         terrains, where = list(terrains_dir), "the given terrains"
     else:
-        from skatesim.terrain import load_terrain_set
-
         index = Path(terrains_dir)
         if index.is_dir():
             index = index / "index.json"
@@ -246,6 +244,8 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
     """A checkpoint's episodes summarised (see :func:`evaluation_configs` for terrains);
     ``on_episode()`` is called as each one ends. The policy runs on ``torch_threads``
     threads (None: as they are), one by default for the reason ``TrainConfig.torch_threads`` gives."""
+    # torch-backed modules here, not at the top: the gait's evaluation needs no torch, and
+    # importing this module (sweep's workers, reproduce's gait rows) stays free of it
     from skatesim.envs.vec_env import SkateVecEnv
     from skatesim.train.ppo.policy import load_policy
     from skatesim.train.runs.checkpoints import check_compatible, checkpoint_meta, checkpoint_path, load_checkpoint
@@ -287,8 +287,7 @@ def evaluation_env(cfg: EnvConfig, backend: str, seed: int, **overrides) -> EnvC
 
 
 def _configs_for(path, backend, episodes, terrains, seed, overrides, terrain_offset=0, terrain_overrides=None):
-    from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint
-    from skatesim.train.ppo.config import TrainConfig
+    from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint  # torch: see evaluate()
 
     cfg = evaluation_env(TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path))["config"]).env,
                          backend, seed, **overrides)

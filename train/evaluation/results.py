@@ -34,6 +34,8 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from skatesim.train.runs.rundir import atomic_write_bytes
+
 RESULTS_FILE = "results.json"
 FORMAT = 1
 # part 3's rows, by ``policy``: the learned policy sampled (as the paper), its mode, the gait
@@ -100,8 +102,6 @@ class Results:
 
     def save(self, directory) -> Path:
         """Write ``directory/results.json`` atomically; returns its path."""
-        from skatesim.train.runs.rundir import atomic_write_bytes
-
         path = Path(directory) / RESULTS_FILE
         data = {"format": FORMAT, "config": self.config, "timings": self.timings,
                 "records": [r.to_dict() for r in self.records]}

@@ -27,10 +27,13 @@ import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Outcome, Unit, unit_resources
+from skatesim.terrain import load_terrain_set
+from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Outcome, Unit, _fmt_eta, unit_resources
+from skatesim.train.evaluation.evaluate import Episode, evaluate, summarise
 from skatesim.train.evaluation.knobs import KNOBS, METRICS, check_knobs
 from skatesim.train.evaluation.results import Record
 from skatesim.train.evaluation.sweep_table import check_failures, write_sweep
+from skatesim.train.runs.rundir import atomic_write_bytes
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,6 @@ def evaluate_shard(cell: Cell, checkpoint: bytes, terrains, first: int, threads:
     """Evaluate one cell's episodes (``terrains``, a slice of a terrain set starting at
     terrain ``first``, or None) on this worker, MuJoCo on ``threads`` threads (None: as they are)
     and the policy on one torch thread; returns the evaluation summary with per-episode rows."""
-    from skatesim.train.evaluation.evaluate import evaluate
-
     engine = {}
     if threads is not None:  # a unit holds one CPU: one MuJoCo thread, no worker processes (torch: evaluate's 1)
         engine = {"num_workers": 1, **({"num_threads": threads} if cell.engine == "mujoco" else {})}
@@ -88,8 +89,6 @@ def evaluate_shard(cell: Cell, checkpoint: bytes, terrains, first: int, threads:
 
 def merge_shards(cell: Cell, parts: list[dict]) -> dict:
     """One cell's summary from its shards' summaries (episodes in terrain order)."""
-    from skatesim.train.evaluation.evaluate import Episode, summarise
-
     eps = [Episode.from_dict(e) for p in parts for e in p["per_episode"]]
     out = summarise(eps, parts[0]["task"])
     if not cell.keep_episodes:
@@ -161,7 +160,6 @@ def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner,
     ``on_record(c, record)`` sees each cell's record as it completes."""
     done_dir = Path(done_dir) if done_dir else None
     records, units, owner, parts = _plan(cells, checkpoints, runner, terrain_sets or {}, shard_size, done_dir)
-    from skatesim.train.runs.rundir import atomic_write_bytes  # here: importing sweep stays light for the workers
 
     left = {c: 0 for c in parts}  # a cell's units still out
     for c, _, _ in owner:
@@ -196,8 +194,6 @@ def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner,
             complete(c)
 
     def progress(done_units: int, eta: float) -> str:
-        from skatesim.train.jobs.units import _fmt_eta
-
         finished = sum(r is not None for r in records)
         failed = sum(1 for r in records if r is not None and "error" in r.metrics)
         return (f"{finished}/{len(cells)} cells done" + (f" ({failed} failed)" if failed else "")
@@ -211,6 +207,8 @@ def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner,
 def _read_bytes(source) -> bytes | str:
     """A checkpoint's bytes (``source``: bytes a driver resolved, or anything
     ``checkpoint_bytes`` takes), or the error text."""
+    # checkpoints imports torch: only the driver reads checkpoints, and importing sweep (each
+    # worker does, to run evaluate_shard) stays free of torch until a policy is loaded
     from skatesim.train.runs.checkpoints import checkpoint_bytes
 
     if isinstance(source, bytes):
@@ -226,7 +224,7 @@ def resolve_checkpoints(specs) -> dict[str, tuple[bytes, str]]:
     shipped folder, ``pretrained:NAME``) read and checked once, in the driver: its (bytes,
     trained-on engine), by the argument as given. An argument that names nothing readable,
     or one given twice, is an error here, before any unit is sent."""
-    from skatesim.train.runs.checkpoints import checkpoint_bytes
+    from skatesim.train.runs.checkpoints import checkpoint_bytes  # torch: see _read_bytes
 
     out: dict[str, tuple[bytes, str]] = {}
     for spec in map(str, specs):
@@ -249,8 +247,6 @@ def sweep(checkpoints: list[str], engines: list[str], knobs: dict[str, list[floa
     """Evaluate every checkpoint on every engine at every knob value; writes the table to ``out``.
     Every input is checked before a unit is sent (or Ray started); a sweep in which every cell
     failed raises (after writing its table), one in which some failed says how many on stderr."""
-    from skatesim.terrain import load_terrain_set
-
     check_knobs(knobs)
     resolved = resolve_checkpoints(checkpoints)
     terrain_sets = {}
