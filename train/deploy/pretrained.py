@@ -19,7 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from skatesim import pretrained
+from skatesim.systems import ROBOT_OF_SYSTEM
 from skatesim.tasks import task_type
+from skatesim.terrain import generate_terrain_set
+from skatesim.train.evaluation.evaluate import evaluate
 from skatesim.train.runs.checkpoints import checkpoint_meta, latest_checkpoint, load_checkpoint
 from skatesim.train.runs.rundir import atomic_write_bytes
 from skatesim.train.runs.provenance import read_environment
@@ -94,8 +97,6 @@ def command_of(name: str, spec: MetricSpec) -> str:
 
 def check_terrains(directory: Path) -> Path:
     """CHECK_TERRAINS written in ``directory`` (unless there already); its index.json."""
-    from skatesim.terrain import generate_terrain_set
-
     index = Path(directory) / "index.json"
     if not index.is_file():
         t = CHECK_TERRAINS
@@ -106,8 +107,6 @@ def check_terrains(directory: Path) -> Path:
 
 def measure(checkpoint, spec: MetricSpec, terrains_dir: Path | None = None) -> float:
     """``spec``'s figure for a checkpoint (``pretrained:NAME``, a file or a run directory), now."""
-    from skatesim.train.evaluation.evaluate import evaluate
-
     with tempfile.TemporaryDirectory(prefix="skatesim-check-") as tmp:
         index = check_terrains(Path(terrains_dir or tmp)) if spec.terrains else None
         r = evaluate(checkpoint, backend=spec.backend, episodes=spec.episodes, terrains=index, stochastic=spec.stochastic,
@@ -172,8 +171,6 @@ def export_pretrained(run_dir, name: str, commit: str | None = None, description
 
 
 def _robot(system: str) -> str:
-    from skatesim.systems import ROBOT_OF_SYSTEM
-
     return ROBOT_OF_SYSTEM[system]
 
 

@@ -7,6 +7,12 @@ from pathlib import Path
 import numpy as np
 
 from skatesim.atomic import write_all
+from skatesim.backends.mujoco_render import SceneRenderer
+from skatesim.envs.batch import SkateBatchEnv
+from skatesim.envs.config import EnvConfig
+from skatesim.train.evaluation.evaluate import gait_controller, policy_controller
+from skatesim.train.ppo.policy import load_policy
+from skatesim.train.runs.checkpoints import checkpoint_path
 from skatesim.validation import fail, number
 
 
@@ -14,18 +20,10 @@ def play(checkpoint=None, backend: str = "mujoco", video=None, seconds: float = 
          system: str = "ss", width: int = 640, height: int = 480, seed: int = 0, progress=None) -> dict:
     """Render ``seconds`` of one episode; without a checkpoint, the open-loop gait on ``system``
     (fs-js plays it as the joint targets IK gives). ``progress(done, total)`` after each frame."""
-    import imageio.v2 as imageio
-
-    from skatesim.backends.mujoco_render import SceneRenderer
-    from skatesim.envs.batch import SkateBatchEnv
-    from skatesim.envs.config import EnvConfig
-    from skatesim.train.evaluation.evaluate import gait_controller, policy_controller
+    import imageio.v2 as imageio  # optional heavy dependency: only writing a video needs it
 
     seconds = number("play", "seconds", seconds, minimum=0, open_min=True, kind="argument")
     if checkpoint is not None:
-        from skatesim.train.ppo.policy import load_policy
-        from skatesim.train.runs.checkpoints import checkpoint_path
-
         policy, vec = load_policy(checkpoint_path(checkpoint), num_envs=1, backend=backend, seed=seed)
         env = vec.core
         control = policy_controller(policy, stochastic, seed=seed)

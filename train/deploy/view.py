@@ -10,6 +10,10 @@ import os
 import sys
 import time
 
+from skatesim.train.evaluation.evaluate import policy_controller
+from skatesim.train.ppo.policy import load_policy
+from skatesim.train.runs.checkpoints import checkpoint_path
+
 
 class NoDisplayError(RuntimeError):
     """No screen to open the interactive viewer on."""
@@ -25,8 +29,6 @@ def has_display() -> bool:
 def view(checkpoint, backend: str = "mujoco", seconds: float | None = None, stochastic: bool = False,
          seed: int = 0) -> None:
     """Show the checkpoint's policy skating until the window closes (or ``seconds`` pass)."""
-    from skatesim.train.runs.checkpoints import checkpoint_path
-
     path = checkpoint_path(checkpoint)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint '{path}' does not exist")
@@ -35,13 +37,12 @@ def view(checkpoint, backend: str = "mujoco", seconds: float | None = None, stoc
                              "render a video instead: skatesim play --checkpoint RUN --video out.mp4")
     if "mujoco" not in sys.modules and os.environ.get("MUJOCO_GL") == "egl":
         os.environ["MUJOCO_GL"] = "glfw"  # skatesim defaults to EGL for offscreen; a window needs GLFW
+    # mujoco and the modules that import it only now: MUJOCO_GL must be chosen before its first import
     import mujoco
     import mujoco.viewer
 
     from skatesim.backends.mujoco_compile import compile_scene, place_terrain
     from skatesim.backends.mujoco_render import pose_into
-    from skatesim.train.evaluation.evaluate import policy_controller
-    from skatesim.train.ppo.policy import load_policy
 
     policy, vec = load_policy(path, num_envs=1, backend=backend, seed=seed)
     env = vec.core
