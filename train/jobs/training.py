@@ -21,7 +21,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from skatesim.train.ppo.config import TrainConfig
+from skatesim.train.ppo.config_io import write_config
+from skatesim.train.ppo.training import train
 from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Unit, pack_dir, unit_resources, unpack_dir
+from skatesim.train.runs.checkpoints import checkpoint_path
+from skatesim.train.runs.rundir import atomic_write_bytes
 
 SCRATCH_ENV = "SKATESIM_SCRATCH"  # where units train (default: the worker's temporary directory)
 
@@ -32,8 +36,6 @@ def _done_mark(run_dir: Path) -> Path:
 
 def _train_here(cfg: TrainConfig, run: Path, name: str) -> dict:
     """Train (or resume) ``run`` in this process; the summary gains this attempt's wall-clock."""
-    from skatesim.train.ppo.training import train
-
     t0 = time.perf_counter()
     # any checkpoint, even one a kill left without latest.json: train falls back to the newest intact one
     summary = train(cfg, run, resume=any((run / "checkpoints").glob("model_*.pt")), quiet=False, label=name)
@@ -47,8 +49,6 @@ def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previ
     (the driver's host name, the run directory there): on that host the run trains in place
     (resuming its checkpoints) and no bytes come back; elsewhere, or with ``SKATESIM_SCRATCH``
     set, it trains in a scratch directory, resuming ``previous`` (a packed run directory)."""
-    from skatesim.train.ppo.config_io import write_config
-
     scratch = os.environ.get(SCRATCH_ENV) or None
     if home is not None and not scratch and socket.gethostname() == home[0]:
         return _train_here(cfg, Path(home[1]), name), None
@@ -73,8 +73,6 @@ def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previ
 def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[dict]:
     """Independent runs as units on ``runner``; summaries in job order. Finished runs are not
     trained again; each run directory is written by this process as its unit returns."""
-    from skatesim.train.runs.checkpoints import checkpoint_path
-
     summaries: list[dict | None] = [None] * len(jobs)
     units, index = [], []
     for k, (run_dir, cfg) in enumerate(jobs):
@@ -107,8 +105,6 @@ def train_runs(jobs: list[tuple[Path, TrainConfig]], runner: JobRunner) -> list[
             unpack_dir(packed, run_dir)
         mark = _done_mark(run_dir)
         mark.parent.mkdir(parents=True, exist_ok=True)
-        from skatesim.train.runs.rundir import atomic_write_bytes
-
         atomic_write_bytes(mark, json.dumps(summary).encode())
         summaries[k] = summary
 

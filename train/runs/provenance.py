@@ -19,6 +19,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+from skatesim.train.runs.rundir import atomic_write_bytes
+
 ENVIRONMENT_FILE = "environment.json"
 PACKAGES = ("mujoco", "pybullet", "mujoco-warp", "warp-lang", "torch", "numpy", "rsl-rl-lib", "gymnasium",
             "tensordict", "ray")
@@ -112,8 +114,6 @@ def record_environment(run_dir: Path) -> list[dict]:
     run is not the one a fresh start on either environment would give. An unreadable file is
     kept aside (``.unreadable``), said on stderr and started again: what a run trained on must
     not stop it from resuming."""
-    from skatesim.train.runs.rundir import atomic_write_bytes
-
     run_dir, now = Path(run_dir), software_environment()
     path = run_dir / ENVIRONMENT_FILE
     try:
