@@ -11,6 +11,7 @@ import json
 import math
 from typing import Callable
 
+from skatesim.analysis.figures import plot_comparison
 from skatesim.analysis.references import (AXES, References, chirp_references, gait_references, policy_references,
                                           quantised, step_references)
 from skatesim.analysis.tracking import compare, format_table
@@ -52,8 +53,6 @@ def run(args, load_policy: Callable | None = None) -> int:
         refs = quantised(refs, args.quantise)
     c = compare(refs, args.a, args.b, args.backend)
     if args.figure:
-        from skatesim.analysis.figures import plot_comparison
-
         plot_comparison(c, args.figure)
     if args.json:
         print(json.dumps(_plain({"references": c.references, "backend": c.backend,
