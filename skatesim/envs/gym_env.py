@@ -187,6 +187,7 @@ class SkateEnv(PicklesCore, gym.Env):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
+            # mujoco only once a frame is asked for: importing or stepping the env loads no simulator
             from skatesim.backends.mujoco_render import SceneRenderer
 
             self._renderer = SceneRenderer(self.core.scene, *self._size)
