@@ -22,18 +22,23 @@ Writes ``ablation.json``, ``ablation.md`` and ``ablation.png`` in the output dir
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from skatesim import validation as v
+from skatesim.backends.engines import BACKENDS
+from skatesim.terrain import load_terrain_set
 from skatesim.train.report.evidence import NEAR_MISS_RADII, failure_breakdown, off_terrain_note, successes_by_bin
 from skatesim.train.jobs.units import JobRunner, Unit, unit_resources
 from skatesim.train.experiments.recipes import CANDIDATE_SEED_STRIDE, RECIPES, candidate_seeds, recipe_config, second_stage_seeds
 from skatesim.train.experiments.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
                                       goal_env_config, goal_terrain_set, heldout_terrain_set)
-from skatesim.train.runs.rundir import atomic_write_bytes
+from skatesim.train.runs.checkpoints import checkpoint_path
+from skatesim.train.runs.figures import pyplot, save_figure
+from skatesim.train.runs.rundir import atomic_write_bytes, hold_run_dir
 from skatesim.train.jobs.training import _done_mark, train_runs
 from skatesim.train.evaluation.sweep import Cell
 
@@ -64,8 +69,6 @@ class AblationConfig:
     jobs: int | None = None  # CPUs of the local Ray instance (None: every core; 1: in process, no Ray)
 
     def __post_init__(self):
-        from skatesim.backends.engines import BACKENDS
-
         where = "AblationConfig"
         for name, options in (("variants", tuple(RECIPES)), ("backends", BACKENDS)):
             object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name),
@@ -176,8 +179,6 @@ def best_worst_engine(names: list[str], by_engine: dict[str, list[int]]) -> tupl
 
 def _validate(out: Path, ac: AblationConfig, runner: JobRunner, cells: list[Cell], what: str) -> dict:
     """Validation successes of ``cells`` by (run, engine), on the validation set (made once)."""
-    from skatesim.terrain import load_terrain_set
-
     index = goal_terrain_set(out / "validation_terrains", ac.terrains, VALIDATION_TERRAIN_SEED)
     terrains = load_terrain_set(index)[:ac.terrains]
     _say(f"evaluating {len(cells)} cells of {what} on {ac.terrains} validation terrains to choose among them")
@@ -393,8 +394,6 @@ def ablation_markdown(table: dict) -> str:
 
 def ablation_figure(table: dict, out: Path) -> str:
     """``ablation.png``: successes per variant (mean, std, each seed) per evaluation, and the gait."""
-    from skatesim.train.runs.figures import pyplot, save_figure
-
     plt = pyplot()
     rows = table["rows"]
     series = [("stochastic", lambda r: r["stochastic"]), ("deterministic", lambda r: r["deterministic"])]
@@ -422,8 +421,6 @@ def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dic
     """Train every run (first stages, then the second stages from their final checkpoints, or
     from the candidates ``choose_first_stages`` chose); their summaries by run name, and the
     choices of both stages."""
-    from skatesim.train.runs.checkpoints import checkpoint_path
-
     summaries = {}
 
     def train(jobs, what):
@@ -448,11 +445,6 @@ def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dic
 
 def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
     """Train, evaluate and tabulate (or finish doing so) in ``out``; returns ``ablation.md``'s path."""
-    import os
-
-    from skatesim.terrain import load_terrain_set
-    from skatesim.train.runs.rundir import hold_run_dir
-
     out = Path(out)
     address = address or os.environ.get("RAY_ADDRESS") or None
     with hold_run_dir(out, "ablation directory"), JobRunner(
