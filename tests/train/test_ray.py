@@ -43,6 +43,8 @@ def checkpoints(tmp_path_factory):
     return [str(d) for d, _ in jobs]
 
 
+SHIPPED = "pretrained:straight_ss_mujoco_paper"  # a checkpoint every build has
+
 def _cells(checkpoints):
     return grid([(f"p{k}", "mujoco", ck) for k, ck in enumerate(checkpoints)], ["mujoco", "pybullet"],
                 {"friction": [0.4, 0.7, 1.0]}, episodes=2, seed=3)
@@ -255,9 +257,8 @@ def test_units_go_to_ray_costliest_first_and_come_back_in_the_order_given(tmp_pa
     assert submission_order(units) == [1, 3, 2, 0]  # ties keep their order
     # a sweep's shards cost their episodes times their engine's step cost: PyBullet's go first
     cells = grid([("p", "mujoco", "ck")], ["mujoco", "pybullet"], episodes=4)
-    ck = tmp_path / "ck.pt"
-    ck.write_bytes(b"weights")
-    _, planned, _, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {}, 16, None)
+    # planning reads and checks each checkpoint once (nothing is evaluated): a shipped one will do
+    _, planned, _, _ = _plan(cells, {"ck": SHIPPED}, JobRunner(in_process=True), {}, 16, None)
     assert [u.cost for u in planned] == [4 * ENGINE_STEP_COST["mujoco"], 4 * ENGINE_STEP_COST["pybullet"]]
     assert [planned[i].label.split(" on ")[1].split()[0] for i in submission_order(planned)] == ["pybullet", "mujoco"]
 
@@ -269,11 +270,9 @@ def test_a_sweeps_cells_complete_one_after_another_within_an_engine(tmp_path):
     from skatesim.train.jobs.units import submission_order
     from skatesim.train.evaluation.sweep import _plan
 
-    ck = tmp_path / "ck.pt"
-    ck.write_bytes(b"weights")
     cells = grid([("p", "mujoco", "ck")], ["mujoco", "pybullet"], {"amplitude": [0.05, 0.1]}, episodes=10,
                  terrains="t")
-    _, planned, owner, _ = _plan(cells, {"ck": str(ck)}, JobRunner(in_process=True), {"t": list(range(10))}, 4,
+    _, planned, owner, _ = _plan(cells, {"ck": SHIPPED}, JobRunner(in_process=True), {"t": list(range(10))}, 4,
                                  None)
     sizes = [len(u.args[2]) for u in planned]  # each unit's terrain slice
     assert sorted(set(sizes)) == [3, 4] and sum(sizes) == 10 * len(cells)
