@@ -103,7 +103,7 @@ def run_policy(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, robot: R
                 obs, reward, term, trunc, info = env.step_targets(_slewed_targets(env, slew))
                 slewed.append(slew.offsets[0].copy())
             total += float(reward[0])
-            if env.cfg.system != "fs-js":
+            if env.cfg.system_spec.skate_space:
                 offsets.append(np.array(env.actions.offsets[0], dtype=float))
             if bool(term[0]) or bool(trunc[0]):
                 fell = bool(info["fell"][0] or info["diverged"][0])

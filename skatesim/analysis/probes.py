@@ -20,11 +20,8 @@ from skatesim.rotations import rotate
 def wheel_loads(sim: Backend, env_id: int = 0) -> np.ndarray:
     """Ground normal force on each skate wheel (4,) in N, NaN where the engine has no probe."""
     robot = sim.scene.robot
-    if sim.name == "mujoco":
-        return _mujoco_loads(sim, env_id, robot)
-    if sim.name == "pybullet":
-        return _pybullet_loads(sim, env_id, robot)
-    return np.full(len(robot.skate_bodies), np.nan)
+    probe = _LOAD_PROBES.get(sim.name)
+    return probe(sim, env_id, robot) if probe else np.full(len(robot.skate_bodies), np.nan)
 
 
 def _mujoco_loads(sim, env_id: int, robot: Robot) -> np.ndarray:
@@ -113,6 +110,11 @@ class WheelKinematics:
             out[:, k, 0] = np.sum(rim * _horizontal(rotate(state.base_quat, R[..., :, 0])), axis=-1)
             out[:, k, 1] = np.sum(rim * _horizontal(axle), axis=-1)
         return out
+
+
+# the engines whose contact forces these probes can read, by engine name
+_LOAD_PROBES = {"mujoco": _mujoco_loads, "pybullet": _pybullet_loads}
+
 
 
 def _horizontal(a: np.ndarray) -> np.ndarray:

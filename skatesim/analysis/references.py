@@ -142,7 +142,7 @@ def policy_references(act: Callable[[np.ndarray], np.ndarray], cfg: EnvConfig, s
     (a loaded policy's ``act``). Pass ``cfg`` with zero ``init_*_noise`` for the replays'
     start (the nominal standing pose at rest)."""
     v.integer("policy_references", "steps", steps, minimum=2)
-    if cfg.system == "fs-js":
+    if not cfg.system_spec.skate_space:
         v.fail("policy_references", "system", cfg.system, "has joint references, not skate references")
     env = SkateBatchEnv(cfg.replace(num_envs=1), auto_reset=False)
     try:

@@ -21,15 +21,8 @@ ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/engines.py", "backe
 # Temporary allow-list: comparisons in modules other helpers own, by file and the comparison as
 # written, each with the replacement that removes it. Remove an entry when its comparison is gone.
 TEMPORARY = {
-    # backend probes: a probe method on each backend (Backend.scratch_data(env_id))
-    "skatesim/analysis/probes.py": ('sim.name == "mujoco"', 'sim.name == "pybullet"'),
-    # get_system(cfg.system).skate_space
-    "skatesim/analysis/closed_loop.py": ('env.cfg.system != "fs-js"',),
-    "skatesim/analysis/references.py": ('cfg.system == "fs-js"',),
     # per-engine resources and workers: fields of the engine's registry entry (Engine.resources,
     # Engine.worker_processes) or EnvConfig.engine_options()
-    "train/evaluation/amplitude.py": ('backend == "pybullet"',),
-    "train/evaluation/sweep.py": ('cell.engine == "mujoco"',),
     "train/experiments/presets.py": ('backend != "warp"',),
     "train/experiments/reproduce.py": ('backend == "pybullet"', 'system == "fs-cs"'),
     # the device flag is Warp's: "device" in {f.name for f in fields(cfg.env.engine.options)}

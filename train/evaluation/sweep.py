@@ -27,8 +27,10 @@ import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from skatesim.progress import format_eta
+from skatesim.backends.engines import engine as engine_entry
 from skatesim.terrain import load_terrain_set
-from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Outcome, Unit, _fmt_eta, unit_resources
+from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Outcome, Unit, unit_resources
 from skatesim.train.evaluation.evaluate import Episode, evaluate, summarise
 from skatesim.train.evaluation.knobs import KNOBS, METRICS, check_knobs
 from skatesim.train.evaluation.results import Record
@@ -73,7 +75,8 @@ def evaluate_shard(cell: Cell, checkpoint: bytes, terrains, first: int, threads:
     and the policy on one torch thread; returns the evaluation summary with per-episode rows."""
     engine = {}
     if threads is not None:  # a unit holds one CPU: one MuJoCo thread, no worker processes (torch: evaluate's 1)
-        engine = {"num_workers": 1, **({"num_threads": threads} if cell.engine == "mujoco" else {})}
+        threaded = "num_threads" in engine_entry(cell.engine).option_names
+        engine = {"num_workers": 1, **({"num_threads": threads} if threaded else {})}
     knob = {} if cell.knob is None else KNOBS[cell.knob].overrides(cell.value, terrains is not None)
     with tempfile.TemporaryDirectory(prefix="skatesim-cell-") as tmp:
         path = Path(tmp) / "model.pt"
@@ -197,7 +200,7 @@ def run_cells(cells: list[Cell], checkpoints: dict[str, str], runner: JobRunner,
         finished = sum(r is not None for r in records)
         failed = sum(1 for r in records if r is not None and "error" in r.metrics)
         return (f"{finished}/{len(cells)} cells done" + (f" ({failed} failed)" if failed else "")
-                + f" ({done_units}/{len(units)} shards), ETA {_fmt_eta(eta)}")
+                + f" ({done_units}/{len(units)} shards), ETA {format_eta(eta)}")
 
     if units:
         runner.run(units, on_result=arrived, raise_errors=False, progress=progress)

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from skatesim.backends.engines import ENGINES, engine
+from skatesim.progress import format_eta
 
 RETRIES = 3  # resubmissions of a unit whose worker process or node was lost
 
@@ -104,11 +105,6 @@ def _call(fn, *args):
     return fn(*args)
 
 
-def _fmt_eta(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
-
-
 class JobRunner:
     """Runs units on Ray (a local instance by default, a cluster with ``address``),
     or one after another in this process (``in_process``: no Ray at all)."""
@@ -182,7 +178,7 @@ class JobRunner:
             done = sum(o is not None for o in outcomes)
             elapsed = time.perf_counter() - t0
             eta = elapsed / done * (len(units) - done)
-            line = progress(done, eta) if progress else f"{done}/{len(units)} {self.what} done, ETA {_fmt_eta(eta)}"
+            line = progress(done, eta) if progress else f"{done}/{len(units)} {self.what} done, ETA {format_eta(eta)}"
             print(f"[jobs] {line}", file=sys.stderr, flush=True)
 
         if self.in_process:

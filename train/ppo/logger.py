@@ -14,16 +14,10 @@ import numpy as np
 import torch
 from rsl_rl.utils.logger import Logger
 
+from skatesim.progress import format_eta
 from skatesim.train.runs.progress import CSV_FIELDS
 
 EPISODE_STATS = ("return", "length", "success", "fell")  # the CSV's running means, last 100 episodes
-
-
-def _fmt_eta(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "?"
-    s = int(seconds)
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
 def _event_writers(writer) -> list:
@@ -146,7 +140,7 @@ class SkateLogger(Logger):
             succ = f" | success {row['success_rate']:.2f}" if goal_task else ""
             print(f"[{self.label}] it {it + 1}/{total_it} | steps {row['env_steps']:,} | "
                   f"{rate:,.0f} steps/s | return {row['mean_return']:.2f} | len {row['mean_length']:.0f}{succ} | "
-                  f"ETA {_fmt_eta(eta)}", flush=True)
+                  f"ETA {format_eta(eta)}", flush=True)
 
     def _scalars(self, it, loss_dict, learning_rate, action_std, rate, mean) -> None:
         """The TensorBoard scalars rsl_rl's own log writes, under its names."""
