@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 from skatesim import pretrained
-from skatesim.train.experiments.ablation import AblationConfig, run_name
+from skatesim.train.experiments.ablation_plan import AblationConfig, run_name
 from skatesim.train.jobs.units import JobRunner
 from skatesim.train.runs.checkpoints import checkpoint_path
 from skatesim.train.jobs.training import train_runs

@@ -10,7 +10,7 @@ where these sessions trained only the new ones (the others are reproducible runs
 import sys
 from pathlib import Path
 
-from skatesim.train.experiments.ablation import AblationConfig, run_name
+from skatesim.train.experiments.ablation_plan import AblationConfig, run_name
 from skatesim.train.jobs.units import JobRunner
 from skatesim.train.runs.checkpoints import checkpoint_path
 from skatesim.train.jobs.training import train_runs

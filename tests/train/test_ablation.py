@@ -8,7 +8,7 @@ from dataclasses import replace
 import pytest
 
 from skatesim.cli import main
-from skatesim.train.experiments.ablation import AMPLITUDE_EDGES, AblationConfig
+from skatesim.train.experiments.ablation_plan import AMPLITUDE_EDGES, AblationConfig
 
 ARGS = ["ablation", "--variants", "paper,robust", "--seeds", "0,1", "--steps", "64", "--terrains", "2",
         "--num-envs", "4", "--episode-length", "20", "--backends", "mujoco,pybullet", "--jobs", "1"]
@@ -169,7 +169,7 @@ def test_bad_variants_and_seeds_are_one_line_errors_naming_them(tmp_path, capsys
 
 
 def test_best_candidate_takes_the_most_validation_successes_and_a_tie_keeps_the_seeds_own_run():
-    from skatesim.train.experiments.ablation import best_candidate
+    from skatesim.train.experiments.ablation_plan import best_candidate
 
     assert best_candidate(["paper_s3", "paper_s1003"], [31, 72]) == "paper_s1003"
     assert best_candidate(["paper_s3", "paper_s1003"], [80, 68]) == "paper_s3"
@@ -181,7 +181,7 @@ def test_a_best_of_2_second_stage_trains_both_first_stages_and_continues_the_one
     on validation terrains that are not the held-out ones, continues the one with more successes
     (the counts a direct evaluation gives), and counts both first stages in its cost."""
     from skatesim.terrain import load_terrain_set
-    from skatesim.train.experiments.ablation import VALIDATION_EVAL_SEED, best_candidate
+    from skatesim.train.experiments.ablation_plan import VALIDATION_EVAL_SEED, best_candidate
     from skatesim.train.evaluation.evaluate import evaluate
     from skatesim.train.runs.checkpoints import checkpoint_path
     from skatesim.train.ppo.config_io import read_config
@@ -228,7 +228,7 @@ def test_a_second_stage_with_two_candidates_keeps_the_one_whose_worst_engine_on_
     seeds 3 and 1003 from seed 3's first stage, evaluates both on the validation terrains in
     every engine (the counts a direct evaluation gives), keeps the one whose fewest successes
     are the most, evaluates only that one on the held-out terrains, and counts all three runs."""
-    from skatesim.train.experiments import ablation as ab
+    from skatesim.train.experiments import ablation_plan as plan
     from skatesim.train.evaluation.evaluate import evaluate
     from skatesim.train.experiments.recipes import RECIPES
     from skatesim.train.runs.checkpoints import checkpoint_path
@@ -247,9 +247,9 @@ def test_a_second_stage_with_two_candidates_keeps_the_one_whose_worst_engine_on_
     for e in ("mujoco", "pybullet"):
         assert choice["validation_successes"][e] == [
             evaluate(out / "runs" / n, backend=e, episodes=2, terrains=out / "validation_terrains", stochastic=True,
-                     seed=ab.VALIDATION_EVAL_SEED)["successes"] for n in choice["candidates"]]
+                     seed=plan.VALIDATION_EVAL_SEED)["successes"] for n in choice["candidates"]]
     fewest = [min(choice["validation_successes"][e][k] for e in ("mujoco", "pybullet")) for k in range(2)]
-    assert choice["fewest"] == fewest and choice["chosen"] == ab.best_candidate(choice["candidates"], fewest)
+    assert choice["fewest"] == fewest and choice["chosen"] == plan.best_candidate(choice["candidates"], fewest)
     assert {json.loads(p.read_text())["policy"] for p in (out / ".cells").iterdir()
             if json.loads(p.read_text())["kind"] == "ablation"} == {choice["chosen"]}
     [row] = json.loads((out / "ablation.json").read_text())["rows"]
@@ -259,7 +259,7 @@ def test_a_second_stage_with_two_candidates_keeps_the_one_whose_worst_engine_on_
 
 
 def test_best_worst_engine_keeps_the_candidate_whose_worst_engine_is_best_and_a_tie_keeps_the_first():
-    from skatesim.train.experiments.ablation import best_worst_engine
+    from skatesim.train.experiments.ablation_plan import best_worst_engine
 
     names = ["x_s1", "x_s1001"]
     # seed 0's measured counts: 97 / 97 / 98 against 98 / 98 / 96 keeps the first (worst 97 against 96)

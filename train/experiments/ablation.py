@@ -23,137 +23,29 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass, replace
+import sys
+from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
-
 from skatesim import validation as v
-from skatesim.backends.engines import BACKENDS
 from skatesim.terrain import load_terrain_set
-from skatesim.train.report.evidence import NEAR_MISS_RADII, failure_breakdown, off_terrain_note, successes_by_bin
 from skatesim.train.jobs.units import JobRunner, Unit, unit_resources
-from skatesim.train.experiments.recipes import CANDIDATE_SEED_STRIDE, RECIPES, candidate_seeds, recipe_config, second_stage_seeds
-from skatesim.train.experiments.reproduce import (HELDOUT_EVAL_SEED, ReproduceConfig, _cells_or_raise, gait_unit,
+from skatesim.train.experiments.recipes import RECIPES, second_stage_seeds
+from skatesim.train.experiments.reproduce import (HELDOUT_EVAL_SEED, _cells_or_raise, gait_unit,
                                       goal_env_config, goal_terrain_set, heldout_terrain_set)
 from skatesim.train.runs.checkpoints import checkpoint_path
-from skatesim.train.runs.figures import pyplot, save_figure
 from skatesim.train.runs.rundir import atomic_write_bytes, hold_run_dir
 from skatesim.train.jobs.training import _done_mark, train_runs
 from skatesim.train.evaluation.sweep import Cell
-
-PAPER_GOAL_STEPS = ReproduceConfig().goal_steps  # the paper's skate-to-goal budget: a recipe's default
-AMPLITUDE_EDGES = (0.0, 0.05, 0.1, 0.15, 0.2)  # quartiles of the held-out amplitude range (m)
-SIZE_FIELDS = ("steps", "terrains", "num_envs", "episode_length")  # what a resumed ablation must keep
-# where a recipe chooses among first stages: the held-out distribution, another terrain seed (the
-# held-out set's is 10000) and another evaluation seed, so no choice has seen a held-out terrain
-VALIDATION_TERRAIN_SEED = 20000
-VALIDATION_EVAL_SEED = 20000
-
-
-def _csv(text: str, parse=str) -> tuple:
-    return tuple(parse(x.strip()) for x in text.split(",") if x.strip())
-
-
-@dataclass(frozen=True)
-class AblationConfig:
-    """What an ablation trains and evaluates."""
-
-    variants: tuple[str, ...] = ("paper", "curriculum", "randomised", "perceptive", "robust")
-    seeds: tuple[int, ...] = (0, 1, 2)
-    steps: int | None = None  # env steps per run; None: each recipe's own budget (the paper's 2 M)
-    backends: tuple[str, ...] = ("mujoco", "pybullet")  # runs train in the first; all evaluate
-    terrains: int = 100  # held-out terrains (one evaluation episode each)
-    num_envs: int = 64
-    episode_length: int = 1000
-    jobs: int | None = None  # CPUs of the local Ray instance (None: every core; 1: in process, no Ray)
-
-    def __post_init__(self):
-        where = "AblationConfig"
-        for name, options in (("variants", tuple(RECIPES)), ("backends", BACKENDS)):
-            object.__setattr__(self, name, v.distinct_items(where, name, getattr(self, name),
-                                                            lambda x, n=name, o=options: v.choice(where, n, x, o)))
-        object.__setattr__(self, "seeds", v.distinct_items(where, "seeds", self.seeds,
-                                                           lambda s: v.integer(where, "seeds", s, minimum=0)))
-        for name in ("terrains", "num_envs", "episode_length") + (("steps",) if self.steps is not None else ()):
-            object.__setattr__(self, name, v.integer(where, name, getattr(self, name), minimum=1))
-        if self.jobs is not None:
-            object.__setattr__(self, "jobs", v.integer(where, "jobs", self.jobs, minimum=1))
-        for x in self.variants:  # a second-stage candidate's run would be another seed's own run
-            clash = [(s, c) for s in self.seeds for c in second_stage_seeds(RECIPES[x], s)[1:] if c in self.seeds]
-            if clash:
-                v.fail(where, "seeds", ",".join(map(str, self.seeds)),
-                       f"include {clash[0][1]}, the training seed of seed {clash[0][0]}'s second-stage candidate "
-                       f"of '{x}' (both would be run {run_name(x, clash[0][1])}); choose seeds that differ by "
-                       f"other than a multiple of {CANDIDATE_SEED_STRIDE}")
-
-    @property
-    def train_engine(self) -> str:
-        """The engine every run trains in."""
-        return self.backends[0]
-
-    def reproduce_config(self) -> ReproduceConfig:
-        """The reproduction sizes whose held-out set and goal environment this ablation shares."""
-        return ReproduceConfig(goal_terrains=self.terrains, num_envs=self.num_envs,
-                               episode_length=self.episode_length, backends=self.backends)
-
-    def train_config(self, variant: str, seed: int, init_from: str | None = None):
-        """The TrainConfig of one run: recipe ``variant`` on reproduce's goal environment;
-        ``init_from`` (a second stage's start: its first stage's final checkpoint)."""
-        env = goal_env_config(self.reproduce_config(), self.train_engine)
-        cfg = recipe_config(variant, backend=self.train_engine, seed=seed, total_steps=self.steps or PAPER_GOAL_STEPS,
-                            steps_given=self.steps is not None, num_envs=env.num_envs,
-                            episode_length=env.episode_length, ik_mode=env.ik_mode)
-        return replace(cfg, init_from=init_from)
-
-    def command(self) -> str:
-        """The ``skatesim ablation`` command line of this config (the report names it)."""
-        opt = [f"--variants {','.join(self.variants)}", f"--seeds {','.join(map(str, self.seeds))}"]
-        opt += [f"--steps {self.steps}"] if self.steps else []
-        opt += [f"--backends {','.join(self.backends)}", f"--terrains {self.terrains}",
-                f"--num-envs {self.num_envs}", f"--episode-length {self.episode_length}"]
-        return "skatesim ablation " + " ".join(opt) + " --out DIR"
-
-
-def run_name(variant: str, seed: int) -> str:
-    """A run's directory name under ``runs/``."""
-    return f"{variant}_s{seed}"
+from skatesim.train.experiments.ablation_plan import (SIZE_FIELDS, VALIDATION_EVAL_SEED, VALIDATION_TERRAIN_SEED,
+                                                     AblationConfig, best_candidate, best_worst_engine, candidate_runs,
+                                                     chosen_runs, csv_items, first_stage_recipes, run_name, run_seeds,
+                                                     second_stage_runs)
+from skatesim.train.experiments.ablation_table import ablation_figure, ablation_markdown, ablation_table
 
 
 def _say(msg: str) -> None:
-    import sys
-
     print(f"[ablation] {msg}", file=sys.stderr, flush=True)
-
-
-def run_seeds(ac: AblationConfig, variant: str) -> tuple[int, ...]:
-    """The seeds ``variant``'s runs train with: the ablation's, then every first-stage candidate
-    a second stage of the ablation chooses among (``Recipe.first_stage_candidates``)."""
-    seeds = list(ac.seeds)
-    for x in ac.variants:
-        if RECIPES[x].start_from == variant:
-            seeds += [c for s in ac.seeds for c in candidate_seeds(RECIPES[x], s) if c not in seeds]
-    return tuple(seeds)
-
-
-def first_stage_recipes(ac: AblationConfig) -> list[str]:
-    """The recipes trained from scratch: the named first stages, then those a named second stage
-    continues without naming them (trained for it, but given no row or held-out evaluation)."""
-    named = [x for x in ac.variants if RECIPES[x].start_from is None]
-    return list(dict.fromkeys(named + [RECIPES[x].start_from for x in ac.variants if RECIPES[x].start_from]))
-
-
-def candidate_runs(variant: str, seed: int) -> list[str]:
-    """The first-stage runs second stage ``variant`` of training seed ``seed`` chooses among
-    (one, the seed's own, unless it has ``first_stage_candidates``)."""
-    r = RECIPES[variant]
-    return [run_name(r.start_from, c) for c in candidate_seeds(r, seed)]
-
-
-def second_stage_runs(variant: str, seed: int) -> list[str]:
-    """The runs of ``variant`` for training seed ``seed``: the seed's own, then its other
-    second-stage candidates (``Recipe.second_stage_candidates``), all from the same first stage."""
-    return [run_name(variant, c) for c in second_stage_seeds(RECIPES[variant], seed)]
 
 
 def validation_cells(ac: AblationConfig, names, engines: tuple[str, ...] | None = None) -> list[Cell]:
@@ -162,19 +54,6 @@ def validation_cells(ac: AblationConfig, names, engines: tuple[str, ...] | None 
     return [Cell("validation", n, ac.train_engine, f"runs/{n}", e, episodes=ac.terrains,
                  seed=VALIDATION_EVAL_SEED, stochastic=True, terrains="validation")
             for n in dict.fromkeys(names) for e in engines or (ac.train_engine,)]
-
-
-def best_candidate(names: list[str], successes: list[int]) -> str:
-    """The first stage to continue: the most validation successes; a tie keeps the earlier
-    candidate (the seed's own run first)."""
-    return names[int(np.argmax(successes))]
-
-
-def best_worst_engine(names: list[str], by_engine: dict[str, list[int]]) -> tuple[list[int], str]:
-    """Each candidate's fewest validation successes over the engines of ``by_engine`` (engine ->
-    successes per candidate), and the candidate whose fewest are the most (a tie keeps the earlier)."""
-    fewest = [min(counts[k] for counts in by_engine.values()) for k in range(len(names))]
-    return fewest, best_candidate(names, fewest)
 
 
 def _validate(out: Path, ac: AblationConfig, runner: JobRunner, cells: list[Cell], what: str) -> dict:
@@ -236,13 +115,6 @@ def choose_second_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> di
     return choices
 
 
-def chosen_runs(ac: AblationConfig, second_stages: dict[str, list[dict]] | None = None) -> dict[tuple, str]:
-    """The run of each (variant, seed) the table reports: the seed's own, or the second stage
-    ``choose_second_stages`` kept."""
-    kept = {(x, c["seed"]): c["chosen"] for x, cs in (second_stages or {}).items() for c in cs}
-    return {(x, s): kept.get((x, s), run_name(x, s)) for x in ac.variants for s in ac.seeds}
-
-
 def _check_sizes(out: Path, ac: AblationConfig) -> None:
     """Refuse to resume an ablation of other sizes or another training engine in the same
     directory (its rows would mix). The engines it evaluates in after the first may change:
@@ -274,147 +146,6 @@ def eval_cells(ac: AblationConfig, second_stages: dict[str, list[dict]] | None =
                                       episodes=ac.terrains, seed=HELDOUT_EVAL_SEED, stochastic=stochastic,
                                       terrains="heldout", keep_episodes=True))
     return cells
-
-
-def _spread(values: list[float]) -> dict:
-    return {"mean": float(np.mean(values)), "std": float(np.std(values)), "per_seed": list(values)}
-
-
-def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[Cell], records, gait: dict,
-                   amplitudes, first_stages: dict[str, list[dict]] | None = None,
-                   second_stages: dict[str, list[dict]] | None = None) -> dict:
-    """The table (a JSON-ready dict): one row per variant from its runs' training summaries (by
-    run name) and the records of its evaluation ``cells``, the gait's row (its evaluation
-    summary), and how many of the paper recipe's seeds beat the gait; ``amplitudes`` are the
-    held-out terrains'; ``first_stages`` and ``second_stages`` the choices of
-    ``choose_first_stages`` and ``choose_second_stages``."""
-    first_stages, second_stages = first_stages or {}, second_stages or {}
-    goal_cfg = goal_env_config(ac.reproduce_config(), ac.train_engine)
-    by = {(r.policy, r.evaluated_on, c.stochastic): r.metrics for c, r in zip(cells, records)}
-    chosen = chosen_runs(ac, second_stages)
-    rows = []
-    for variant in ac.variants:
-        names = [chosen[(variant, s)] for s in ac.seeds]
-        start = RECIPES[variant].start_from  # a second stage costs its first stage too (every candidate)
-
-        def spent(field: str, n: str, seed: int) -> float:  # every candidate of both stages
-            runs = (second_stage_runs(variant, seed) + candidate_runs(variant, seed)) if start else [n]
-            return sum(float(summaries[r][field]) for r in runs)
-        home = [by[(n, ac.train_engine, True)] for n in names]
-        det = [by[(n, ac.train_engine, False)] for n in names]
-        bins = [successes_by_bin(m["per_episode"], amplitudes, AMPLITUDE_EDGES) for m in home]
-        fails = [failure_breakdown(m["per_episode"], goal_cfg) for m in home]
-        rows.append({
-            "variant": variant, "description": RECIPES[variant].description, "seeds": list(ac.seeds),
-            "stochastic": _spread([m["successes"] for m in home]),
-            "deterministic": _spread([m["successes"] for m in det]),
-            "mean_return_stochastic": [m["mean_return"] for m in home],
-            "by_amplitude_quartile": [
-                {"amplitude": [AMPLITUDE_EDGES[b], AMPLITUDE_EDGES[b + 1]], "terrains": bins[0][b][1],
-                 **_spread([s[b][0] for s in bins])} for b in range(len(AMPLITUDE_EDGES) - 1)],
-            "failures": {k: None if any(f[k] is None for f in fails) else int(sum(f[k] for f in fails))
-                         for k in fails[0]},  # summed over seeds (None: not recorded for some seed)
-            "other_engines": {e: _spread([by[(n, e, True)]["successes"] for n in names])
-                              for e in ac.backends[1:]},
-            "train_steps": _spread([int(spent("env_steps", n, s)) for n, s in zip(names, ac.seeds)]),
-            "train_wall_clock_s": _spread([spent("wall_clock_s", n, s) for n, s in zip(names, ac.seeds)]),
-            "starts_from": start,
-            "first_stages": first_stages.get(variant),
-            "second_stages": second_stages.get(variant),
-            "seeds_beating_gait": sum(m["successes"] > gait["successes"] for m in home),
-        })
-    paper = next((r for r in rows if r["variant"] == "paper"), None)
-    return {"config": asdict(ac), "command": ac.command(), "terrains": ac.terrains,
-            "heldout": {"terrain_seed": ac.reproduce_config().goal_terrain_seed, "amplitude": [0.0, 0.2],
-                        "friction": [0.5, 1.0], "eval_seed": HELDOUT_EVAL_SEED},
-            "gait": {"successes": gait["successes"], "by_amplitude_quartile": [
-                k for k, _ in successes_by_bin(gait["per_episode"], amplitudes, AMPLITUDE_EDGES)]},
-            "paper_seeds_beating_gait": None if paper is None else paper["seeds_beating_gait"],
-            "rows": rows}
-
-
-def _pm(s: dict, digits: int = 1) -> str:
-    return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} ({', '.join(f'{x:g}' for x in s['per_seed'])})"
-
-
-def ablation_markdown(table: dict) -> str:
-    """``ablation.md``: the table with what each column means."""
-    n, rows = table["terrains"], table["rows"]
-    others = list(rows[0]["other_engines"]) if rows else []
-    head = (["variant", f"stochastic /{n}", f"deterministic /{n}", "by amplitude quartile (stochastic)",
-             "failures: fell / timed out; where they stopped (past, short, beside)",
-             f"near misses (within {NEAR_MISS_RADII} radii)"]
-            + [f"{e} /{n}" for e in others] + ["train steps", "wall-clock (s)"])
-    L = ["# Ablation: recipes on the held-out terrains", "",
-         f"Every variant trained skate-to-goal on fs-cs in {table['config']['backends'][0]} with seeds "
-         f"{', '.join(map(str, table['config']['seeds']))}, and evaluated on the same {n} held-out terrains "
-         f"(terrain seed {table['heldout']['terrain_seed']}, amplitude [0, 0.2] m, mu [0.5, 1]). Successes are "
-         "mean ± std over seeds, then each seed; quartiles and failures are from the sampled policy in the "
-         "training engine (failures summed over seeds; past, short and beside say where every failure, fallen or "
-         "timed out, stopped relative to the goal circle; 'off the terrain' counts those that ended beyond the height "
-         f"field's edge, most of them falls after skating off it; a near miss came within {NEAR_MISS_RADII} success radii "
-         "of the goal but never inside the circle). A second stage's train steps and wall-clock include "
-         "its first stage's. 'perceptive' observes terrain heights: the paper's policy is blind.", "",
-         f"Made by `{table['command']}`.", "",
-         "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        f = r["failures"]
-        quart = " / ".join(f"{q['mean']:.1f}/{q['terrains']}" for q in r["by_amplitude_quartile"])
-        cells = [r["variant"], _pm(r["stochastic"]), _pm(r["deterministic"]), quart,
-                 f"{f['fell']}{off_terrain_note(f)} / {f['timed_out']}"
-                 + (f" / {f['diverged']} diverged" if f.get("diverged") else "")
-                 + f"; {f['past']}, {f['short']}, {f['beside']}",
-                 "n/a" if f.get("near_miss") is None else str(f["near_miss"])]
-        cells += [_pm(r["other_engines"][e]) for e in others]
-        cells += [f"{r['train_steps']['mean']:,.0f}", f"{r['train_wall_clock_s']['mean']:,.0f}"]
-        L.append("| " + " | ".join(cells) + " |")
-    g = table["gait"]
-    L += ["", f"Open-loop gait on the same terrains: {g['successes']}/{n} "
-          f"(by quartile {' / '.join(map(str, g['by_amplitude_quartile']))})."]
-    if table["paper_seeds_beating_gait"] is not None:
-        L.append(f"Seeds of the paper's recipe that beat the gait (sampled): {table['paper_seeds_beating_gait']} "
-                 f"of {len(table['config']['seeds'])}.")
-    for r in rows:
-        if r.get("first_stages"):
-            L.append(f"`{r['variant']}` continued, per seed, the first stage with the most validation successes "
-                     f"(sampled, terrain seed {VALIDATION_TERRAIN_SEED}): " + "; ".join(
-                         f"seed {c['seed']}: {c['chosen']} ("
-                         + " vs ".join(f"{n} {k}" for n, k in zip(c["candidates"], c["validation_successes"])) + ")"
-                         for c in r["first_stages"]) + ".")
-    for r in rows:
-        if r.get("second_stages"):
-            L.append(f"`{r['variant']}` kept, per seed, the second stage whose fewest validation successes in "
-                     f"any engine ({', '.join(table['config']['backends'])}) were the most: " + "; ".join(
-                         f"seed {c['seed']}: {c['chosen']} (" + " vs ".join(
-                             f"{n} {'/'.join(str(c['validation_successes'][e][k]) for e in c['validation_successes'])}"
-                             for k, n in enumerate(c["candidates"])) + ")" for c in r["second_stages"]) + ".")
-    L += ["", "Variants:", ""] + [f"- `{r['variant']}`: {r['description']}" for r in rows]
-    return "\n".join(L) + "\n"
-
-
-def ablation_figure(table: dict, out: Path) -> str:
-    """``ablation.png``: successes per variant (mean, std, each seed) per evaluation, and the gait."""
-    plt = pyplot()
-    rows = table["rows"]
-    series = [("stochastic", lambda r: r["stochastic"]), ("deterministic", lambda r: r["deterministic"])]
-    series += [(f"{e} (stochastic)", lambda r, e=e: r["other_engines"][e]) for e in rows[0]["other_engines"]]
-    fig, ax = plt.subplots(figsize=(max(5.0, 1.6 * len(rows) + 2), 3.8))
-    w = 0.8 / len(series)
-    for k, (label, get) in enumerate(series):
-        x = np.arange(len(rows)) + (k - (len(series) - 1) / 2) * w
-        ax.bar(x, [get(r)["mean"] for r in rows], w, yerr=[get(r)["std"] for r in rows], label=label, capsize=3)
-        for xi, r in zip(x, rows):
-            ax.plot([xi] * len(get(r)["per_seed"]), get(r)["per_seed"], "k.", ms=4)
-    ax.axhline(table["gait"]["successes"], color="grey", ls="--", label="open-loop gait")
-    names = [r["variant"] for r in rows]
-    slanted = max(map(len, names)) * len(rows) > 60  # long names side by side would overlap
-    ax.set_xticks(np.arange(len(rows)), names, rotation=15 if slanted else 0, ha="right" if slanted else "center",
-                  fontsize=8 if slanted else None)
-    ax.set_ylabel(f"successes / {table['terrains']} held-out terrains")
-    ax.set_ylim(0, table["terrains"] * 1.05)
-    ax.legend(fontsize=7)
-    save_figure(fig, Path(out) / "ablation.png")
-    return "ablation.png"
 
 
 def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dict[str, dict], dict]:
@@ -479,9 +210,9 @@ def config_from_args(variants: str, seeds: str, steps: int | None, backends: str
                      num_envs: int, episode_length: int, jobs: int | None) -> AblationConfig:
     """An AblationConfig from the command line's comma-separated lists."""
     try:
-        seed_values = _csv(seeds, int)
+        seed_values = csv_items(seeds, int)
     except ValueError:
         v.fail("ablation", "seeds", seeds, "must be comma-separated integers such as 0,1,2")
-    return AblationConfig(variants=_csv(variants), seeds=seed_values, steps=steps, backends=_csv(backends),
+    return AblationConfig(variants=csv_items(variants), seeds=seed_values, steps=steps, backends=csv_items(backends),
                           terrains=terrains, num_envs=num_envs, episode_length=episode_length, jobs=jobs)
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from skatesim.train.experiments import results_best_of as best_of
 from skatesim.train.experiments import results_probes as probes
 from skatesim.train.experiments import results_second_stage as second
-from skatesim.train.experiments.ablation import ablation_figure, ablation_markdown
+from skatesim.train.experiments.ablation_table import ablation_figure, ablation_markdown
 from skatesim.train.experiments.results_files import read_json
 from skatesim.train.experiments.results_summary import ABLATION_DIRS, summary_folder
 from skatesim.train.runs.rundir import atomic_write_bytes

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from skatesim.train.experiments.ablation import AMPLITUDE_EDGES
+from skatesim.train.experiments.ablation_plan import AMPLITUDE_EDGES
 from skatesim.train.experiments.results_files import read_json, write_lines, write_png
 from skatesim.train.experiments.results_probes import NEAR_MISS
 from skatesim.train.runs.figures import pyplot

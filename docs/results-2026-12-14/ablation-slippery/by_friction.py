@@ -12,7 +12,8 @@ import sys
 from pathlib import Path
 
 from skatesim.terrain import load_terrain_set
-from skatesim.train.experiments.ablation import AblationConfig, eval_cells
+from skatesim.train.experiments.ablation import eval_cells
+from skatesim.train.experiments.ablation_plan import AblationConfig
 
 EDGES = (0.5, 0.625, 0.75, 0.875, 1.0)
 
