@@ -37,6 +37,12 @@ class Engine:
     step_cost: float = 1.0
 
     @property
+    def wants_worker_processes(self) -> bool:
+        """It steps its batch on the calling thread alone (PyBullet): worker processes are how
+        it uses more cores (MuJoCo uses rollout threads, Warp its device)."""
+        return self.worker_processes and self.unit_cpus == "one"
+
+    @property
     def option_names(self) -> frozenset[str]:
         """The settings its options dataclass takes (``device`` only where the engine has one)."""
         return frozenset(f.name for f in fields(self.options))

@@ -18,22 +18,9 @@ PACKAGES = ("skatesim", "backends", "robots", "terrain", "train")
 NAMES = frozenset(SYSTEM_REGISTRY) | frozenset(TASKS) | frozenset(ENGINES)
 # where the names are defined: the registries (the CLI's parsers take their choices from them)
 ALLOWED = ("skatesim/systems/", "skatesim/tasks/", "backends/engines.py", "backends/options.py")
-# Temporary allow-list: comparisons in modules other helpers own, by file and the comparison as
-# written, each with the replacement that removes it. Remove an entry when its comparison is gone.
-TEMPORARY = {
-    # per-engine resources and workers: fields of the engine's registry entry (Engine.resources,
-    # Engine.worker_processes) or EnvConfig.engine_options()
-    "train/experiments/presets.py": ('backend != "warp"',),
-    "train/experiments/reproduce.py": ('backend == "pybullet"', 'system == "fs-cs"'),
-    # the device flag is Warp's: "device" in {f.name for f in fields(cfg.env.engine.options)}
-    # fs-cs is the system whose rows name an IK mode: get_system(system).needs_ik
-    # the report's rows compare named policies and engines of the paper's claims: a
-    # REFERENCE_ENGINE constant, the claims' own system names
-    "train/report/claims.py": ('fastest == "ss"',),
-    "train/report/quick_evidence.py": ('engine == "mujoco"', 'trained == "mujoco"'),
-    "train/experiments/quick.py": ('(backend, policy) == ("mujoco", GOAL)',),
-    # task_type(task).has_success
-}
+# Temporary allow-list: comparisons still to be replaced, by file and the comparison as written,
+# each with the replacement that removes it (empty: every comparison is asked of its owner).
+TEMPORARY: dict[str, tuple[str, ...]] = {}
 
 
 def _string(tok) -> str | None:

@@ -32,8 +32,8 @@ def amplitude_sweep(checkpoint, amplitudes, backends=("mujoco", "pybullet"), epi
             for amp in amplitudes:
                 over = {"system": system, "ik_mode": "table", "terrain_amplitude": max(float(amp), 1e-6),
                         "terrain_amplitude_range": None}
-                if engine(backend).unit_cpus == "one" and engine(backend).worker_processes:
-                    over["num_workers"] = workers  # an engine stepping on one thread gains from processes
+                if engine(backend).wants_worker_processes:
+                    over["num_workers"] = workers
                 r = evaluate(checkpoint, backend=backend, episodes=episodes, seed=seed, overrides=over)
                 # a diverged episode's speed is the blown-up state's: left out, and counted
                 speeds = [e["forward_speed_mps"] for e in r["per_episode"] if not e.get("diverged")]

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 
 
 from skatesim import validation as v
+from skatesim.backends.engines import engine
 from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import PPOConfig
 from skatesim.train.report.claims import LIVE_TARGET_SPEED
@@ -164,7 +165,7 @@ class ReproduceConfig:
     def env_kw(self, backend: str) -> dict:
         """EnvConfig fields that depend on the engine a run trains on: backend, the number
         of environments, the Warp device."""
-        if backend != "warp":
+        if "device" not in engine(backend).option_names:  # a CPU engine: the preset's CPU sizes
             return {"backend": backend, "num_envs": self.num_envs}
         return {"backend": backend, "num_envs": _or(self.warp_num_envs, self.num_envs), "device": self.device}
 
@@ -173,7 +174,7 @@ class ReproduceConfig:
         a Warp run where the preset sets them (see :meth:`preset`, "gpu") and the CPU
         engines' ``steps_per_update`` where it is set ("smoke")."""
         base = PPOConfig()
-        if backend != "warp":
+        if "device" not in engine(backend).option_names:
             return replace(base, steps_per_update=_or(self.steps_per_update, base.steps_per_update))
         return replace(base, steps_per_update=_or(self.warp_steps_per_update, base.steps_per_update),
                        num_mini_batches=_or(self.warp_num_mini_batches, base.num_mini_batches))

@@ -186,7 +186,7 @@ def task_goal_policy(out: str, qc: QuickConfig, terrains, backend: str, policy: 
     all of them for the MuJoCo policy in MuJoCo, the first ``engine_terrains`` for the
     cross-engine matrix's other cells (PyBullet steps a terrain about 5x slower)."""
     trained = "pybullet" if policy == GOAL_PYBULLET else "mujoco"
-    n = qc.goal_terrains if (backend, policy) == ("mujoco", GOAL) else qc.engine_terrains
+    n = qc.goal_terrains if (backend, policy) == (trained, GOAL) else qc.engine_terrains  # GOAL at home: all
     r = evaluate(pretrained.PREFIX + policy, backend=backend, episodes=n, terrains=terrains, stochastic=True,
                  seed=HELDOUT_EVAL_SEED)
     return [Record("shipped_goal", policy, trained, backend, metrics=_goal_metrics(r))]

@@ -27,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.backends.engines import engine
 from skatesim.envs.config import EnvConfig
+from skatesim.systems import get_system
 from skatesim.train.ppo.config import TrainConfig
 from skatesim.train.jobs.units import JobRunner, Unit, unit_resources
 from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Record, Results
@@ -67,7 +69,7 @@ def straight_jobs(out: Path, rc: ReproduceConfig) -> tuple[list, list[str], list
     specs += [("fs-cs", mode, rc.seeds[0], rc.ik_mode_steps) for mode in ("function", "cache")]
     names, jobs = [], []
     for system, ik, seed, steps in specs:
-        name = f"{system}-{ik}_s{seed}" if system == "fs-cs" else f"{system}_s{seed}"
+        name = f"{system}-{ik}_s{seed}" if get_system(system).needs_ik else f"{system}_s{seed}"
         env = EnvConfig(system=system, ik_mode=ik, episode_length=rc.episode_length, **rc.env_kw(rc.train_backend))
         names.append(name)
         jobs.append((out / "straight" / name, TrainConfig(env=env, ppo=rc.ppo(rc.train_backend), total_steps=steps,
@@ -81,7 +83,7 @@ def part_straight(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
     _say(f"straight: {len(jobs)} runs ({', '.join(names)})")
     runs = {}
     for (system, ik, seed, _), name, (d, _), s in zip(specs, names, jobs, train_runs(jobs, runner)):
-        runs[name] = {"system": system, "ik": ik if system == "fs-cs" else None, "seed": seed,
+        runs[name] = {"system": system, "ik": ik if get_system(system).needs_ik else None, "seed": seed,
                       "run_dir": str(d), "wall_clock_s": s["wall_clock_s"],
                       "final_mean_return": s["mean_return"], "final_mean_length": s["mean_length"]}
     return {"runs": runs, "jobs": rc.processes}
@@ -221,7 +223,7 @@ def engine_jobs(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> t
         else:
             d = out / "engines" / f"straight_ss_{backend}"
             env = EnvConfig(system="ss", episode_length=rc.episode_length, **rc.env_kw(backend),
-                            **(workers if backend == "pybullet" else {}))
+                            **(workers if engine(backend).wants_worker_processes else {}))
             jobs.append((d, TrainConfig(env=env, ppo=rc.ppo(backend), total_steps=rc.engine_straight_steps,
                                         seed=rc.seeds[0], save_interval=25)))
             policies.append(("straight_ss", backend, d))
@@ -229,7 +231,8 @@ def engine_jobs(out: Path, rc: ReproduceConfig, straight: dict, goal: dict) -> t
             policies.append(("goal_fs-cs", backend, Path(goal["run_dir"])))
             continue
         d = out / "engines" / f"goal_fs-cs_{backend}"
-        jobs.append((d, TrainConfig(env=goal_env_config(rc, backend).replace(**(workers if backend == "pybullet" else {})),
+        spread = workers if engine(backend).wants_worker_processes else {}
+        jobs.append((d, TrainConfig(env=goal_env_config(rc, backend).replace(**spread),
                                     ppo=rc.ppo(backend), total_steps=rc.engine_goal_steps, save_interval=25)))
         policies.append(("goal_fs-cs", backend, d))
     return policies, jobs

@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from skatesim.systems.ss import SimpleSystem
 from skatesim.train.evaluation.amplitude import CLAIM as AMPLITUDE_CLAIM
 from skatesim.train.report import quick_evidence as quick
 from skatesim.train.report.evidence import PARTS, Evidence
@@ -54,7 +55,7 @@ def _ss_fastest(ev: Evidence, t):
     rates = {g: ev.training[g].steps_per_s for g in MAIN_GROUPS if g in ev.training}
     fastest = max(rates, key=rates.get) if rates else "n/a"
     return ("training env steps/s (same steps for all three): " + ", ".join(f"{g} {r:,.0f}" for g, r in rates.items()),
-            yes(fastest == "ss"))
+            yes(fastest == SimpleSystem.name))
 
 
 def _table_ik_cheap(ev: Evidence, t):

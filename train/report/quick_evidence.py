@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from skatesim import pretrained
+from skatesim.backends.engines import REFERENCE_ENGINE
 from skatesim.train.evaluation.amplitude import amplitude_claim
 from skatesim.train.evaluation.results import Results
 from skatesim.train.report.significance import (MIN_EPISODES_FOR_COUNTS, UNDECIDED, Z, proportions_differ, separated,
@@ -80,7 +81,7 @@ def _produced_in_minutes(qe: QuickEvidence, t):
 
 
 def _cartesian_beats_joint(qe: QuickEvidence, t):
-    st = {name: r for (name, engine), r in qe.straight.items() if engine == "mujoco"}
+    st = {name: r for (name, engine), r in qe.straight.items() if engine == REFERENCE_ENGINE}
     if not (SS in st and FSCS in st and FSJS in st):
         return not_measured(FSCS, FSJS) if not (shipped(FSCS) and shipped(FSJS)) else None
     ss, cs, js = st[SS], st[FSCS], st[FSJS]
@@ -173,7 +174,7 @@ def cross_engine_matrix(goal: dict) -> list[dict]:
         n = min(on_mj["episodes"], on_pb["episodes"])  # the MuJoCo policy at home ran all 100: its first n
         counts = {"mujoco": sum(e["success"] for e in on_mj["per_episode"][:n]),
                   "pybullet": sum(e["success"] for e in on_pb["per_episode"][:n])}
-        other = "pybullet" if trained == "mujoco" else "mujoco"
+        other = next(e for e in counts if e != trained)
         home = counts[trained]
         se = math.sqrt(max(home / n * (1 - home / n), 1 / n) / n) * math.sqrt(2)  # a difference of two counts
         out.append({"policy": policy, "trained": trained, "other": other, "episodes": n, **counts,
