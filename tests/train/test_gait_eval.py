@@ -1,6 +1,6 @@
 """The hand-designed gait (the paper's Fig. 5 baseline) from the command line scores exactly what
 the reproduction's gait unit scores on the same terrains: `skatesim eval --gait` and
-train/experiments/reproduce.py's gait_unit give the same episodes, successes included."""
+train/experiments/heldout.py's gait_unit give the same episodes, successes included."""
 import json
 
 import pytest
@@ -8,7 +8,7 @@ import pytest
 from skatesim.cli import main
 from skatesim.terrain import load_terrain_set
 from skatesim.train.experiments.presets import HELDOUT_EVAL_SEED, ReproduceConfig, goal_env_config
-from skatesim.train.experiments.reproduce import gait_unit, goal_terrain_set
+from skatesim.train.experiments.heldout import gait_unit, goal_terrain_set
 
 STEPS = 300  # control steps: the gait reaches the 5 m goal in about 150 on flat ground
 WARP_STEPS = 40  # Warp on the CPU: one short episode (its comparison is of the episode, not a success)

@@ -31,8 +31,8 @@ from skatesim import validation as v
 from skatesim.terrain import load_terrain_set
 from skatesim.train.jobs.units import JobRunner, Unit, unit_resources
 from skatesim.train.experiments.recipes import RECIPES, second_stage_seeds
-from skatesim.train.experiments.reproduce import (HELDOUT_EVAL_SEED, _cells_or_raise, gait_unit,
-                                      goal_env_config, goal_terrain_set, heldout_terrain_set)
+from skatesim.train.experiments.heldout import cells_or_raise, gait_unit, goal_terrain_set, heldout_terrain_set
+from skatesim.train.experiments.presets import HELDOUT_EVAL_SEED, goal_env_config
 from skatesim.train.runs.checkpoints import checkpoint_path
 from skatesim.train.runs.rundir import atomic_write_bytes, hold_run_dir
 from skatesim.train.jobs.training import _done_mark, train_runs
@@ -61,7 +61,7 @@ def _validate(out: Path, ac: AblationConfig, runner: JobRunner, cells: list[Cell
     index = goal_terrain_set(out / "validation_terrains", ac.terrains, VALIDATION_TERRAIN_SEED)
     terrains = load_terrain_set(index)[:ac.terrains]
     _say(f"evaluating {len(cells)} cells of {what} on {ac.terrains} validation terrains to choose among them")
-    return {(c.policy, c.engine): r.metrics["successes"] for c, r in zip(cells, _cells_or_raise(
+    return {(c.policy, c.engine): r.metrics["successes"] for c, r in zip(cells, cells_or_raise(
         cells, runner, {"validation": terrains}, done_dir=out / ".cells", root=out))}
 
 
@@ -195,7 +195,7 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
         gait = json.loads(gait_path.read_text())
         cells = eval_cells(ac, second_stages)
         _say(f"evaluating {len(cells)} cells on {ac.terrains} held-out terrains ({', '.join(ac.backends)})")
-        records = _cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells", root=out)
+        records = cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells", root=out)
     table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains], first_stages,
                            second_stages)
     atomic_write_bytes(out / "ablation.json", json.dumps(table, indent=1).encode())

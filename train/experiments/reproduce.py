@@ -37,9 +37,10 @@ from skatesim.train.runs.checkpoints import latest_checkpoint
 from skatesim.train.runs.rundir import atomic_write_bytes, every, hold_run_dir
 from skatesim.train.jobs.training import train_runs
 from skatesim.train.evaluation.knobs import METRICS
-from skatesim.train.evaluation.sweep import Cell, grid, run_cells
+from skatesim.train.evaluation.sweep import Cell, grid
 from skatesim.train.experiments.presets import (HELDOUT_EVAL_SEED, MATRIX_EVAL_SEED, SKATES_TRACE_SEED, SWEEP_EVAL_SEED,
                                                TRANSFER_EVAL_SEED, ReproduceConfig, goal_env_config)
+from skatesim.train.experiments.heldout import cells_or_raise, gait_unit, heldout_terrain_set
 from skatesim.train.experiments.quick import run_quick
 from skatesim.train.report.markdown import write_report
 from skatesim.train.report.quick import write_quick_report
@@ -96,7 +97,7 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict, runner: JobRun
     episodes = 8 if rc.name != "smoke" else 1
     evals = [Cell("transfer", "ss", rc.train_backend, str(src), rc.train_backend, episodes=episodes,
                   seed=TRANSFER_EVAL_SEED, overrides=o) for o in ((), (("system", "fs-cs"), ("ik_mode", "table")))]
-    on_ss, on_fs = (r.metrics for r in _cells_or_raise(evals, runner))
+    on_ss, on_fs = (r.metrics for r in cells_or_raise(evals, runner))
     env = EnvConfig(system="fs-cs", ik_mode="table", episode_length=rc.episode_length, **rc.env_kw(rc.train_backend))
     cfg = TrainConfig(env=env, ppo=rc.ppo(rc.train_backend), total_steps=rc.transfer_steps, seed=rc.seeds[0],
                       init_from=str(src), save_interval=25)
@@ -104,43 +105,6 @@ def part_transfer(out: Path, rc: ReproduceConfig, straight: dict, runner: JobRun
     return {"source": str(src), "ss_policy_on_ss_return": on_ss["mean_return"],
             "ss_policy_on_fscs_return_before_training": on_fs["mean_return"],
             "run_dir": str(out / "transfer" / "ss_to_fs-cs"), "final_mean_return": s["mean_return"]}
-
-
-def heldout_terrain_set(directory: Path, rc: ReproduceConfig) -> Path:
-    """Part 3's evaluation terrains (amplitude [0, 0.2] m, mu [0.5, 1], seeds unused in
-    training), made in ``directory`` unless already there; returns its index.json."""
-    return goal_terrain_set(directory, rc.goal_terrains, rc.goal_terrain_seed)
-
-
-def goal_terrain_set(directory: Path, count: int, seed: int) -> Path:
-    """``count`` terrains of the held-out distribution (amplitude [0, 0.2] m, mu [0.5, 1]) drawn
-    with terrain seed ``seed``, made in ``directory`` unless already there; returns its index.json."""
-    from skatesim.terrain import generate_terrain_set, read_index
-
-    index = Path(directory) / "index.json"
-    if not index.is_file() or not read_index(index).get("complete", True):  # none, or a kill cut it short
-        generate_terrain_set(index.parent, count, seed, amplitude=(0.0, 0.2), friction=(0.5, 1.0))
-    return index
-
-
-def _cells_or_raise(cells: list[Cell], runner: JobRunner, terrain_sets=None, done_dir=None,
-                    root: Path | None = None) -> list[Record]:
-    """The cells' records; the reproduction needs every number, so a failed cell stops it.
-    With ``root``, a cell's checkpoint is a path relative to it (so its key, and its kept
-    finished-cell file, survive the directory being moved or copied)."""
-    where = {c.checkpoint: str(Path(root) / c.checkpoint) if root is not None else c.checkpoint for c in cells}
-    records = run_cells(cells, where, runner, terrain_sets, done_dir=done_dir)
-    for c, r in zip(cells, records):
-        if "error" in r.metrics:
-            raise RuntimeError(f"{c.policy} on {c.engine} ({c.kind}) failed: {r.metrics['error']}")
-    return records
-
-
-def gait_unit(cfg: EnvConfig, episodes: int, terrains) -> dict:
-    """The open-loop gait's evaluation as a unit (``terrains``: a list of Terrain)."""
-    from skatesim.train.evaluation.evaluate import evaluate_gait
-
-    return evaluate_gait(cfg, episodes=episodes, terrains=terrains)
 
 
 def goal_run_dir(out: Path, rc: ReproduceConfig, seed: int) -> Path:
@@ -171,7 +135,7 @@ def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
     cells = [Cell("goal", GOAL_CONTROLLERS[key], eng, str(run), eng, episodes=rc.goal_terrains,
                   seed=HELDOUT_EVAL_SEED, stochastic=stochastic, terrains="heldout", keep_episodes=True)
              for run in runs for key, stochastic in (("policy", True), ("policy_deterministic", False))]
-    metrics = [r.metrics for r in _cells_or_raise(cells, runner, {"heldout": terrains})]
+    metrics = [r.metrics for r in cells_or_raise(cells, runner, {"heldout": terrains})]
     seeds = [{"seed": seed, "run_dir": str(run), "train_wall_clock_s": s["wall_clock_s"],
               "policy": metrics[2 * i], "policy_deterministic": metrics[2 * i + 1]}
              for i, (seed, run, s) in enumerate(zip(rc.goal_seeds, runs, summaries))]
@@ -260,7 +224,7 @@ def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict, run
     policies = engine_policies(out, rc, straight, goal, runner)
     cells = engine_cells(rc, policies, goal)
     _say(f"engines: {len(cells)} evaluation cells")
-    records = _cells_or_raise(cells, runner, {"heldout": load_terrain_set(goal["terrains"])},
+    records = cells_or_raise(cells, runner, {"heldout": load_terrain_set(goal["terrains"])},
                               done_dir=out / "engines" / ".cells")
     reused = [Record("heldout", name, trained, trained, metrics={k: v for k, v in goal["policy"].items()
                                                                   if k in METRICS}) for name, trained, run in policies
