@@ -15,6 +15,8 @@ from skatesim.description import Scene
 from skatesim.progress import Progress
 from skatesim.robots import load_robot
 from skatesim.robots.probes import free_ball, free_wheel, rolling_acceleration
+from skatesim.openloop import run_openloop
+from skatesim.terrain import analytic_height, interpolation_bound, sinusoid_heightfield
 
 ENGINES = BACKENDS  # every engine, MuJoCo C (the reference) first
 G = 9.81  # m/s^2, the scenes' default gravity
@@ -63,8 +65,6 @@ def fk_disagreement(n: int = 100, seed: int = 0, engines=ENGINES) -> dict:
 
 def terrain_errors(n: int = 200, seed: int = 0, engines=ENGINES) -> dict:
     """Ray-cast heights vs the analytic formula (m), after a shift and amplitude change."""
-    from skatesim.terrain import analytic_height, interpolation_bound, sinusoid_heightfield
-
     terrain = sinusoid_heightfield(0.1, seed=3)
     rng = np.random.default_rng(seed)
     xy = np.column_stack([rng.uniform(2.0, 9.0, n), rng.uniform(-5.0, 5.0, n)])
@@ -130,8 +130,6 @@ def slope_acceleration(engine: str, slope_deg: float = 10.0) -> tuple[float, flo
 def openloop_distances(steps: int = 1000, engines=ENGINES, tick=lambda: None) -> dict:
     """Distance (m) the open-loop gait covers on each engine, per skate system, and ratios to
     MuJoCo C; ``tick()`` after each gait run."""
-    from skatesim.openloop import run_openloop
-
     def distance(system, e):
         d = run_openloop(system, e, steps).distance_x_m
         tick()

@@ -10,7 +10,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-OWNED_ELSEWHERE = "owned elsewhere this round: not yet reviewed for hoisting"
 TORCH = "torch-backed module: importing this module (sweep's workers, the gait's evaluation) needs no torch"
 
 # (file, enclosing function, imported module) -> why the import is made there
@@ -30,12 +29,6 @@ ALLOWED = {
     ("train/evaluation/evaluate.py", "_configs_for", "skatesim.train.runs.checkpoints"): TORCH,
     ("train/evaluation/sweep.py", "_read_bytes", "skatesim.train.runs.checkpoints"): TORCH,
     ("train/evaluation/sweep.py", "resolve_checkpoints", "skatesim.train.runs.checkpoints"): TORCH,
-    ("skatesim/crosscheck.py", "*", "*"): OWNED_ELSEWHERE,
-    ("train/experiments/presets.py", "*", "*"): OWNED_ELSEWHERE,
-    ("train/experiments/quick.py", "*", "*"): OWNED_ELSEWHERE,
-    ("train/experiments/reproduce.py", "*", "*"): OWNED_ELSEWHERE,
-    ("train/report/claims.py", "*", "*"): OWNED_ELSEWHERE,
-    ("train/report/markdown.py", "*", "*"): OWNED_ELSEWHERE,
 }
 
 

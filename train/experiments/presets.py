@@ -8,7 +8,7 @@ from dataclasses import dataclass, replace
 
 
 from skatesim import validation as v
-from skatesim.backends.engines import engine
+from skatesim.backends.engines import BACKENDS, engine
 from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import PPOConfig
 from skatesim.train.report.claims import LIVE_TARGET_SPEED
@@ -120,8 +120,6 @@ class ReproduceConfig:
     def __post_init__(self):
         # every field is checked here, so a preset edited by hand or a replace() with a bad
         # value fails at once, naming the field, instead of a 0 silently meaning "the default"
-        from skatesim.backends.engines import BACKENDS
-
         where = "ReproduceConfig"
         if not isinstance(self.name, str) or not self.name:
             v.fail(where, "name", self.name, "must be a non-empty string")

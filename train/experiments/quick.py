@@ -48,6 +48,7 @@ from skatesim.train.report.sources import (FSCS, FSJS, GOAL, GOAL_PYBULLET, SHIP
                                            TRANSFER, read_curve, shipped)
 from skatesim.train.runs.checkpoints import checkpoint_meta, latest_checkpoint, load_checkpoint
 from skatesim.train.runs.rundir import atomic_write_bytes
+from skatesim.terrain import generate_terrain_set, load_terrain_set, read_index
 
 GAIT = "open-loop gait"
 
@@ -238,8 +239,6 @@ def run_task(fn, out: str, qc: QuickConfig, *args) -> dict:
 
 def _heldout(out: Path, qc: QuickConfig) -> list:
     """The full run's held-out set (terrain k depends on (seed, k) only), made once in ``out/terrains``."""
-    from skatesim.terrain import generate_terrain_set, load_terrain_set, read_index
-
     index = out / "terrains" / "index.json"
     if not index.is_file() or not read_index(index).get("complete", True):
         generate_terrain_set(index.parent, qc.goal_terrains, qc.goal_terrain_seed, amplitude=(0.0, 0.2),

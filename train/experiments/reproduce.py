@@ -44,6 +44,11 @@ from skatesim.train.experiments.heldout import cells_or_raise, gait_unit, heldou
 from skatesim.train.experiments.quick import run_quick
 from skatesim.train.report.markdown import write_report
 from skatesim.train.report.quick import write_quick_report
+from skatesim.openloop import run_openloop
+from skatesim.terrain import load_terrain_set
+from skatesim.train.evaluation.amplitude import amplitude_sweep
+from skatesim.train.evaluation.evaluate import policy_controller, run_episodes
+from skatesim.train.ppo.policy import load_policy
 
 
 def _done(out: Path, part: str) -> dict | None:
@@ -117,8 +122,6 @@ def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
     """Part 3: fs-cs skate-to-goal trained on terrain once per seed of ``goal_seeds``, then
     each seed's policy (sampled and its mode) and the open-loop gait on the held-out terrains.
     The first seed's figures are the top-level keys; ``other_seeds`` holds the rest, one dict per seed."""
-    from skatesim.terrain import load_terrain_set
-
     _say(f"goal: fs-cs skate-to-goal on terrain, {rc.goal_steps:,} steps, seeds {list(rc.goal_seeds)}")
     eng = rc.train_backend
     runs = [goal_run_dir(out, rc, seed) for seed in rc.goal_seeds]
@@ -147,10 +150,6 @@ def part_goal(out: Path, rc: ReproduceConfig, runner: JobRunner) -> dict:
 
 def part_skates(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
     """Part 4: one sampled fs-cs episode's skate offsets beside the gait's (in this process: a trace)."""
-    from skatesim.openloop import run_openloop
-    from skatesim.train.evaluation.evaluate import policy_controller, run_episodes
-    from skatesim.train.ppo.policy import load_policy
-
     ck = latest_checkpoint(Path(straight["runs"][f"fs-cs-table_s{rc.seeds[0]}"]["run_dir"]))
     policy, vec = load_policy(ck, num_envs=1, seed=SKATES_TRACE_SEED)
     controller = policy_controller(policy, stochastic=True, seed=SKATES_TRACE_SEED)
@@ -219,8 +218,6 @@ def engine_cells(rc: ReproduceConfig, policies, goal: dict) -> list[Cell]:
 def part_engines(out: Path, rc: ReproduceConfig, straight: dict, goal: dict, runner: JobRunner) -> dict:
     """Part 5: train the per-engine policies, then the matrix, the sweep and the held-out
     evaluation as one sweep of cells (finished cells survive a kill)."""
-    from skatesim.terrain import load_terrain_set
-
     policies = engine_policies(out, rc, straight, goal, runner)
     cells = engine_cells(rc, policies, goal)
     _say(f"engines: {len(cells)} evaluation cells")
@@ -255,8 +252,6 @@ def _curve(run_dir) -> dict[str, list[float]]:
 def part_amplitude(out: Path, rc: ReproduceConfig, straight: dict) -> dict:
     """The ss skate-straight policy (part 1, first seed) on ss and on fs-cs (zero-shot, IK)
     over the amplitude sweep, forward speed per amplitude in every engine (issue 17.4)."""
-    from skatesim.train.evaluation.amplitude import amplitude_sweep
-
     run = straight["runs"][f"ss_s{rc.seeds[0]}"]["run_dir"]
     _say(f"amplitude: ss policy on ss and fs-cs over amplitudes {rc.sweep_amplitudes}, {rc.backends}")
     return {"policy": f"ss_s{rc.seeds[0]}", "rows": amplitude_sweep(run, rc.sweep_amplitudes, rc.backends,

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from skatesim.systems.ss import SimpleSystem
-from skatesim.train.evaluation.amplitude import CLAIM as AMPLITUDE_CLAIM
+from skatesim.train.evaluation.amplitude import CLAIM as AMPLITUDE_CLAIM, amplitude_claim
 from skatesim.train.report import quick_evidence as quick
 from skatesim.train.report.evidence import PARTS, Evidence
 from skatesim.train.report.quick_evidence import QuickEvidence
@@ -87,8 +87,6 @@ def _policy_beats_gait(ev: Evidence, t):
 
 
 def _ss_stalls_fscs_climbs(ev: Evidence, t):
-    from skatesim.train.evaluation.amplitude import amplitude_claim
-
     return amplitude_claim(ev.amplitude) if ev.amplitude else None
 
 

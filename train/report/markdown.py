@@ -13,6 +13,8 @@ from skatesim.train.report.evidence import (Evidence, engine_transfer_losses, fa
                                      goal_seed_rows, off_terrain_note, training_groups, training_stats)
 from skatesim.train.report.figures import fig_curves, fig_engines, fig_goal, fig_goal_seeds, fig_skates
 from skatesim.train.evaluation.results import Results
+from skatesim.train.evaluation.amplitude import amplitude_table, plot_amplitude_sweep
+from skatesim.train.ppo.config import PPOConfig
 
 PENDING = "*Not finished yet: run the same `skatesim reproduce` command again to complete this part.*"
 
@@ -136,8 +138,6 @@ def _ppo_batch_note(cfg: dict) -> list[str]:
     steps, mini, n = cfg.get("warp_steps_per_update"), cfg.get("warp_num_mini_batches"), cfg.get("warp_num_envs")
     if not (steps or mini or n):
         return []
-    from skatesim.train.ppo.config import PPOConfig
-
     base = PPOConfig()
     steps, mini, n = steps or base.steps_per_update, mini or base.num_mini_batches, n or cfg["num_envs"]
     return ["", f"Runs on the Warp backend use {n} environments. Two PPO batch settings change with that "
@@ -187,8 +187,6 @@ def _section_engines(L, res: Results, out: Path) -> None:
 
 
 def _section_amplitude(L, res: Results, out: Path) -> None:
-    from skatesim.train.evaluation.amplitude import amplitude_table, plot_amplitude_sweep
-
     rows = [r.metrics for r in res.rows("amplitude")]
     fig = plot_amplitude_sweep(rows, Path(out) / "amplitude_sweep.png").name
     L += [f"![{fig}]({fig})", "", "The ss skate-straight policy of part 1 (first seed), deterministic, on ss and "
