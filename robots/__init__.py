@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from skatesim.description import Robot
 from skatesim.robots.derive import derived_simple_params
-from skatesim.robots.robosimian import robosimian
+from skatesim.robots import robosimian as full_robot  # the module: skatesim.robots.robosimian stays it
 from skatesim.robots.simple import simple
 
 ROBOTS = ("simple", "simple-stiff", "simple-derived", "robosimian")
@@ -18,7 +18,7 @@ def load_robot(name: str) -> Robot:
     if name in ("simple", "simple-stiff"):
         return simple(name)
     if name == "simple-derived":
-        return simple(name, derived_simple_params(robosimian()))
+        return simple(name, derived_simple_params(full_robot.robosimian()))
     if name == "robosimian":
-        return robosimian()
+        return full_robot.robosimian()
     raise ValueError(f"unknown robot '{name}'; choose one of {ROBOTS}")
