@@ -256,11 +256,15 @@ def _failure(job: Job, run: dict) -> str | None:
             f"stderr (every job's), its end:\n{run['stderr'][-3000:]}")
 
 
-# One test, not one per page: the pages share one Python process (one import of torch and
-# the engines), which a test per page would start again on each pytest-xdist worker.
-def test_every_documented_command_and_python_block_runs_at_smoke_size(tmp_path, request):
-    todo = jobs()  # read once: the pages may change while this runs
-    assert any(j.commands for j in todo) and any(j.code is not None for j in todo)
+# Two shards, not one test per page: each shard's pages share one Python process (one import
+# of torch and the engines), and the two shards run side by side on pytest-xdist's two workers.
+SHARDS = 2
+
+
+@pytest.mark.parametrize("shard", range(SHARDS))
+def test_every_documented_command_and_python_block_runs_at_smoke_size(tmp_path, request, shard):
+    todo = jobs()[shard::SHARDS]  # read once: the pages may change while this runs
+    assert todo and all(j.commands or j.code is not None for j in todo)
     runs = run_jobs(todo, tmp_path, lambda: request.getfixturevalue("smoke_reproduction"))
     failures = [f for j in todo if (f := _failure(j, runs[j.id]))]
     timings = [f"{r['s']:6.1f} s  {j.id}: {r['cmd'] or 'python block'}" for j in todo for r in runs[j.id]["results"]]
