@@ -11,13 +11,6 @@ SS = "pretrained:straight_ss_mujoco_paper"
 SHORT = ["--episodes", "1", "--episode-length", "30", "--json", "--quiet"]  # one short episode
 
 
-def _refused(argv, capsys) -> str:
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    err = capsys.readouterr().err.strip()
-    assert e.value.code == 2 and len(err.splitlines()) == 1, err
-    return err
-
 
 def test_the_task_slew_runs_as_the_library_runs_it_and_changes_the_episode(capsys):
     assert main(["eval", "--checkpoint", SS, "--system", "fs-cs", "--reference-slew", "task", *SHORT]) == 0
@@ -32,5 +25,5 @@ def test_the_task_slew_runs_as_the_library_runs_it_and_changes_the_episode(capsy
     (["--checkpoint", SS, "--reference-slew", "task"], "'reference_slew' = 'task' needs a system with IK"),
     (["--gait", "--reference-slew", "task"], "--reference-slew applies to a --checkpoint only"),
 ])
-def test_the_task_slew_is_refused_where_it_does_not_apply(argv, words, capsys):
-    assert words in _refused(["eval", *argv, "--episodes", "1"], capsys)
+def test_the_task_slew_is_refused_where_it_does_not_apply(argv, words, capsys, refused):
+    assert words in refused(["eval", *argv, "--episodes", "1"])

@@ -18,13 +18,6 @@ def _ok(argv, capsys) -> dict:
     return json.loads(capsys.readouterr().out)
 
 
-def _refused(argv, capsys) -> str:
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    err = capsys.readouterr().err.strip()
-    assert e.value.code == 2 and len(err.splitlines()) == 1, err
-    return err
-
 
 @pytest.mark.parametrize("backend", ["mujoco", "pybullet"])
 def test_ss_policy_runs_zero_shot_on_fs_cs_as_the_library_runs_it(backend, capsys):
@@ -52,8 +45,8 @@ def test_ss_policy_runs_zero_shot_on_fs_cs_in_warp(capsys):
     assert res["per_episode"][0]["length"] == 10 and not res["per_episode"][0]["diverged"]
 
 
-def test_a_system_with_other_shapes_is_refused_naming_both_systems_and_shapes(capsys):
-    err = _refused(["eval", "--checkpoint", SS, "--system", "fs-js", "--episodes", "1"], capsys)
+def test_a_system_with_other_shapes_is_refused_naming_both_systems_and_shapes(capsys, refused):
+    err = refused(["eval", "--checkpoint", SS, "--system", "fs-js", "--episodes", "1"])
     assert err.startswith("skatesim eval: error: checkpoint for ss ")
     assert "system fs-js" in err and "(45,)" in err and "(8,)" in err and "(69,)" in err and "(28,)" in err
 
@@ -65,8 +58,8 @@ def test_a_system_with_other_shapes_is_refused_naming_both_systems_and_shapes(ca
     (["--gait", "--stochastic"], "--stochastic applies to a --checkpoint only"),
     (["--gait", "--system", "fs-js"], "the open-loop gait is defined in skate space"),
 ])
-def test_flags_that_do_not_apply_are_refused_by_name(argv, words, capsys):
-    assert words in _refused(["eval", *argv, "--episodes", "1"], capsys)
+def test_flags_that_do_not_apply_are_refused_by_name(argv, words, capsys, refused):
+    assert words in refused(["eval", *argv, "--episodes", "1"])
 
 
 def test_eval_needs_a_checkpoint_or_the_gait_and_not_both(capsys):
