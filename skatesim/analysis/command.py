@@ -1,20 +1,18 @@
-"""What ``skatesim compare-systems`` runs (its flags are in skatesim/cli/compare_systems.py).
+"""What ``skatesim compare-systems`` computes (its flags and output are in skatesim/cli/compare_systems.py).
 
-``run(args, load_policy)`` takes the parsed flags (a, b, backend, references, seconds,
-amplitude, quantise, figure, json); ``load_policy(name, **env_overrides)`` -> (policy, env) is
-the training layer's ``load_pretrained``, passed in so this core module never imports it.
+``comparison(args, load_policy)`` takes the parsed flags (a, b, backend, references, seconds,
+amplitude, quantise, figure); ``load_policy(name, **env_overrides)`` -> (policy, env) is the
+training layer's ``load_pretrained``, passed in so this core module never imports it.
 """
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
 from typing import Callable
 
 from skatesim.analysis.figures import plot_comparison
 from skatesim.analysis.references import (AXES, References, chirp_references, gait_references, policy_references,
                                           quantised, step_references)
-from skatesim.analysis.tracking import compare, format_table
+from skatesim.analysis.tracking import Comparison, compare
 
 def build_references(spec: str, seconds: float, amplitude: float,
                      load_policy: Callable | None = None) -> References:
@@ -36,28 +34,18 @@ def build_references(spec: str, seconds: float, amplitude: float,
     raise ValueError(f"--references '{spec}' must be gait, chirp-AXIS, step-AXIS (AXIS in {AXES}) or policy:NAME")
 
 
-def _plain(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    return x
-
-
-def run(args, load_policy: Callable | None = None) -> int:
-    """Run the comparison ``args`` describe; print the table (or JSON); 0 on success."""
+def comparison(args, load_policy: Callable | None = None) -> Comparison:
+    """The comparison ``args`` describe (and its figure, if ``args.figure`` names one)."""
     refs = build_references(args.references, args.seconds, args.amplitude, load_policy)
     if args.quantise is not None:
         refs = quantised(refs, args.quantise)
     c = compare(refs, args.a, args.b, args.backend)
     if args.figure:
         plot_comparison(c, args.figure)
-    if args.json:
-        print(json.dumps(_plain({"references": c.references, "backend": c.backend,
-                                 "reports": [dataclasses.asdict(r) for r in c.reports],
-                                 "gap_rms": c.gap_rms.tolist()}), indent=1))
-    else:
-        print(format_table(c))
-    return 0
+    return c
+
+
+def comparison_data(c: Comparison) -> dict:
+    """The comparison as plain data (NaN stays NaN: the printer makes it strict JSON)."""
+    return {"references": c.references, "backend": c.backend,
+            "reports": [dataclasses.asdict(r) for r in c.reports], "gap_rms": c.gap_rms.tolist()}

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 
 from skatesim.backends.engines import BACKENDS
-from skatesim.cli.common import command
+from skatesim.cli.common import command, print_json
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -25,7 +25,13 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from skatesim.analysis.command import run as compare_systems
+    from skatesim.analysis.command import comparison, comparison_data
+    from skatesim.analysis.tracking import format_table
     from skatesim.train.ppo.policy import load_pretrained
 
-    return compare_systems(args, load_pretrained)
+    c = comparison(args, load_pretrained)
+    if args.json:
+        print_json(comparison_data(c))
+    else:
+        print(format_table(c))
+    return 0

@@ -121,11 +121,12 @@ def test_plot_comparison_writes_a_png(tmp_path):
         plot_comparison(c, str(out), skate="xx")
 
 
-def test_compare_systems_run_prints_json_and_refuses_bad_references(capsys):
+def test_compare_systems_prints_json_and_refuses_bad_references(capsys):
     import argparse
     import json
 
-    from skatesim.analysis.command import run
+    from skatesim.analysis.command import comparison
+    from skatesim.cli.compare_systems import run
 
     def args(**kw):
         base = dict(a="ss", b="simple-derived", backend="mujoco", references="step-y", seconds=0.3, amplitude=0.02,
@@ -137,6 +138,6 @@ def test_compare_systems_run_prints_json_and_refuses_bad_references(capsys):
     assert [r["system"] for r in out["reports"]] == ["ss", "simple-derived"]
     assert out["reports"][0]["skates"][0]["axes"]["x"]["lag_s"] is None  # NaN: x does not move
     with pytest.raises(ValueError, match="--references 'wobble'"):
-        run(args(references="wobble"))
+        comparison(args(references="wobble"))
     with pytest.raises(ValueError, match="policy loader"):
-        run(args(references="policy:straight_ss_mujoco_paper"))
+        comparison(args(references="policy:straight_ss_mujoco_paper"))
