@@ -5,9 +5,8 @@ and torch's floating point follow the instruction set, and an unpinned ``mujoco>
 a newer release on a fresh machine. When the same seed gives another policy, this file says
 which of those changed. A model name such as "AMD EPYC" covers several generations, so the
 CPU's family, model and stepping, the vector extensions floating point can use, and the kernel
-level torch dispatches to are recorded too: session 29 trained a run again, with the same code,
-packages and seed, that four earlier trainings on new machines had reproduced, got another
-policy, and the earlier entries could not say whether their CPUs were the same. A run resumed
+level torch dispatches to are recorded too: a same-seed run that differs can then say whether
+its CPU did (the model name alone cannot). A run resumed
 elsewhere appends an entry, so a run trained in parts says so; a run from before this file
 existed gets its first entry when it next resumes.
 """
