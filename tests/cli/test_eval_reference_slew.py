@@ -17,7 +17,9 @@ def test_the_task_slew_runs_as_the_library_runs_it_and_changes_the_episode(capsy
     res = json.loads(capsys.readouterr().out)
     lib = evaluate(SS, episodes=1, overrides={"system": "fs-cs", "reference_slew": "task", "episode_length": 30})
     assert res["per_episode"] == lib["per_episode"]
+    assert res["reference_slew"] == "task" and lib["reference_slew"] == "task"  # the JSON says which ran
     joint = evaluate(SS, episodes=1, overrides={"system": "fs-cs", "episode_length": 30})
+    assert joint["reference_slew"] == "joint"
     assert joint["per_episode"][0]["end_position"] != res["per_episode"][0]["end_position"]
 
 

@@ -275,9 +275,11 @@ def evaluate(checkpoint, backend: str = "mujoco", episodes: int = 10, terrains=N
 
 def ran_on(trained_on: str | None, cfg: EnvConfig) -> dict:
     """Which system a controller trained on (None: the gait, trained on none) and which it
-    ran on, with the IK mode where that system reaches its joints through IK (else None)."""
-    return {"trained_on": trained_on, "evaluated_on": cfg.system,
-            "ik_mode": cfg.ik_mode if cfg.system_spec.needs_ik else None}
+    ran on, with the IK mode and reference slew where that system reaches its joints through
+    IK (else None)."""
+    ik = cfg.system_spec.needs_ik
+    return {"trained_on": trained_on, "evaluated_on": cfg.system, "ik_mode": cfg.ik_mode if ik else None,
+            "reference_slew": cfg.reference_slew if ik else None}
 
 
 def evaluation_env(cfg: EnvConfig, backend: str, seed: int, **overrides) -> EnvConfig:
