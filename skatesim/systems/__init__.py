@@ -8,9 +8,9 @@ from __future__ import annotations
 from skatesim.systems.base import DEFAULT_GOAL, IK_MODES, REFERENCE_SLEWS, IKMode, ReferenceSlew, System, SystemName
 from skatesim.systems.fs_cs import CartesianSystem
 from skatesim.systems.fs_js import JointSystem
-from skatesim.systems.ss import SimpleSystem
+from skatesim.systems.ss import DerivedSimpleSystem, SimpleSystem
 
-REGISTRY: dict[str, System] = {s.name: s for s in (SimpleSystem(), CartesianSystem(), JointSystem())}
+REGISTRY: dict[str, System] = {s.name: s for s in (SimpleSystem(), CartesianSystem(), JointSystem(), DerivedSimpleSystem())}
 SYSTEMS: tuple[str, ...] = tuple(REGISTRY)
 ROBOT_OF_SYSTEM = {name: s.robot for name, s in REGISTRY.items()}
 

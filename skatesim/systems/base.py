@@ -14,7 +14,7 @@ from skatesim.action_spaces import JointActions, SkateActions
 from skatesim.description import Robot
 from skatesim.ik import MODES, SkateBox
 
-SystemName = Literal["ss", "fs-cs", "fs-js"]
+SystemName = Literal["ss", "fs-cs", "fs-js", "ss-derived"]
 IKMode = Literal["function", "table", "cache"]
 # How fs-cs turns skate offsets into joint targets (skatesim.ik): live solve, lattice table, memo cache.
 IK_MODES: tuple[str, ...] = MODES

@@ -20,3 +20,11 @@ class SimpleSystem(System):
     def skate_targets(self, robot, offsets: np.ndarray, ik=None) -> np.ndarray:
         """The simple system's actuators are (x, y, z, phi) per skate, in skate order."""
         return offsets.reshape(len(offsets), -1)
+
+
+class DerivedSimpleSystem(SimpleSystem):
+    """ss on the slide model derived from the full robot's limbs (robots/derive.py): the
+    same spaces as ss, so its policies run on ss and fs-cs alike."""
+
+    name = "ss-derived"
+    robot = "simple-derived"

@@ -25,11 +25,12 @@ def _env(system, task="skate-straight", **kw):
 
 
 def test_the_registry_keeps_the_old_names_importable():
-    assert SYSTEMS == ("ss", "fs-cs", "fs-js") == tuple(REGISTRY)
-    assert ROBOT_OF_SYSTEM == {"ss": "simple", "fs-cs": "robosimian", "fs-js": "robosimian"}
+    assert SYSTEMS == ("ss", "fs-cs", "fs-js", "ss-derived") == tuple(REGISTRY)
+    assert ROBOT_OF_SYSTEM == {"ss": "simple", "fs-cs": "robosimian", "fs-js": "robosimian",
+                               "ss-derived": "simple-derived"}
     assert IK_MODES == ("function", "table", "cache")
     assert all(isinstance(s, System) for s in REGISTRY.values())
-    with pytest.raises(ValueError, match=r"unknown system 'fs'; choose one of \('ss', 'fs-cs', 'fs-js'\)"):
+    with pytest.raises(ValueError, match=r"unknown system 'fs'; choose one of \('ss', 'fs-cs', 'fs-js', 'ss-derived'\)"):
         get_system("fs")
     assert check_system("ss") == "ss"
 
