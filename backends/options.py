@@ -50,3 +50,12 @@ class WarpOptions(EngineOptions):
     nconmax: int = 64
     njmax: int = 256
     amplitude_slots: int | None = None
+
+
+@dataclass(frozen=True)
+class WarpLimits:
+    """MJWarp's sizes a run chooses (the ``warp`` section of an env config: ``EnvConfig.warp``,
+    ``warp: {nconmax: 64, njmax: 256}`` in config.yaml); they become :class:`WarpOptions`' fields
+    of the same names. The other engines ignore them, so a config sets them whatever its backend."""
+    nconmax: int = 64  # contacts per world, pooled over the worlds
+    njmax: int = 256  # constraint rows per world (an env over it is reset as diverged)

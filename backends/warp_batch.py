@@ -283,13 +283,13 @@ class WarpBatch(Backend):
             raise SimulationError(
                 f"MJWarp contact overflow: more than nconmax={self.nconmax} contacts per world "
                 f"(pooled over {self.num_envs} worlds); raise nconmax (WarpBatch(nconmax=...), "
-                f"EnvConfig(warp_nconmax=...))")
+                f"--set env.warp.nconmax=...)")
         per_world = (flags & int(O.NEFC | O.NJMAX_NNZ)) != 0
         if per_world.any():
             if self.on_overflow == "raise":
                 raise SimulationError(
                     f"MJWarp constraint overflow in env(s) {np.flatnonzero(per_world).tolist()}: more than "
-                    f"njmax={self.njmax} constraint rows; raise njmax (WarpBatch(njmax=...), EnvConfig(warp_njmax=...))")
+                    f"njmax={self.njmax} constraint rows; raise njmax (WarpBatch(njmax=...), --set env.warp.njmax=...)")
             self.overflow_count += int(per_world.sum())
             log.warning("warp: njmax=%d exceeded in env(s) %s; their state is reported as diverged",
                         self.njmax, np.flatnonzero(per_world).tolist())

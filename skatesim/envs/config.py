@@ -6,23 +6,81 @@ the paper's settings for each task. A run dumps this next to its checkpoints.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields, replace
 
 from skatesim import validation as v
 from skatesim.backends.engines import BACKENDS, BackendName, Engine, engine
-from skatesim.backends.options import EngineOptions
+from skatesim.backends.options import EngineOptions, WarpLimits
 from skatesim.systems import (DEFAULT_GOAL, IK_MODES, REFERENCE_SLEWS, SYSTEMS, IKMode, ReferenceSlew, System,
                               SystemName, get_system)
 from skatesim.tasks import TASKS, Task, TaskName, task_type
 
-# Integer fields and their upper limits: past these a run would not fit in
-# memory (decimation and num_envs size the per-step arrays) or make no sense.
+# Integer fields (a section's as ``section.field``) and their upper limits: past these a run
+# would not fit in memory (decimation and num_envs size the per-step arrays) or make no sense.
 INTEGER_LIMITS = {"num_envs": 2**16, "episode_length": 10**7, "decimation": 1000, "num_workers": 256,
-                  "seed": 2**63 - 1, "terrain_seed": 2**32 - 1, "warp_nconmax": 2**24, "warp_njmax": 2**20}
+                  "seed": 2**63 - 1, "terrain_seed": 2**32 - 1, "warp.nconmax": 2**24, "warp.njmax": 2**20}
+# Sections: fields holding one engine's settings as their own small dataclass, a mapping in
+# config.yaml (``warp: {nconmax: 64, njmax: 256}``), set one field at a time as ``warp.nconmax``.
+SECTIONS: dict[str, type] = {"warp": WarpLimits}
 # Fields added after runs were written and policies shipped, with the value that reproduces
 # them: a config.yaml or shipped manifest without the key means that value (read_config fills
 # it in; a shipped policy is no different for lacking it, skatesim.pretrained.differences).
 ADDED_LATER: dict[str, object] = {"reference_slew": "joint"}
+# Keys that moved after runs were written and policies shipped: old key -> ``section.field``.
+# from_dict, replace, for_task and read_config take the old keys; shipped policies' env configs
+# are hashed in the old layout (old_layout, skatesim.pretrained.canonical_env_config).
+RENAMED: dict[str, str] = {"warp_nconmax": "warp.nconmax", "warp_njmax": "warp.njmax"}
+
+
+def _section(name: str, value):
+    """Section ``name`` as its dataclass, from one or from a mapping of its fields."""
+    cls = SECTIONS[name]
+    if isinstance(value, cls):
+        return value
+    known = [f.name for f in fields(cls)]
+    if not isinstance(value, Mapping):
+        v.fail("EnvConfig", name, value, f"must be a mapping of {', '.join(known)}")
+    for k in value:
+        if k not in known:
+            v.fail("EnvConfig", f"{name}.{k}", value[k], f"is not a setting of section '{name}' ({', '.join(known)})")
+    return cls(**value)
+
+
+def sectioned(settings: Mapping, base: "EnvConfig | None" = None) -> dict:
+    """``settings`` as EnvConfig's keyword arguments: an old key (:data:`RENAMED`) as where it is
+    now, and ``section.field`` keys gathered into their section, over ``base``'s (or the defaults)."""
+    out, parts = {}, {}
+    for key, value in settings.items():
+        section, dot, name = RENAMED.get(key, key).partition(".")
+        if dot:
+            parts.setdefault(section, {})[name] = value
+        else:
+            out[key] = value
+    for section, given in parts.items():
+        if section not in SECTIONS:
+            v.fail("EnvConfig", f"{section}.{next(iter(given))}", next(iter(given.values())),
+                   f"names no section of the config (sections: {', '.join(SECTIONS)})")
+        start = out.get(section, getattr(base, section) if base is not None else {})
+        out[section] = {**asdict(_section(section, start)), **given}
+    return out
+
+
+def old_layout(d: Mapping) -> dict:
+    """An env config dict (:meth:`EnvConfig.to_dict`) with its sections spread back into the keys
+    they had before (:data:`RENAMED` inverted), where the section stands: the layout the shipped
+    policies' env configs were hashed in. A dict already in that layout comes back as it was."""
+    back = {new: old for old, new in RENAMED.items()}
+    out = {}
+    for key, value in d.items():
+        if key not in SECTIONS or not isinstance(value, Mapping):
+            out[key] = value
+            continue
+        rest = {k: x for k, x in value.items() if f"{key}.{k}" not in back}
+        out.update({back[f"{key}.{k}"]: x for k, x in value.items() if f"{key}.{k}" in back})
+        if rest:  # a section field that never had a flat name stays in its section
+            out[key] = rest
+    return out
 
 
 @dataclass(frozen=True)
@@ -88,16 +146,25 @@ class EnvConfig:
     # Warp device for backend 'warp' ("cuda:0", "cpu"; None: Warp's preferred device); the
     # other backends ignore it, so a policy trained on warp evaluates on them unchanged
     device: str | None = None
-    # MJWarp's limits (WarpOptions.nconmax, .njmax); the names are the ones config.yaml files
-    # and shipped manifests hold. Engine options reach the backend only as engine_options().
-    warp_nconmax: int = 64  # MJWarp contacts per world, pooled over the worlds
-    warp_njmax: int = 256  # MJWarp constraint rows per world (an env over it is reset as diverged)
+    # MJWarp's limits (nconmax, njmax: backends/options.py WarpLimits); a mapping of them is
+    # taken too. Engine options reach the backend only as engine_options().
+    warp: WarpLimits = WarpLimits()
 
     def __post_init__(self):
         where = "EnvConfig"
 
-        def keep(name, value):  # frozen: store the checked, plain-typed value
+        def keep(name, value):  # frozen: store the checked, plain-typed value ('warp.njmax': a section's)
+            section, _, field = name.rpartition(".")
+            if section:
+                name, value = section, replace(getattr(self, section), **{field: value})
             object.__setattr__(self, name, value)
+
+        def setting(name):
+            section, _, field = name.rpartition(".")
+            return getattr(getattr(self, section), field) if section else getattr(self, name)
+
+        for name in SECTIONS:
+            keep(name, _section(name, getattr(self, name)))
 
         v.choice(where, "task", self.task, tuple(TASKS))
         v.choice(where, "system", self.system, SYSTEMS)
@@ -109,8 +176,7 @@ class EnvConfig:
             v.fail(where, "reference_slew", self.reference_slew, f"needs a system with IK ({', '.join(ik_systems)}; "
                    f"system '{self.system}' has none)")
         for f, hi in INTEGER_LIMITS.items():
-            keep(f, v.integer(where, f, getattr(self, f), minimum=0 if f in ("seed", "terrain_seed") else 1,
-                              maximum=hi))
+            keep(f, v.integer(where, f, setting(f), minimum=0 if f in ("seed", "terrain_seed") else 1, maximum=hi))
         if self.device is not None and not (isinstance(self.device, str) and self.device):
             v.fail(where, "device", self.device, "must be a Warp device name such as 'cuda:0' or 'cpu'")
         if self.num_workers != 1 and not self.engine.worker_processes:
@@ -156,7 +222,7 @@ class EnvConfig:
         amplitude 0.1 m, mu in [0.5, 1], shifted by [-1, 1] m per episode."""
         base = {"task": task, **task_type(task).paper_env}
         base.update(overrides)
-        return cls(**base)
+        return cls(**sectioned(base))
 
     @property
     def system_spec(self) -> System:
@@ -177,8 +243,7 @@ class EnvConfig:
         """The backend's own options dataclass, from this config's engine settings (each engine
         takes the ones it has: threads for MuJoCo, workers for the CPU engines, Warp's device and limits)."""
         return self.engine.options.from_settings(num_threads=self.num_threads, workers=self.num_workers,
-                                                 device=self.device, nconmax=self.warp_nconmax,
-                                                 njmax=self.warp_njmax)
+                                                 device=self.device, **asdict(self.warp))
 
     @property
     def control_dt(self) -> float:
@@ -186,14 +251,16 @@ class EnvConfig:
         return self.dt * self.decimation
 
     def replace(self, **changes) -> "EnvConfig":
-        """A copy with the given fields changed."""
-        return replace(self, **changes)
+        """A copy with the given fields changed; a section's field by ``section.field`` (or the
+        key it had before, :data:`RENAMED`) changes it alone: ``replace(**{"warp.njmax": 512})``."""
+        return replace(self, **sectioned(changes, self))
 
     @classmethod
     def from_dict(cls, d: dict) -> "EnvConfig":
         """Rebuild a config from :meth:`to_dict`'s output (JSON lists back to tuples); a field
-        added later that ``d`` lacks takes the value it had before (:data:`ADDED_LATER`)."""
-        env = {**ADDED_LATER, **d}
+        added later that ``d`` lacks takes the value it had before (:data:`ADDED_LATER`), and a
+        key that moved is read where it is now (:data:`RENAMED`: a config.yaml of older runs)."""
+        env = sectioned({**ADDED_LATER, **d})
         for k in ("friction_range", "shift_range", "terrain_amplitude_range", "goal"):
             if env.get(k) is not None:
                 env[k] = tuple(env[k])

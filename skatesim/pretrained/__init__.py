@@ -38,7 +38,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from skatesim.envs.config import ADDED_LATER, EnvConfig
+from skatesim.envs.config import ADDED_LATER, RENAMED, EnvConfig, old_layout
 from skatesim.robots import load_robot
 from skatesim.systems import ROBOT_OF_SYSTEM
 
@@ -210,12 +210,14 @@ def robot_description_hash(system: str) -> str:
 
 
 def canonical_env_config(env_dict: dict) -> dict:
-    """An env config dict as the current EnvConfig reads and writes it back (fields the
-    code no longer has are dropped, new ones take their defaults, fields added later are
-    left out at the value they had before, :data:`skatesim.envs.config.ADDED_LATER`)."""
-    known = {f.name for f in dataclasses.fields(EnvConfig)}
+    """An env config dict (either layout) as the current EnvConfig reads it back, in the layout
+    shipped manifests hash: fields the code no longer has are dropped, new ones take their
+    defaults, fields added later are left out at the value they had before
+    (:data:`skatesim.envs.config.ADDED_LATER`), and sections are spread back into the keys they
+    had before (:func:`skatesim.envs.config.old_layout`), so a shipped policy keeps its hash."""
+    known = {f.name for f in dataclasses.fields(EnvConfig)} | set(RENAMED)
     kept = {k: v for k, v in env_dict.items() if k in known}
-    out = json.loads(json.dumps(EnvConfig.from_dict(kept).to_dict()))
+    out = json.loads(json.dumps(old_layout(EnvConfig.from_dict(kept).to_dict())))
     # a field added later, at the value that reproduces the policies shipped before it, is left
     # out: their manifests lack it and mean that value, so it is no difference and no new hash
     return {k: v for k, v in out.items() if not (k in ADDED_LATER and v == ADDED_LATER[k])}
@@ -234,7 +236,7 @@ def differences(m: dict) -> list[str]:
     if now != exp["robot_description_sha256"]:
         out.append(f"robot description '{exp['robot']}' (sha256 {exp['robot_description_sha256'][:12]} at export, "
                    f"{now[:12]} now)")
-    shipped = exp["env_config"]
+    shipped = old_layout(exp["env_config"])  # a manifest written in either layout reads the same
     current = canonical_env_config(shipped)
     changed = sorted(k for k in set(shipped) | set(current) if shipped.get(k, "<absent>") != current.get(k, "<absent>"))
     if changed or env_config_hash(current) != exp["env_config_sha256"]:

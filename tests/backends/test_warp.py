@@ -216,10 +216,12 @@ def test_pooled_contact_overflow_raises_naming_nconmax(fs_scene):
 
 def test_env_resets_and_counts_an_overflowed_world(fs_scene):
     """The env's divergence guard turns an overflowed world into a counted reset."""
+    from skatesim.backends.options import WarpLimits
     from skatesim.envs.batch import SkateBatchEnv
     from skatesim.envs.config import EnvConfig
 
-    env = SkateBatchEnv(EnvConfig(system="fs-cs", backend="warp", device=DEVICE, num_envs=2, warp_njmax=40))
+    env = SkateBatchEnv(EnvConfig(system="fs-cs", backend="warp", device=DEVICE, num_envs=2,
+                                  warp=WarpLimits(njmax=40)))
     try:
         assert env.sim.njmax == 40
         q = np.tile(env.robot.default_joint_vector(), (2, 1))

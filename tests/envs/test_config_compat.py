@@ -1,14 +1,15 @@
 """A config.yaml written before engine options were dataclasses still reads: its env section's
-keys (``warp_nconmax``, ``warp_njmax``, ``num_threads``, ``num_workers``, ``device``) are the
-config's fields, and they reach each engine only through its options dataclass."""
+keys (``num_threads``, ``num_workers``, ``device``) are the config's fields, its flat
+``warp_nconmax`` / ``warp_njmax`` are the ``warp`` section's (skatesim.envs.config.RENAMED), and
+they reach each engine only through its options dataclass."""
 from __future__ import annotations
 
 import dataclasses
 
 import yaml
 
-from skatesim.backends.options import WarpOptions
-from skatesim.envs.config import ADDED_LATER, EnvConfig
+from skatesim.backends.options import WarpLimits, WarpOptions
+from skatesim.envs.config import ADDED_LATER, RENAMED, EnvConfig
 
 # the env section of a run's config.yaml as skatesim wrote it before this change
 OLD_ENV_SECTION = """\
@@ -55,11 +56,17 @@ warp_njmax: 512
 
 def test_an_old_env_section_has_exactly_the_config_fields_and_reads_back():
     data = yaml.safe_load(OLD_ENV_SECTION)
-    # the strict reader's key check: every field but those added later (absent: the value they had)
-    assert list(data) == [f.name for f in dataclasses.fields(EnvConfig) if f.name not in ADDED_LATER]
+    # the strict reader's key check: every field but those added later (absent: the value they had),
+    # the warp section as the two flat keys it was
+    moved = {new.partition(".")[0] for new in RENAMED.values()}
+    assert [k for k in data if k not in RENAMED] == [f.name for f in dataclasses.fields(EnvConfig)
+                                                     if f.name not in ADDED_LATER and f.name not in moved]
+    assert set(RENAMED) <= set(data)
     cfg = EnvConfig.from_dict(data)
-    assert cfg.to_dict() == {**data, **ADDED_LATER, "friction_range": (0.5, 1.0), "shift_range": (-1.0, 1.0),
-                             "goal": (5.0, 0.0)}
+    flat = {k: v for k, v in data.items() if k not in RENAMED}
+    assert cfg.to_dict() == {**flat, **ADDED_LATER, "friction_range": (0.5, 1.0), "shift_range": (-1.0, 1.0),
+                             "goal": (5.0, 0.0), "warp": {"nconmax": 128, "njmax": 512}}
+    assert cfg.warp == WarpLimits(nconmax=128, njmax=512)
 
 
 def test_an_old_configs_warp_limits_reach_the_engine_as_warp_options():

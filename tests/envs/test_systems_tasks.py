@@ -10,7 +10,7 @@ import pytest
 
 from skatesim.action_spaces import JointActions, SkateActions
 from skatesim.backends.servo import BatchState
-from skatesim.backends.options import MujocoOptions, PyBulletOptions, WarpOptions
+from skatesim.backends.options import MujocoOptions, PyBulletOptions, WarpLimits, WarpOptions
 from skatesim.envs import config as config_module
 from skatesim.envs.batch import SkateBatchEnv
 from skatesim.envs.config import EnvConfig
@@ -108,7 +108,7 @@ def test_config_names_are_literal_types_of_the_registries():
 def test_a_config_builds_each_engine_its_own_options():
     assert EnvConfig(num_threads=2, num_workers=3).engine_options() == MujocoOptions(num_threads=2, workers=3)
     assert EnvConfig(backend="pybullet", num_workers=3, device="cpu").engine_options() == PyBulletOptions(workers=3)
-    assert EnvConfig(backend="warp", device="cpu", warp_nconmax=80, warp_njmax=300).engine_options() == \
+    assert EnvConfig(backend="warp", device="cpu", warp=WarpLimits(nconmax=80, njmax=300)).engine_options() == \
         WarpOptions(device="cpu", nconmax=80, njmax=300)
     with pytest.raises(ValueError, match="must be 1 for backend 'warp'"):
         EnvConfig(backend="warp", num_workers=2)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from skatesim.envs.config import old_layout
 from skatesim.train.experiments.recipes import RECIPES, Recipe, apply_recipe, read_recipe, recipe, recipe_config
 from skatesim.train.ppo.config import TrainConfig
 
@@ -18,7 +19,8 @@ STAGE_FIELDS = ("total_steps", "start_from", "average_from", "first_stage_candid
 
 def _flat(d: dict) -> dict:
     d = json.loads(json.dumps(d))  # tuples as lists, as the fixture holds them
-    return {**{f"env.{k}": v for k, v in d.pop("env").items()}, **{f"ppo.{k}": v for k, v in d.pop("ppo").items()}, **d}
+    # the env's sections spread into the keys the fixture has (warp.njmax was warp_njmax)
+    return {**{f"env.{k}": v for k, v in old_layout(d.pop("env")).items()}, **{f"ppo.{k}": v for k, v in d.pop("ppo").items()}, **d}
 
 
 def _same_as_before(name: str, spec) -> None:

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+from skatesim.envs.config import RENAMED as ENV_RENAMED
+from skatesim.envs.config import SECTIONS as ENV_SECTIONS
 from skatesim.envs.config import EnvConfig
 
 DISTRIBUTION = "skatesim.train.ppo.distribution:TernaryCategorical"
@@ -198,7 +200,7 @@ def _coerce(owner: str, name: str, annotation: str, text: str):
 
 
 def apply_overrides(cfg: TrainConfig, assignments) -> TrainConfig:
-    """``cfg`` with ``section.field=value`` assignments applied (sections ``env``,
+    """``cfg`` with ``section.field=value`` assignments applied (sections ``env``, ``env.warp``,
     ``ppo``; top-level fields without one), each value parsed as the field's type
     and validated by the dataclasses; errors name the assignment and the field."""
     from dataclasses import fields, replace
@@ -208,21 +210,27 @@ def apply_overrides(cfg: TrainConfig, assignments) -> TrainConfig:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise ValueError(f"--set {item!r}: expected section.field=value, e.g. ppo.learning_rate=3e-4")
-        section, _, name = key.strip().rpartition(".")
-        if section not in changes:
-            raise ValueError(f"--set {item!r}: unknown section '{section}' (env, ppo, or none for "
+        key = key.strip()
+        if key.startswith("env.") and key[4:] in ENV_RENAMED:  # a key that moved, as older scripts write it
+            key = "env." + ENV_RENAMED[key[4:]]
+        section, _, name = key.rpartition(".")
+        head, _, sub = section.partition(".")  # env.warp.njmax: field njmax of the env's section warp
+        if section not in changes and not (head == "env" and sub in ENV_SECTIONS):
+            raise ValueError(f"--set {item!r}: unknown section '{section}' (env, "
+                             f"{''.join(f'env.{k}, ' for k in ENV_SECTIONS)}ppo, or none for "
                              f"{', '.join(f.name for f in fields(TrainConfig) if f.name not in ('env', 'ppo'))})")
-        owner = {"": TrainConfig, "env": EnvConfig, "ppo": PPOConfig}[section]
+        owner = ENV_SECTIONS[sub] if sub else {"": TrainConfig, "env": EnvConfig, "ppo": PPOConfig}[section]
         declared = {f.name: f.type for f in fields(owner) if f.name not in ("env", "ppo") or section}
         if name not in declared:
             raise ValueError(f"--set {item!r}: {owner.__name__} has no field '{name}' "
                              f"(fields: {', '.join(declared)})")
         try:
-            changes[section][name] = _coerce(section or "train", name, str(declared[name]), text)
+            changes[head][f"{sub}.{name}" if sub else name] = _coerce(section or "train", name, str(declared[name]),
+                                                                     text)
         except ValueError as e:
             raise ValueError(f"--set {item!r}: {e}") from None
     try:
-        env = replace(cfg.env, **changes["env"])
+        env = cfg.env.replace(**changes["env"])
         ppo = replace(cfg.ppo, **changes["ppo"])
         return replace(cfg, env=env, ppo=ppo, **changes[""])
     except (TypeError, ValueError) as e:

@@ -8,6 +8,8 @@ from pathlib import Path
 import yaml
 
 from skatesim.envs.config import ADDED_LATER as ENV_ADDED_LATER
+from skatesim.envs.config import RENAMED as ENV_RENAMED
+from skatesim.envs.config import SECTIONS as ENV_SECTIONS
 from skatesim.envs.config import EnvConfig
 from skatesim.train.ppo.config import PPOConfig, TrainConfig
 from skatesim.train.runs.rundir import atomic_write_bytes
@@ -31,13 +33,17 @@ def _to_yaml(x):
     return plain(x)
 
 
-_SECTIONS = {"env": EnvConfig, "ppo": PPOConfig}
+# each mapping of settings, by its path in the file ('env.warp': the env's Warp limits)
+_SECTIONS = {"env": EnvConfig, "ppo": PPOConfig, **{f"env.{k}": cls for k, cls in ENV_SECTIONS.items()}}
 
 
 # settings added after runs were already being written, with the value every run written
 # before them had: their absence is no silent default but what such a run did
 # (the env's are skatesim.envs.config.ADDED_LATER, the one table the shipped policies' check reads too)
 ADDED_LATER = {"average_from": None, "torch_threads": None, **{f"env.{k}": v for k, v in ENV_ADDED_LATER.items()}}
+# settings that moved, old path -> new one (the env's are skatesim.envs.config.RENAMED): a
+# config.yaml of older runs holds the old key, read as the new one
+RENAMED = {f"env.{k}": f"env.{v}" for k, v in ENV_RENAMED.items()}
 
 
 def read_config(path) -> TrainConfig:
@@ -64,6 +70,7 @@ def _check_keys(path: Path, data, cls, prefix: str) -> None:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: '{prefix.rstrip('.') or 'the file'}' must be a mapping of settings, "
                           f"got {type(data).__name__}")
+    _move_renamed(data, prefix)
     names = [f.name for f in dataclasses.fields(cls)]
     for k in data:
         if k not in names:
@@ -73,5 +80,17 @@ def _check_keys(path: Path, data, cls, prefix: str) -> None:
             data[k] = ADDED_LATER[f"{prefix}{k}"]
         elif k not in data:
             raise ConfigError(f"{path}: missing key '{prefix}{k}'")
-        if k in _SECTIONS and cls is TrainConfig:
-            _check_keys(path, data[k], _SECTIONS[k], f"{k}.")
+        if f"{prefix}{k}" in _SECTIONS:
+            _check_keys(path, data[k], _SECTIONS[f"{prefix}{k}"], f"{prefix}{k}.")
+
+
+def _move_renamed(data: dict, prefix: str) -> None:
+    """The old keys of section ``prefix`` (:data:`RENAMED`) moved, in place, to where they are now."""
+    for old, new in RENAMED.items():
+        section, _, key = old.rpartition(".")
+        if f"{section}." == prefix and key in data:
+            inner, _, field = new[len(prefix):].rpartition(".")
+            holder = data.setdefault(inner, {}) if inner else data
+            if isinstance(holder, dict):
+                holder.setdefault(field, data[key])
+                del data[key]

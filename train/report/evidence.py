@@ -8,7 +8,7 @@ import numpy as np
 
 from skatesim.envs.config import EnvConfig
 from skatesim.systems import get_system
-from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Results, typed
+from skatesim.train.evaluation.results import GOAL_CONTROLLERS, Results
 
 PARTS = ("straight", "transfer", "goal", "skates", "engines", "amplitude")
 
@@ -51,7 +51,7 @@ def training_stats(groups: dict[str, list[dict]]) -> dict[str, TrainingStats]:
 
 def goal_env(results: Results) -> EnvConfig:
     """The environment part 3's policy was trained and evaluated in (goal, success radius)."""
-    return typed(EnvConfig, results.rows("goal")[0].metrics["env"])
+    return EnvConfig.from_dict(results.rows("goal")[0].metrics["env"])  # a results file of any layout
 
 
 def goal_rows(results: Results) -> dict[str, dict]:
