@@ -138,7 +138,7 @@ def export_pretrained(run_dir, name: str, commit: str | None = None, description
     if ck is None:
         raise FileNotFoundError(f"run directory '{run_dir}' has no checkpoints to export")
     loaded = load_checkpoint(ck)
-    meta = checkpoint_meta(loaded)
+    meta = checkpoint_meta(loaded).to_dict()
     trained_with = read_environment(run_dir) or None  # before anything is written; None: a run from before it
     cfg = meta["config"]
     env = cfg["env"]

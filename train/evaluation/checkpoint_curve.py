@@ -68,7 +68,7 @@ def checkpoint_curve(runs, out, settings: CurveSettings = CurveSettings(), every
         for it, path in run_checkpoints(run, every, start):
             key = str(path.resolve())
             paths[key] = key
-            points.append((name, it, int(checkpoint_meta(load_checkpoint(path))["env_steps"])))
+            points.append((name, it, checkpoint_meta(load_checkpoint(path)).env_steps))
             cells.append(Cell("checkpoint", f"{name}@{it}", None, key, settings.backend, episodes=settings.episodes,
                               seed=settings.seed, stochastic=settings.stochastic,
                               terrains="set" if terrain_sets else None))

@@ -291,7 +291,7 @@ def evaluation_env(cfg: EnvConfig, backend: str, seed: int, **overrides) -> EnvC
 def _configs_for(path, backend, episodes, terrains, seed, overrides, terrain_offset=0, terrain_overrides=None):
     from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint  # torch: see evaluate()
 
-    cfg = evaluation_env(TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path))["config"]).env,
+    cfg = evaluation_env(TrainConfig.from_dict(checkpoint_meta(load_checkpoint(path)).config).env,
                          backend, seed, **overrides)
     return evaluation_configs(cfg, episodes, terrains, terrain_offset=terrain_offset,
                               terrain_overrides=terrain_overrides)

@@ -234,7 +234,7 @@ def resolve_checkpoints(specs) -> dict[str, tuple[bytes, str]]:
         if spec in out:
             raise ValueError(f"--checkpoints names '{spec}' twice: give each checkpoint once")
         data, meta = checkpoint_bytes(spec)  # its errors name the checkpoint
-        out[spec] = (data, meta["config"]["env"]["backend"])
+        out[spec] = (data, meta.config["env"]["backend"])
     return out
 
 

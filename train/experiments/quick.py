@@ -88,7 +88,7 @@ def _check(run: Path, qc: QuickConfig) -> dict:
     ck = latest_checkpoint(run)
     meta = checkpoint_meta(load_checkpoint(ck))
     r = evaluate(ck, episodes=qc.speed_episodes, seed=0)
-    return {"iteration": meta["iteration"], "env_steps": meta["env_steps"], "wall_clock_s": meta["wall_clock_s"],
+    return {"iteration": meta.iteration, "env_steps": meta.env_steps, "wall_clock_s": meta.wall_clock_s,
             "return": r["mean_return"], **_speed(r)}
 
 

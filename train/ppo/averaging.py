@@ -17,11 +17,11 @@ The ``model_<it>.pt`` files stay as trained.
 """
 from __future__ import annotations
 
-import math
-from pathlib import Path
-
 import json
+import math
 import sys
+from dataclasses import replace
+from pathlib import Path
 
 import torch
 
@@ -73,7 +73,7 @@ def averaged_checkpoint(run_dir: Path, average_from: float, save_interval: int |
         raise FileNotFoundError(f"run '{run_dir}' has no checkpoints to average (no checkpoints/model_<it>.pt)")
     last_ckpt = load_checkpoint(newest)
     if save_interval is None:
-        save_interval = int(checkpoint_meta(last_ckpt)["config"]["save_interval"])
+        save_interval = int(checkpoint_meta(last_ckpt).config["save_interval"])
     its = averaged_iterations(saved_iteration(newest), save_interval, average_from)
     missing = missing_checkpoints(run_dir, its)
     if missing:
@@ -82,7 +82,8 @@ def averaged_checkpoint(run_dir: Path, average_from: float, save_interval: int |
     # only the networks of all but the last: a checkpoint's resume state is most of its size
     kept = [{k: load_checkpoint(checkpoint_file(run_dir, i))[k] for k in NETWORKS} for i in its[:-1]]
     final = average_networks(kept + [last_ckpt])
-    final["infos"] = {**final["infos"], "skatesim": {**final["infos"]["skatesim"], "averaged_iterations": its}}
+    meta = replace(checkpoint_meta(final), averaged_iterations=tuple(its))
+    final["infos"] = {**final["infos"], "skatesim": meta.to_dict()}
     return final
 
 
@@ -91,14 +92,14 @@ def write_average(run_dir: Path, out: Path, average_from: float, save_interval: 
     checkpoint file ``out``; the run is untouched. Returns the iterations averaged."""
     final = averaged_checkpoint(Path(run_dir), average_from, save_interval)
     atomic_torch_save(final, Path(out))
-    return final["infos"]["skatesim"]["averaged_iterations"]
+    return list(checkpoint_meta(final).averaged_iterations)
 
 
 def write_averaged_policy(run_dir: Path, cfg: TrainConfig, quiet: bool = False) -> Path:
     """Average the finished run's checkpoints from ``cfg.average_from`` on into
     ``checkpoints/averaged.pt`` and point latest.json at it."""
     final = averaged_checkpoint(run_dir, cfg.average_from, cfg.save_interval)
-    its = final["infos"]["skatesim"]["averaged_iterations"]
+    its = list(checkpoint_meta(final).averaged_iterations)
     ckdir = run_dir / "checkpoints"
     atomic_torch_save(final, ckdir / AVERAGED_NAME)
     atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": AVERAGED_NAME, "iteration": its[-1],

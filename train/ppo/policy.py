@@ -36,7 +36,7 @@ def load_policy(checkpoint, env: SkateVecEnv | None = None, **env_overrides) -> 
     config, with ``env_overrides``, unless one is given) and load the weights."""
     ckpt = load_checkpoint(checkpoint_path(checkpoint))
     meta = checkpoint_meta(ckpt)
-    cfg = TrainConfig.from_dict(meta["config"])
+    cfg = TrainConfig.from_dict(meta.config)
     if env is None:
         # numpy core: evaluation, video and the viewer drive it with host controllers
         env = SkateVecEnv(cfg.env.replace(**env_overrides), arrays="numpy")

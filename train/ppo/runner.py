@@ -21,6 +21,7 @@ from skatesim.envs.vec_env import SkateVecEnv
 from skatesim.train.ppo.config import TrainConfig
 from skatesim.train.ppo.logger import SkateLogger
 from skatesim.train.runs.checkpoints import CheckpointError, checkpoint_meta
+from skatesim.train.runs.meta import CheckpointMeta
 from skatesim.train.runs.rng import from_plain_state, restore_rng_streams, rng_streams_state, to_plain_state
 from skatesim.train.runs.rundir import atomic_torch_save, atomic_write_bytes
 
@@ -78,12 +79,14 @@ class SkateRunner(OnPolicyRunner):
         for group in self.alg.optimizer.param_groups:
             group["lr"] = rate
 
-    def meta(self) -> dict:
-        """The checkpoint's skatesim metadata (plain types)."""
+    def meta(self) -> CheckpointMeta:
+        """The checkpoint's skatesim metadata (its config as plain types)."""
         e = self.skate_cfg.env
-        return to_plain_state({"system": e.system, "task": e.task, "num_obs": self.env.num_obs,
-                               "num_actions": self.env.num_actions, "iteration": self.current_learning_iteration,
-                               **self.extra_state, "config": self.skate_cfg.to_dict()})
+        return CheckpointMeta(system=e.system, task=e.task, num_obs=int(self.env.num_obs),
+                              num_actions=int(self.env.num_actions), iteration=self.current_learning_iteration,
+                              env_steps=int(self.extra_state["env_steps"]),
+                              wall_clock_s=float(self.extra_state["wall_clock_s"]),
+                              config=to_plain_state(self.skate_cfg.to_dict()))
 
     def resume_state(self) -> dict:
         """Everything a later iteration depends on besides the networks and optimiser."""
@@ -105,7 +108,7 @@ class SkateRunner(OnPolicyRunner):
         self.load_networks(ckpt, everything=True)
         meta = checkpoint_meta(ckpt)
         self.current_learning_iteration = int(ckpt["iter"]) + 1
-        self.extra_state = {"env_steps": int(meta["env_steps"]), "wall_clock_s": float(meta["wall_clock_s"])}
+        self.extra_state = {"env_steps": meta.env_steps, "wall_clock_s": meta.wall_clock_s}
         state = ckpt.get("resume")
         if state is None:  # a checkpoint from before exact resume: networks and counters only
             log.warning("checkpoint has no resume state: environments and random streams restart")
@@ -124,7 +127,7 @@ class SkateRunner(OnPolicyRunner):
         target = ckdir / f"model_{it}.pt"
         state = self.alg.save()
         state["iter"] = it
-        state["infos"] = {**(infos or {}), "skatesim": self.meta()}
+        state["infos"] = {**(infos or {}), "skatesim": self.meta().to_dict()}
         state["resume"] = self.resume_state()
         atomic_torch_save(state, target)
         atomic_write_bytes(ckdir / "latest.json", json.dumps({"checkpoint": target.name, "iteration": it}).encode())

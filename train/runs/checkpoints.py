@@ -17,14 +17,12 @@ from pathlib import Path
 import torch
 
 from skatesim import pretrained
+from skatesim.train.runs.meta import CheckpointMeta, MetaError
 from skatesim.train.runs.rundir import atomic_write_bytes
 
 log = logging.getLogger("skatesim.train")
 
 AVERAGED_NAME = "averaged.pt"  # the final policy of a run with average_from (train/ppo/averaging.py)
-
-
-META_KEYS = ("system", "task", "num_obs", "num_actions", "iteration", "env_steps", "wall_clock_s", "config")
 
 
 class CheckpointError(ValueError):
@@ -74,31 +72,29 @@ def check_structure(path: Path, ckpt) -> None:
                                        if beside.is_file() else ""))
 
 
-def checkpoint_meta(ckpt: dict) -> dict:
-    """The skatesim metadata a checkpoint carries (config, sizes, counters)."""
+def checkpoint_meta(ckpt: dict) -> CheckpointMeta:
+    """The skatesim metadata a checkpoint carries (config, sizes, counters): the one reader of
+    ``ckpt["infos"]["skatesim"]``."""
     infos = ckpt.get("infos") or {}
-    meta = infos.get("skatesim") if isinstance(infos, dict) else None
-    if not isinstance(meta, dict):
-        raise CheckpointError("checkpoint has no skatesim metadata (not written by skatesim train)")
-    missing = [k for k in META_KEYS if k not in meta]
-    if missing:
-        raise CheckpointError(f"checkpoint's skatesim metadata lacks {missing}")
-    return meta
+    try:
+        return CheckpointMeta.from_dict(infos.get("skatesim") if isinstance(infos, dict) else None)
+    except MetaError as e:
+        raise CheckpointError(str(e)) from None
 
 
-def check_compatible(meta: dict, num_obs: int, num_actions: int, what: str = "this environment") -> None:
+def check_compatible(meta: CheckpointMeta, num_obs: int, num_actions: int, what: str = "this environment") -> None:
     """Refuse a checkpoint made for other observation or action sizes."""
-    if meta["num_obs"] != num_obs or meta["num_actions"] != num_actions:
+    if meta.num_obs != num_obs or meta.num_actions != num_actions:
         raise CheckpointError(
-            f"checkpoint for {meta['system']} {meta['task']} has observation shape ({meta['num_obs']},) and "
-            f"action shape ({meta['num_actions']},), but {what} has observation shape ({num_obs},) and "
+            f"checkpoint for {meta.system} {meta.task} has observation shape ({meta.num_obs},) and "
+            f"action shape ({meta.num_actions},), but {what} has observation shape ({num_obs},) and "
             f"action shape ({num_actions},)")
 
 
-def check_same_networks(meta: dict, hidden_dims) -> None:
+def check_same_networks(meta: CheckpointMeta, hidden_dims) -> None:
     """Refuse to start a run from a checkpoint whose networks have other hidden layers (a
     ``wide`` run's 2 x 256 into a 2 x 64 run): said before anything is written, with the fix."""
-    theirs = (meta["config"].get("ppo") or {}).get("hidden_dims")
+    theirs = (meta.config.get("ppo") or {}).get("hidden_dims")
     if theirs is not None and tuple(theirs) != tuple(hidden_dims):
         raise CheckpointError(
             f"checkpoint's networks have hidden layers {list(theirs)}, but this run's have {list(hidden_dims)}: "
@@ -145,7 +141,7 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     return pointer.parent / name
 
 
-def checkpoint_bytes(spec) -> tuple[bytes, dict]:
+def checkpoint_bytes(spec) -> tuple[bytes, CheckpointMeta]:
     """The bytes of the checkpoint ``spec`` names (anything :func:`checkpoint_path` takes:
     a file, a run directory, a shipped folder, ``pretrained:NAME``) and its skatesim metadata,
     checked as :func:`load_checkpoint` checks; a shipped policy comes as the checkpoint dict
