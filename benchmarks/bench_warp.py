@@ -123,8 +123,8 @@ def ppo_rate(num_envs: int, steps_per_env: int, iterations: int, device: str | N
         steps = float(it[-1]["env_steps"]) - float(it[0]["env_steps"])
         steady = round(steps / (float(it[-1]["wall_clock_s"]) - float(it[0]["wall_clock_s"])))
     return {"num_envs": num_envs, "steps_per_env": steps_per_env, "iterations": iterations,
-            "env_steps": summary["env_steps"], "wall_s": round(wall, 2),
-            "train_steps_per_s_incl_setup": round(summary["env_steps"] / wall), "train_steps_per_s": steady}
+            "env_steps": summary.env_steps, "wall_s": round(wall, 2),
+            "train_steps_per_s_incl_setup": round(summary.env_steps / wall), "train_steps_per_s": steady}
 
 
 def _sizes(text: str) -> list[int]:

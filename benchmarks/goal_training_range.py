@@ -61,8 +61,8 @@ def main() -> None:
     index = heldout_terrain_set(Path(args.terrains) if args.terrains else out / "terrains", rc)
     amps = np.array([t.amplitude for t in load_terrain_set(index)[:args.episodes]])
     edges = np.linspace(0.0, 0.2, 5)
-    result = {"train_amplitude_range": [lo, hi], "steps": summary["env_steps"],
-              "train_wall_clock_s": round(summary["wall_clock_s"], 1), "terrains": str(index),
+    result = {"train_amplitude_range": [lo, hi], "steps": summary.env_steps,
+              "train_wall_clock_s": round(summary.wall_clock_s, 1), "terrains": str(index),
               "episodes": args.episodes, "amplitude_quartile_edges": edges.tolist(), "policies": {}}
     policies = {"range": run} | ({"baseline": Path(args.baseline)} if args.baseline else {})
     for name, path in policies.items():

@@ -29,7 +29,7 @@ def main() -> None:
     from skatesim.train.ppo.config import TrainConfig
     from skatesim.train.evaluation.evaluate import evaluate
     from skatesim.train.ppo.training import train
-    from skatesim.train.runs.checkpoints import load_checkpoint
+    from skatesim.train.runs.checkpoints import checkpoint_meta, load_checkpoint
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1_000_000)
@@ -43,18 +43,19 @@ def main() -> None:
     gait = run_openloop("ss", "mujoco", 1000)
     print(f"open-loop gait: {gait.mean_speed_mps:.3f} m/s on flat ground")
     if args.evaluate_only:
-        last = load_checkpoint(sorted((out / "checkpoints").glob("model_*.pt"),
-                                      key=lambda p: int(p.stem.split("_")[1]))[-1])["infos"]["skatesim"]
-        summary = {"env_steps": last["env_steps"], "wall_clock_s": last["wall_clock_s"]}
+        last = checkpoint_meta(load_checkpoint(sorted((out / "checkpoints").glob("model_*.pt"),
+                                                      key=lambda p: int(p.stem.split("_")[1]))[-1]))
+        env_steps, wall_clock_s = last.env_steps, last.wall_clock_s
     else:
         cfg = TrainConfig(env=EnvConfig(), total_steps=args.steps, save_interval=args.every, seed=args.seed)
         summary = train(cfg, out, resume=(out / "checkpoints" / "latest.json").is_file())
+        env_steps, wall_clock_s = summary.env_steps, summary.wall_clock_s
     rows = []
     for ck in sorted((out / "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1])):
-        meta = load_checkpoint(ck)["infos"]["skatesim"]
+        meta = checkpoint_meta(load_checkpoint(ck))
         ev = evaluate(ck, episodes=8, seed=123)
-        rows.append({"iteration": meta["iteration"], "env_steps": meta["env_steps"],
-                     "wall_clock_s": round(meta["wall_clock_s"], 1),
+        rows.append({"iteration": meta.iteration, "env_steps": meta.env_steps,
+                     "wall_clock_s": round(meta.wall_clock_s, 1),
                      "deterministic_speed_mps": round(ev["mean_forward_speed_mps"], 4)})
         print(json.dumps(rows[-1]), flush=True)
     with open(out / "curve.csv", "w", newline="") as f:
@@ -63,9 +64,9 @@ def main() -> None:
         w.writerows(rows)
     hit = next((r for r in rows if r["deterministic_speed_mps"] >= gait.mean_speed_mps), None)
     _plot(rows, gait.mean_speed_mps, out / "curve.png")
-    steps_per_s = summary["env_steps"] / max(summary["wall_clock_s"], 1e-9)
+    steps_per_s = env_steps / max(wall_clock_s, 1e-9)
     result = {"open_loop_speed_mps": round(gait.mean_speed_mps, 3), "train_steps_per_s": round(steps_per_s),
-              "total_env_steps": summary["env_steps"], "train_wall_clock_s": summary["wall_clock_s"],
+              "total_env_steps": env_steps, "train_wall_clock_s": wall_clock_s,
               "reached": hit is not None, "reached_at_env_steps": hit and hit["env_steps"],
               "reached_at_wall_clock_s": hit and hit["wall_clock_s"],
               "best_deterministic_speed_mps": max(r["deterministic_speed_mps"] for r in rows),

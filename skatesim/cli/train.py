@@ -66,5 +66,5 @@ def run(args) -> int:
     for line in launch.notes:
         print(f"skatesim train: {line}", file=sys.stderr)
     summary = progress_to_stderr(train, launch.cfg, args.out, resume=launch.resume, quiet=args.quiet)
-    print_json(success_named(summary))
+    print_json(success_named(summary.to_dict()))
     return 0

@@ -67,8 +67,8 @@ def test_resuming_a_finished_run_trains_nothing_and_returns_its_summary(ss_run):
     first = dict(list(csv.DictReader(open(ss_run / "progress.csv")))[-1])
     summary = train(None, ss_run, resume=True, quiet=True)
     assert (ss_run / "progress.csv").read_text() == rows
-    assert summary["env_steps"] == 4096 and summary["wall_clock_s"] == float(first["wall_clock_s"])
-    assert summary["mean_return"] == float(first["mean_return"])
+    assert summary.env_steps == 4096 and summary.wall_clock_s == float(first["wall_clock_s"])
+    assert summary.mean_return == float(first["mean_return"])
 
 
 def test_evaluation_is_reproducible(ss_run):
@@ -120,7 +120,7 @@ def test_transfer_ss_to_fscs_and_refusal_of_another_space(ss_run, tmp_path):
     cfg = TrainConfig(env=EnvConfig(system="fs-cs", ik_mode="cache", **SMALL), total_steps=512, init_from=str(ck),
                       ppo=PPOConfig(learning_rate=1e-12))
     summary = train(cfg, tmp_path / "transfer", quiet=True)
-    assert summary["env_steps"] == cfg.iterations * cfg.steps_per_iteration
+    assert summary.env_steps == cfg.iterations * cfg.steps_per_iteration
     got = load_checkpoint(tmp_path / "transfer" / "checkpoints" / "model_0.pt")
     meta = got["infos"]["skatesim"]
     assert meta["system"] == "fs-cs" and meta["config"]["init_from"] == str(ck)

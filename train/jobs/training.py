@@ -39,8 +39,7 @@ def _train_here(cfg: TrainConfig, run: Path, name: str) -> dict:
     t0 = time.perf_counter()
     # any checkpoint, even one a kill left without latest.json: train falls back to the newest intact one
     summary = train(cfg, run, resume=any((run / "checkpoints").glob("model_*.pt")), quiet=False, label=name)
-    summary["session_wall_s"] = time.perf_counter() - t0
-    return summary
+    return {**summary.to_dict(), "session_wall_s": time.perf_counter() - t0}  # the done mark's JSON
 
 
 def train_unit(name: str, cfg: TrainConfig, init_checkpoint: bytes | None, previous: bytes | None,

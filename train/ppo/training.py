@@ -2,6 +2,7 @@
 process: config.yaml, environment.json, progress.csv, checkpoints, the averaged policy."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 from skatesim.envs.vec_env import SkateVecEnv
@@ -17,9 +18,49 @@ from skatesim.train.runs.rundir import atomic_write_bytes, hold_run_dir
 from skatesim.train.runs.rng import seed_everything
 
 
+@dataclass(frozen=True)
+class TrainingSummary:
+    """A run's last iteration as ``train()`` ends it: its progress.csv row (``CSV_FIELDS``), with the
+    run directory and the run's length in iterations. The row's fields are None only for a run
+    that has no row (a finished run resumed after its progress.csv was lost)."""
+
+    run_dir: str
+    iterations: int
+    iteration: int | None = None  # 0-based, of the last update
+    env_steps: int | None = None
+    wall_clock_s: float | None = None
+    mean_return: float | None = None
+    mean_length: float | None = None
+    success_rate: float | None = None  # None also where the task has no success (the CSV's empty cell)
+    fell_rate: float | None = None
+    diverged_resets: int | None = None
+    steps_per_s: float | None = None
+
+    @classmethod
+    def from_row(cls, run_dir: Path, iterations: int, row: dict) -> "TrainingSummary":
+        """The summary of a progress row (the logger's, or progress.csv's parsed by ``last_row``)."""
+        if not row:
+            return cls(str(run_dir), iterations)
+        success = row["success_rate"]
+        return cls(str(run_dir), iterations, iteration=int(row["iteration"]), env_steps=int(row["env_steps"]),
+                   wall_clock_s=float(row["wall_clock_s"]), mean_return=float(row["mean_return"]),
+                   mean_length=float(row["mean_length"]), success_rate=None if success == "" else float(success),
+                   fell_rate=float(row["fell_rate"]), diverged_resets=int(row["diverged_resets"]),
+                   steps_per_s=float(row["steps_per_s"]))
+
+    def to_dict(self) -> dict:
+        """The summary as plain data, the layout ``skatesim train`` prints and the jobs' done marks
+        hold: the row's keys in the CSV's order, ``""`` for no success rate, as the CSV writes it."""
+        d: dict = {"run_dir": self.run_dir, "iterations": self.iterations}
+        if self.iteration is None:
+            return d
+        row = {k: getattr(self, k) for k in CSV_FIELDS}
+        return {**d, **row, "success_rate": "" if self.success_rate is None else self.success_rate}
+
+
 def train(cfg: TrainConfig | None, run_dir, resume: bool = False, quiet: bool = False,
-          label: str | None = None, lock_wait_s: float = 0.0) -> dict:
-    """Train (or resume) a run; returns a summary dict of the final iteration.
+          label: str | None = None, lock_wait_s: float = 0.0) -> TrainingSummary:
+    """Train (or resume) a run; returns the summary of its final iteration.
     ``label`` names the run in progress lines (default: system and task). The run
     directory is held by this process until it returns (another holder: wait
     up to ``lock_wait_s``, then :class:`~skatesim.train.runs.rundir.RunDirLocked`)."""
@@ -30,7 +71,7 @@ def train(cfg: TrainConfig | None, run_dir, resume: bool = False, quiet: bool = 
         return _train_held(cfg, run_dir, resume, quiet, label)
 
 
-def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
+def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> TrainingSummary:
     loaded = init = None
     if resume:
         cfg = read_config(run_dir / "config.yaml")
@@ -48,7 +89,7 @@ def _train_held(cfg, run_dir: Path, resume: bool, quiet: bool, label) -> dict:
 
 
 def _train_configured(cfg: TrainConfig, run_dir: Path, loaded: dict | None, init: dict | None, quiet: bool,
-                      label) -> dict:
+                      label) -> TrainingSummary:
     csv_path = run_dir / "progress.csv"
     seed_everything(cfg.seed)
     env = SkateVecEnv(cfg.env.replace(seed=cfg.seed), device=policy_device(cfg.env))
@@ -72,4 +113,4 @@ def _train_configured(cfg: TrainConfig, run_dir: Path, loaded: dict | None, init
     if cfg.average_from is not None:  # also when a finished run is resumed: rewriting it is idempotent
         write_averaged_policy(run_dir, cfg, quiet=quiet)
     last = runner.logger.last_row or last_row(csv_path)  # a finished run resumed: its last row
-    return {"run_dir": str(run_dir), "iterations": cfg.iterations, **last}
+    return TrainingSummary.from_row(run_dir, cfg.iterations, last)
