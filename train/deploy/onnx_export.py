@@ -71,14 +71,14 @@ def export_onnx(checkpoint, out, action_convention: str = "rsl_rl") -> Path:
     module = policy.runner.alg.get_policy().as_onnx(verbose=False).to("cpu").eval()
     if action_convention == "gymnasium":
         module = _GymnasiumIndices(module).eval()
-    dummy = torch.zeros(2, policy.meta["num_obs"])
+    dummy = torch.zeros(2, policy.meta.num_obs)
     with tempfile.TemporaryDirectory() as tmp, _quiet_exporter():
         raw = Path(tmp) / "policy.onnx"
         torch.onnx.export(module, (dummy,), str(raw), input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
                           dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
                           opset_version=18, dynamo=True, external_data=False)
         model = onnx.load(str(raw))  # pulls in any external data the exporter wrote anyway
-    meta = {"skatesim.system": policy.meta["system"], "skatesim.task": policy.meta["task"],
+    meta = {"skatesim.system": policy.meta.system, "skatesim.task": policy.meta.task,
             "skatesim.action_convention": action_convention,
             "skatesim.observation_names": ",".join(names)}
     for k, v in meta.items():

@@ -12,13 +12,14 @@ from skatesim.envs.vec_env import SkateVecEnv
 from skatesim.train.ppo.config import TrainConfig
 from skatesim.train.ppo.runner import SkateRunner
 from skatesim.train.runs.checkpoints import CheckpointError, check_compatible, checkpoint_meta, checkpoint_path, load_checkpoint
+from skatesim.train.runs.meta import CheckpointMeta
 
 
 @dataclass
 class LoadedPolicy:
     """A checkpoint's policy with its config and metadata, ready to act."""
     config: TrainConfig
-    meta: dict
+    meta: CheckpointMeta
     runner: SkateRunner
     model: torch.nn.Module
 
