@@ -20,6 +20,8 @@ Baselines name the same knob, the value is Baselines' ``ppo2.learn`` default:
 """
 from __future__ import annotations
 
+import types
+import typing
 from dataclasses import asdict, dataclass, field
 
 from skatesim.envs.config import RENAMED as ENV_RENAMED
@@ -160,34 +162,45 @@ class TrainConfig:
         return cls(env=EnvConfig.from_dict(d["env"]), ppo=PPOConfig(**ppo), **rest)
 
 
-def _coerce(owner: str, name: str, annotation: str, text: str):
-    """``text`` (YAML scalar or list) as a value of the field's declared type."""
+def _optional(kind) -> tuple[object, bool]:
+    """``T | None`` as (T, True); any other type as (it, False)."""
+    args = typing.get_args(kind)
+    if typing.get_origin(kind) in (typing.Union, types.UnionType) and type(None) in args:
+        rest = tuple(a for a in args if a is not type(None))
+        return (rest[0] if len(rest) == 1 else typing.Union[rest]), True
+    return kind, False
+
+
+def _coerce(owner: str, name: str, kind, text: str):
+    """``text`` (YAML scalar or list) as a value of the field's declared type ``kind`` (a type,
+    as ``typing.get_type_hints`` resolves the dataclass's annotation)."""
     import yaml
 
     try:
         value = yaml.safe_load(text) if text.strip() else None
     except yaml.YAMLError:
         value = text
-    kinds = annotation.replace(" ", "")
-    if value is None and "None" in kinds:
+    kind, optional = _optional(kind)
+    if value is None and optional:
         return None
-    if kinds.startswith("tuple"):
+    base = typing.get_origin(kind) or kind
+    if base is tuple:
         if not isinstance(value, (list, tuple)):
             raise ValueError(f"{owner}.{name} must be a list such as [0.5, 1.0], got {text!r}")
-        item = float if "float" in kinds else int
+        item = float if float in typing.get_args(kind) else int
         try:
             return tuple(item(v) for v in value)
         except (TypeError, ValueError):
             raise ValueError(f"{owner}.{name} must be a list of {item.__name__}s, got {text!r}") from None
-    if kinds.startswith("bool"):
+    if base is bool:
         if not isinstance(value, bool):
             raise ValueError(f"{owner}.{name} must be true or false, got {text!r}")
         return value
-    if kinds.startswith("int"):
+    if base is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"{owner}.{name} must be an integer, got {text!r}")
         return value
-    if kinds.startswith("float"):
+    if base is float:
         if isinstance(value, str):  # YAML 1.1 reads 3e-4 (no dot) as text
             try:
                 value = float(value)
@@ -196,7 +209,7 @@ def _coerce(owner: str, name: str, annotation: str, text: str):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{owner}.{name} must be a number, got {text!r}")
         return float(value)
-    return text  # str fields take the text as written
+    return text  # str and Literal-name fields take the text as written (the dataclass checks the name)
 
 
 def apply_overrides(cfg: TrainConfig, assignments) -> TrainConfig:
@@ -220,13 +233,13 @@ def apply_overrides(cfg: TrainConfig, assignments) -> TrainConfig:
                              f"{''.join(f'env.{k}, ' for k in ENV_SECTIONS)}ppo, or none for "
                              f"{', '.join(f.name for f in fields(TrainConfig) if f.name not in ('env', 'ppo'))})")
         owner = ENV_SECTIONS[sub] if sub else {"": TrainConfig, "env": EnvConfig, "ppo": PPOConfig}[section]
-        declared = {f.name: f.type for f in fields(owner) if f.name not in ("env", "ppo") or section}
+        hints = typing.get_type_hints(owner)  # the annotations are strings (postponed evaluation)
+        declared = {f.name: hints[f.name] for f in fields(owner) if f.name not in ("env", "ppo") or section}
         if name not in declared:
             raise ValueError(f"--set {item!r}: {owner.__name__} has no field '{name}' "
                              f"(fields: {', '.join(declared)})")
         try:
-            changes[head][f"{sub}.{name}" if sub else name] = _coerce(section or "train", name, str(declared[name]),
-                                                                     text)
+            changes[head][f"{sub}.{name}" if sub else name] = _coerce(section or "train", name, declared[name], text)
         except ValueError as e:
             raise ValueError(f"--set {item!r}: {e}") from None
     try:
