@@ -198,7 +198,7 @@ def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
         records = cells_or_raise(cells, runner, {"heldout": terrains}, done_dir=out / ".cells", root=out)
     table = ablation_table(ac, summaries, cells, records, gait, [t.amplitude for t in terrains], first_stages,
                            second_stages)
-    atomic_write_bytes(out / "ablation.json", json.dumps(table, indent=1).encode())
+    atomic_write_bytes(out / "ablation.json", json.dumps(table.to_dict(), indent=1).encode())
     ablation_figure(table, out)
     path = out / "ablation.md"
     atomic_write_bytes(path, ablation_markdown(table).encode())

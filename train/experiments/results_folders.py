@@ -13,7 +13,7 @@ from pathlib import Path
 from skatesim.train.experiments import results_best_of as best_of
 from skatesim.train.experiments import results_probes as probes
 from skatesim.train.experiments import results_second_stage as second
-from skatesim.train.experiments.ablation_table import ablation_figure, ablation_markdown
+from skatesim.train.experiments.ablation_table import AblationTable, ablation_figure, ablation_markdown
 from skatesim.train.experiments.results_files import read_json
 from skatesim.train.experiments.results_summary import ABLATION_DIRS, summary_folder
 from skatesim.train.runs.rundir import atomic_write_bytes
@@ -31,7 +31,7 @@ class Folder:
 def ablation_folder(folder: Path) -> list[Path]:
     """A `skatesim ablation` folder's ablation.md and ablation.png, drawn from its ablation.json as the
     command draws them when it finishes."""
-    table = read_json(folder / "ablation.json")
+    table = AblationTable.from_dict(read_json(folder / "ablation.json"))
     ablation_figure(table, folder)
     atomic_write_bytes(folder / "ablation.md", ablation_markdown(table).encode())
     return [folder / "ablation.md", folder / "ablation.png"]
