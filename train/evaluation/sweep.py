@@ -33,7 +33,7 @@ from skatesim.terrain import load_terrain_set
 from skatesim.train.jobs.units import ENGINE_STEP_COST, JobRunner, Outcome, Unit, unit_resources
 from skatesim.train.evaluation.evaluate import Episode, evaluate, summarise
 from skatesim.train.evaluation.knobs import KNOBS, METRICS, check_knobs
-from skatesim.train.evaluation.results import Record
+from skatesim.train.evaluation.results import EvaluationMetrics, Record
 from skatesim.train.evaluation.sweep_table import check_failures, write_sweep
 from skatesim.train.runs.rundir import atomic_write_bytes
 
@@ -239,7 +239,7 @@ def resolve_checkpoints(specs) -> dict[str, tuple[bytes, str]]:
 
 
 def _record(cell: Cell, error: str | None = None, summary: dict | None = None) -> Record:
-    metrics = {"error": error} if error is not None else {
+    metrics: EvaluationMetrics = {"error": error} if error is not None else {
         k: v for k, v in summary.items() if k in METRICS or k == "per_episode"}
     return Record(cell.kind, cell.policy, cell.trained_on, cell.engine, cell.knob, cell.value, metrics)
 

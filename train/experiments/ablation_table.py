@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skatesim.train.evaluation.results import EvaluationMetrics, Record
 from skatesim.train.evaluation.sweep import Cell
 from skatesim.train.experiments.ablation_plan import (AMPLITUDE_EDGES, VALIDATION_TERRAIN_SEED, AblationConfig,
                                                       candidate_runs, chosen_runs, second_stage_runs)
@@ -132,7 +133,7 @@ def _tupled(choices):
     return None if choices is None else tuple(choices)
 
 
-def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[Cell], records, gait: dict,
+def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[Cell], records: list[Record], gait: dict,
                    amplitudes, first_stages: dict[str, list[dict]] | None = None,
                    second_stages: dict[str, list[dict]] | None = None) -> AblationTable:
     """The table: one row per variant from its runs' training summaries (by run name) and the
@@ -142,7 +143,8 @@ def ablation_table(ac: AblationConfig, summaries: dict[str, dict], cells: list[C
     ``choose_second_stages``."""
     first_stages, second_stages = first_stages or {}, second_stages or {}
     goal_cfg = goal_env_config(ac.reproduce_config(), ac.train_engine)
-    by = {(r.policy, r.evaluated_on, c.stochastic): r.metrics for c, r in zip(cells, records)}
+    by: dict[tuple, EvaluationMetrics] = {(r.policy, r.evaluated_on, c.stochastic): r.metrics
+                                          for c, r in zip(cells, records)}
     chosen = chosen_runs(ac, second_stages)
     rows = []
     for variant in ac.variants:
