@@ -8,7 +8,7 @@ from dataclasses import replace
 import pytest
 
 from skatesim import pretrained
-from skatesim.train.evaluation.results import Record, Results
+from skatesim.train.evaluation.results import Record, Results, shape_problems
 from skatesim.train.experiments import quick as Q
 from skatesim.train.experiments.presets import QuickConfig, ReproduceConfig
 from skatesim.train.jobs.units import JobRunner
@@ -142,6 +142,7 @@ def test_quick_preset_runs_on_the_job_runner_into_results_and_the_one_claims_tab
     assert "quick: tasks 14/14, ETA" in err.err and "[quick ss s1] 256 steps" in err.err
     assert err.out == ""  # progress goes to stderr only
     assert Results.load(tmp_path) == results and all(isinstance(r, Record) for r in results.records)
+    assert [p for r in results.records for p in shape_problems(r)] == []  # each kind's metrics as typed
     assert set(results.timings) == {t.name for t in Q.tasks(TINY)}
     live = results.rows("live")
     assert [(r.value, r.metrics["met"], [c["env_steps"] for c in r.metrics["checks"]]) for r in live] == [
