@@ -23,15 +23,21 @@ PROGRESS_MPS = 0.1  # forward progress: at least this mean speed
 
 
 def amplitude_sweep(checkpoint, amplitudes, backends=("mujoco", "pybullet"), episodes: int = 10, seed: int = 21,
-                    workers: int = 1) -> list[dict]:
+                    workers: int = 1, overrides: dict[str, dict] | None = None) -> list[dict]:
     """Deterministic skate-straight episodes of the ss policy ``checkpoint`` on ss and on fs-cs
-    (IK table) over sinusoid ``amplitudes`` (m, period 2 pi m), per engine: one record each."""
+    (IK table) over sinusoid ``amplitudes`` (m, period 2 pi m), per engine: one record each.
+    ``overrides`` maps a row's system ("ss", "fs-cs") to EnvConfig fields set on top of its
+    episodes' (a variant: {"ss": {"system": "ss-derived"}, "fs-cs": {"reference_slew": "task"}});
+    the rows keep the names "ss" and "fs-cs", which the claim reads."""
+    unknown = sorted(set(overrides or {}) - set(SYSTEMS))
+    if unknown:
+        raise ValueError(f"amplitude_sweep: overrides for {', '.join(unknown)}; the rows are {', '.join(SYSTEMS)}")
     rows = []
     for backend in backends:
         for system in SYSTEMS:
             for amp in amplitudes:
                 over = {"system": system, "ik_mode": "table", "terrain_amplitude": max(float(amp), 1e-6),
-                        "terrain_amplitude_range": None}
+                        "terrain_amplitude_range": None, **(overrides or {}).get(system, {})}
                 if engine(backend).wants_worker_processes:
                     over["num_workers"] = workers
                 r = evaluate(checkpoint, backend=backend, episodes=episodes, seed=seed, overrides=over)
