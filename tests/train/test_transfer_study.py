@@ -9,11 +9,11 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from skatesim.train.evaluation.amplitude import amplitude_sweep
 from skatesim.train.ppo.config import PPOConfig, TrainConfig
 from skatesim.train.ppo.training import train
 
 from skatesim.envs.config import EnvConfig
-from skatesim.train.evaluation.amplitude import amplitude_sweep
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "transfer_study.py"
 
