@@ -36,7 +36,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import NotRequired, TypedDict, Union
+from typing import TypedDict, Union
 
 from skatesim.train.runs.rundir import atomic_write_bytes
 
@@ -150,14 +150,18 @@ class TimingMetrics(TypedDict):
 
 
 class BriefMetrics(TypedDict):
-    """A shipped skate-straight policy, deterministic (``shipped_transfer`` adds the system it ran on)."""
+    """A shipped skate-straight policy, deterministic."""
     mean_return: float
     mean_length: float
     mean_forward_speed_mps: float | None
     fell_rate: float
     episodes: int
     return_std: float
-    system: NotRequired[str]
+
+
+class ShippedTransferMetrics(BriefMetrics):
+    """A shipped policy of the transfer row, with the system it ran on."""
+    system: str
 
 
 class GoalCountMetrics(TypedDict):
@@ -169,12 +173,12 @@ class GoalCountMetrics(TypedDict):
 
 
 Metrics = Union[EvaluationMetrics, TrainingMetrics, TransferMetrics, SkatesMetrics, AmplitudeMetrics, LiveMetrics,
-                SpeedMetrics, TimingMetrics, BriefMetrics, GoalCountMetrics]
+                SpeedMetrics, TimingMetrics, BriefMetrics, ShippedTransferMetrics, GoalCountMetrics]
 EVALUATION_KINDS = ("goal", "matrix", "heldout", "sweep", "checkpoint", "ablation", "validation")
 METRICS_OF: dict[str, type] = {
     **dict.fromkeys(EVALUATION_KINDS, EvaluationMetrics), "transfer": TransferMetrics, "training": TrainingMetrics,
     "skates": SkatesMetrics, "amplitude": AmplitudeMetrics, "live": LiveMetrics, "live_gait": SpeedMetrics,
-    "timing": TimingMetrics, "shipped_straight": BriefMetrics, "shipped_transfer": BriefMetrics,
+    "timing": TimingMetrics, "shipped_straight": BriefMetrics, "shipped_transfer": ShippedTransferMetrics,
     "shipped_goal": GoalCountMetrics}
 
 
