@@ -72,8 +72,7 @@ def _load(path: Path) -> dict:
 
 
 def record_cell(out: Path, key: str, value: dict) -> None:
-    """Add one finished cell to FOLDER/transfer.json, read again under a lock so that another
-    process writing cells into the same folder loses none."""
+    """Add a finished cell to FOLDER/transfer.json, re-read under a lock: another process's cells survive."""
     out.mkdir(parents=True, exist_ok=True)
     with open(out / ".transfer.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
@@ -255,7 +254,8 @@ def summarise(data: dict, scratch: dict) -> dict:
         t.pop("curve", None)
     claims = {"per_seed": {}, "per_engine": {}}
     for n in names:
-        rows = [row for k, c in cells.items() if k.startswith(f"amplitude/{n}/") for row in c["rows"]]
+        rows = sorted((row for k, c in cells.items() if k.startswith(f"amplitude/{n}/") for row in c["rows"]),
+                      key=lambda row: study["backends"].index(row["backend"]))  # the engines in the study's order
         if rows:
             claims["per_seed"][n] = dict(zip(("measured", "verdict"), amplitude_claim(rows)))
     for b in study["backends"]:
