@@ -1,17 +1,14 @@
-"""ss policies on the full robot (issue 49, item 5), in MuJoCo and PyBullet, per ss run (its latest checkpoint):
+"""ss policies on the full robot (issue 49, item 5), in MuJoCo and PyBullet, per ss run (latest checkpoint):
 
     nice -n 10 python benchmarks/transfer_study.py --runs RUN [RUN ...] --out FOLDER
 
-1. zero-shot: deterministic flat skate-straight episodes on the run's own system, on fs-cs with the
-   joint slew (the paper's set-up) and on fs-cs with the task slew;
-2. transfer: fs-cs (task slew) trained 200,704 steps from the policy in MuJoCo, the run's config otherwise
-   (``skatesim train --system fs-cs --init-from RUN --steps 200704 --set env.reference_slew=task``),
-   beside fs-cs from scratch (the shipped fs-cs policy's training curve);
-3. the amplitude sweep (train/evaluation/amplitude.py) on the own system and on fs-cs (task slew), and
-   the steep-terrain claim judged on every seed's episodes together.
-
-Writes FOLDER/transfer.json (each cell as it ends: a re-run skips the cells it holds; two processes
-given other --backends may share a FOLDER), transfer.md and transfer.png; progress and ETA on stderr.
+1. zero-shot: deterministic flat skate-straight on the run's own system and on fs-cs, joint slew and task slew;
+2. transfer: fs-cs (task slew) trained 200,704 steps from the policy in MuJoCo, as ``skatesim train --system
+   fs-cs --init-from RUN --steps 200704 --set env.reference_slew=task``, beside the shipped fs-cs curve;
+3. the amplitude sweep (train/evaluation/amplitude.py) on the own system and on fs-cs (task slew), and the
+   steep-terrain claim judged on every seed's episodes together.
+Writes FOLDER/transfer.json (each cell as it ends: a re-run skips the cells it holds; processes given other
+--backends may share a FOLDER), transfer.md and transfer.png; progress and ETA on stderr.
 """
 from __future__ import annotations
 
@@ -20,8 +17,10 @@ import csv
 import fcntl
 import json
 import math
+import os
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -71,11 +70,21 @@ def _load(path: Path) -> dict:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-def record_cell(out: Path, key: str, value: dict) -> None:
-    """Add a finished cell to FOLDER/transfer.json, re-read under a lock: another process's cells survive."""
+@contextmanager
+def _held(out: Path):
+    """FOLDER held against the other processes writing into it (a lock on the folder: no file left behind)."""
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / ".transfer.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def record_cell(out: Path, key: str, value: dict) -> None:
+    """Add a finished cell to FOLDER/transfer.json, re-read while held: another process's cells survive."""
+    with _held(out):
         data = _load(out / "transfer.json")
         data.setdefault("cells", {})[key] = value
         atomic_write_bytes(out / "transfer.json", json.dumps(data, indent=1).encode())
@@ -104,8 +113,7 @@ def plan(runs: list[dict], sc: StudyConfig) -> list[tuple[str, str, dict, str]]:
 
 
 def _zero_shot(r: dict, backend: str, case: str, sc: StudyConfig) -> dict:
-    over = {**CASES[case], **sc.env}
-    e = evaluate(r["checkpoint"], backend=backend, episodes=sc.episodes, overrides=over)
+    e = evaluate(r["checkpoint"], backend=backend, episodes=sc.episodes, overrides={**CASES[case], **sc.env})
     return {"run": r["name"], "backend": backend, "case": case, "trained_on": e["trained_on"],
             "evaluated_on": e["evaluated_on"], "reference_slew": e["reference_slew"],
             "speed": e["mean_forward_speed_mps"], "return": e["mean_return"], "fell_rate": e["fell_rate"],
@@ -181,12 +189,9 @@ def run_study(runs, out, sc: StudyConfig = StudyConfig()) -> dict:
 
 def finish(out: Path, infos: list[dict], sc: StudyConfig) -> dict:
     """Summaries, transfer.md and transfer.png from the cells in FOLDER/transfer.json."""
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / ".transfer.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    with _held(out):
         data = _load(out / "transfer.json")
-        data.update({"study": asdict(sc), "runs": {i["name"]: i for i in infos},
-                     "machine": software_environment()})
+        data.update({"study": asdict(sc), "runs": {i["name"]: i for i in infos}, "machine": software_environment()})
         data["summary"] = summarise(data, _scratch(sc))
         atomic_write_bytes(out / "transfer.json", json.dumps(data, indent=1).encode())
     write_markdown(data, out / "transfer.md")
@@ -241,27 +246,23 @@ def pooled_rows(cells: dict, names: list[str], backend: str | None = None) -> li
 
 def summarise(data: dict, scratch: dict) -> dict:
     """Zero-shot ratios per engine, the transfer beside fs-cs from scratch, the steep-terrain claim."""
-    cells, names = data.get("cells", {}), list(data["runs"])
-    study = data["study"]
+    cells, names, study = data.get("cells", {}), list(data["runs"]), data["study"]
     zs = {b: zero_shot_summary(cells, names, b) for b in study["backends"]}
     acceptance = {b: {"speed_ratio": z.get("speed_ratio_fs-cs-task"), "return_ratio": z.get("return_ratio_fs-cs-task"),
                       "speed_ok": (z.get("speed_ratio_fs-cs-task") or 0) >= WANT_SPEED,
                       "return_ok": (z.get("return_ratio_fs-cs-task") or 0) >= WANT_RETURN} for b, z in zs.items() if z}
     tb = study["transfer_backend"]
-    transfer = {n: {**cells[f"transfer/{n}"], "start_return": (cells.get(f"zero-shot/{n}/{tb}/fs-cs-task") or {}).get(
-        "return")} for n in names if f"transfer/{n}" in cells}
-    for t in transfer.values():
-        t.pop("curve", None)
-    claims = {"per_seed": {}, "per_engine": {}}
+    transfer = {n: {**{k: v for k, v in cells[f"transfer/{n}"].items() if k != "curve"},  # the curve stays in cells
+                    "start_return": (cells.get(f"zero-shot/{n}/{tb}/fs-cs-task") or {}).get("return")}
+                for n in names if f"transfer/{n}" in cells}
+    claims = {"per_seed": {}}
     for n in names:
         rows = sorted((row for k, c in cells.items() if k.startswith(f"amplitude/{n}/") for row in c["rows"]),
                       key=lambda row: study["backends"].index(row["backend"]))  # the engines in the study's order
         if rows:
             claims["per_seed"][n] = dict(zip(("measured", "verdict"), amplitude_claim(rows)))
-    for b in study["backends"]:
-        rows = pooled_rows(cells, names, b)
-        if rows:
-            claims["per_engine"][b] = dict(zip(("measured", "verdict"), amplitude_claim(rows)))
+    claims["per_engine"] = {b: dict(zip(("measured", "verdict"), amplitude_claim(rows))) for b in study["backends"]
+                            if (rows := pooled_rows(cells, names, b))}
     claims["all_engines"] = dict(zip(("measured", "verdict"), amplitude_claim(pooled_rows(cells, names))))
     return {"zero_shot": zs, "acceptance": acceptance, "wanted": {"speed_ratio": WANT_SPEED, "return_ratio": WANT_RETURN},
             "transfer": {"runs": transfer, "start_return_mean": _mean(t["start_return"] for t in transfer.values()),
@@ -392,8 +393,7 @@ def main() -> None:
     args = p.parse_args()
     sc = StudyConfig(episodes=args.episodes, backends=tuple(args.backends), parts=tuple(args.parts),
                      train_dir=args.train_dir)
-    data = run_study(args.runs, args.out, sc)
-    print(json.dumps(data["summary"]["acceptance"]))
+    print(json.dumps(run_study(args.runs, args.out, sc)["summary"]["acceptance"]))
 
 
 if __name__ == "__main__":
