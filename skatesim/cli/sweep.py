@@ -1,7 +1,9 @@
-"""``skatesim sweep``: evaluate checkpoints x engines x knob values on Ray: CSV, JSON, heat map."""
+"""``skatesim sweep``: evaluate checkpoints x engines x knob values on Ray (or in this process with
+``--jobs 1``): CSV, JSON, heat map."""
 from __future__ import annotations
 
 import argparse
+import os
 
 from skatesim.backends.engines import BACKENDS
 from skatesim.cli.common import positive_int
@@ -22,6 +24,8 @@ def register(sub) -> argparse.ArgumentParser:
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
     w.add_argument("--shard-size", type=positive_int, default=16, help="terrains per unit")
+    w.add_argument("--jobs", type=positive_int, default=None,
+                   help="units at once, one core each (default: one per core; 1: in this process, no Ray)")
     w.add_argument("--address", help="a running Ray cluster (default: RAY_ADDRESS, else Ray started here)")
     w.add_argument("--out", required=True, metavar="DIR")
     w.set_defaults(func=run)
@@ -36,7 +40,8 @@ def run(args) -> int:
                                ("mass", args.mass_scale), ("gain", args.gain_scale)) if v}
     rows = sweep(args.checkpoints, args.engines, knobs, args.out, episodes=args.episodes, seed=args.seed,
                  stochastic=args.stochastic, terrains=args.terrains, shard_size=args.shard_size,
-                 runner=JobRunner(address=args.address, what="cells"))
+                 runner=JobRunner(address=args.address, num_cpus=args.jobs, what="cells",
+                                  in_process=args.jobs == 1 and not (args.address or os.environ.get("RAY_ADDRESS"))))
     failed = sum("error" in r.metrics for r in rows)
     diverged = sum(1 for r in rows if r.metrics.get("diverged"))
     print(f"{len(rows)} cells ({failed} failed, {diverged} with diverged episodes): "

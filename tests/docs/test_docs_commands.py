@@ -97,6 +97,11 @@ def _first_seed(cmd: str) -> str:
     return re.sub(r"--seeds\s+(\d+)[\d,]*", r"--seeds \1", cmd)
 
 
+def _first_knob_values(cmd: str) -> str:
+    """A sweep over one value of each knob: a grid of one cell per engine and checkpoint."""
+    return re.sub(r"(--(?:friction|amplitude|mass-scale|gain-scale))\s+(\S+)(?:\s+[\d.]+)+", r"\1 \2", cmd)
+
+
 # subcommand (with its sub-subcommand) -> how a full-size line becomes a smoke-size one
 SMOKE = {
     "train": _train,
@@ -105,7 +110,7 @@ SMOKE = {
     "eval": lambda c: _ensure(c, "--episodes", "1"),
     "terrain generate": lambda c: _ensure(c, "--count", "2"),
     "eval-checkpoints": lambda c: _ensure(_ensure(_ensure(c, "--every", "1"), "--episodes", "1"), "--jobs", "1"),
-    "sweep": lambda c: _ensure(c, "--episodes", "1"),
+    "sweep": lambda c: _first_knob_values(_ensure(_ensure(c, "--episodes", "1"), "--jobs", "1")),
     "ablation": lambda c: " ".join([_first_seed(_ensure(_ensure(c, "--terrains", "2"), "--jobs", "1")),
                                     "--steps 2048 --num-envs 8 --episode-length 20"]),
     "pretrained check": lambda c: c if len(shlex.split(c)) > 3 else f"{c} straight_ss_mujoco_paper",
@@ -146,6 +151,8 @@ def test_smoke_sizes_shrink_what_they_name():
         "skatesim ablation --variants a,b --seeds 0 --terrains 2 --out d --jobs 1")
     assert smoke("python benchmarks/bench_ik.py   # x") == "python benchmarks/bench_ik.py --help"
     assert smoke("skatesim reproduce --smoke --out d") == "skatesim reproduce --smoke --out d --jobs 1"
+    assert smoke("skatesim sweep --checkpoints c --friction 0.5 1.0 --mass-scale 0.8 1.2 --episodes 10 --out d") == (
+        "skatesim sweep --checkpoints c --friction 0.5 --mass-scale 0.8 --episodes 1 --out d --jobs 1")
 
 
 # Runs every page's commands and every python block in one Python process, so torch and
@@ -261,6 +268,7 @@ def _failure(job: Job, run: dict) -> str | None:
 SHARDS = 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shard", range(SHARDS))
 def test_every_documented_command_and_python_block_runs_at_smoke_size(tmp_path, request, shard):
     todo = jobs()[shard::SHARDS]  # read once: the pages may change while this runs
