@@ -1,6 +1,11 @@
 """Shared fixtures: the engines every contract test runs on, the probe scenes
 (sinusoid terrain, free ball) the backend and terrain tests build on, and the one
-uninterrupted smoke reproduction the reproduction tests compare with."""
+uninterrupted smoke reproduction the reproduction tests compare with.
+
+The run's shape on pytest-xdist's workers is set here too: the slow tests start first (so no
+worker is left with a long test at the end), and a costly session result is built by one
+worker and read by all (:func:`built_once`)."""
+import fcntl
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -51,17 +56,42 @@ def probe_xy():
     return draw
 
 
+def pytest_collection_modifyitems(config, items):
+    """Slow tests first, each group in its collection order: xdist hands tests out in this
+    order, so the long ones overlap at the start instead of one of them ending the run alone."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker more than there are cores, since several tests spend their time
+    waiting (for a process to kill, a Ray node, a subprocess's start) rather than computing."""
+    return (os.cpu_count() or 1) + 1
+
+
+def built_once(tmp_path_factory, name: str, build) -> "os.PathLike":
+    """The folder ``build(folder)`` fills, built once per test run: the first xdist worker to
+    ask builds it under a file lock, the others wait for it and read the same folder. Without
+    xdist it is an ordinary session folder. Readers must not change it (copy it first)."""
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # the run's root, all workers
+    folder, done = shared / name, shared / f"{name}.done"
+    with open(shared / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if build raises
+        if not done.exists():
+            build(folder)
+            done.touch()
+    return folder
+
+
 @pytest.fixture(scope="session")
 def smoke_reproduction(tmp_path_factory):
-    """`skatesim reproduce --smoke` run once, uninterrupted, in this process, one unit after
-    another (both CPU engines): its folder. The tests that read it must not change it (copy
-    it first); the reproduction's parts name their runs by absolute path, so a copy's
+    """`skatesim reproduce --smoke` run once per test run, uninterrupted, in one process, one
+    unit after another (both CPU engines): its folder. The tests that read it must not change
+    it (copy it first); the reproduction's parts name their runs by absolute path, so a copy's
     finished parts still read the runs here."""
     from skatesim.train.experiments.reproduce import reproduce
 
-    out = tmp_path_factory.mktemp("smoke_reproduction") / "smoke"
-    reproduce(out, "smoke", jobs=1)
-    return out
+    return built_once(tmp_path_factory, "smoke_reproduction", lambda out: reproduce(out, "smoke", jobs=1))
 
 
 # Figures the physics tests measure (errors against the analytic answers and between

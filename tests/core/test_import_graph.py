@@ -10,6 +10,9 @@ from pathlib import Path
 
 import pytest
 
+# One xdist worker runs these tests, so their module fixtures (a plain install of the package) are built once.
+pytestmark = pytest.mark.xdist_group("import_graph")
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

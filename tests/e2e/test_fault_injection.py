@@ -112,19 +112,16 @@ def _parts(out: Path) -> dict:
             for p in sorted((out / "parts").glob("*.json")) if p.stem != "timings"}
 
 
-def test_reproduce_smoke_killed_up_to_four_times_ends_with_the_uninterrupted_results(tmp_path):
-    ref = tmp_path / "uninterrupted"
-    t0 = time.perf_counter()
-    assert skatesim("reproduce", "--smoke", "--backends", "mujoco", "--out", ref,
-                    stdout=subprocess.DEVNULL).wait(timeout=1800) == 0
-    total = time.perf_counter() - t0
+def test_reproduce_smoke_killed_up_to_four_times_ends_with_the_uninterrupted_results(tmp_path, smoke_reproduction):
+    ref = smoke_reproduction  # the uninterrupted run, shared with the other reproduction tests
+    total = sum(json.loads((ref / "parts" / "timings.json").read_text()).values())
+    smoke = ("reproduce", "--smoke", "--jobs", "1")
 
     rng = np.random.default_rng(1414)
     out = tmp_path / "killed"
     kills = 0
     for _ in range(KILLS):
-        proc = skatesim("reproduce", "--smoke", "--backends", "mujoco", "--out", out, stdout=subprocess.DEVNULL,
-                        stderr=subprocess.DEVNULL)
+        proc = skatesim(*smoke, "--out", out, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         holds = out / ".lock"  # the attempt has imported everything and holds the folder: kill from here on
         deadline = time.time() + 300
         while proc.poll() is None and time.time() < deadline and not (
@@ -144,8 +141,8 @@ def test_reproduce_smoke_killed_up_to_four_times_ends_with_the_uninterrupted_res
         for csv_path in out.rglob("progress.csv"):
             check_run_dir(csv_path.parent)
     assert kills >= KILLS // 2, f"only {kills} attempts were killed before the job finished"
-    res = subprocess.run([sys.executable, "-m", "skatesim.cli", "reproduce", "--smoke", "--backends", "mujoco",
-                          "--out", str(out)], capture_output=True, text=True, timeout=1800)
+    res = subprocess.run([sys.executable, "-m", "skatesim.cli", *smoke, "--out", str(out)], capture_output=True,
+                         text=True, timeout=1800)
     assert res.returncode == 0, res.stderr[-3000:]
     assert not stray_temporaries(out)
     for run in (p for p in out.rglob("progress.csv")):

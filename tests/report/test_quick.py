@@ -16,6 +16,9 @@ from skatesim.train.report.claims import CLAIMS, LIVE_CLAIM, judge_quick
 from skatesim.train.report.quick_evidence import QuickEvidence, cross_engine_matrix, engine_verdict
 from skatesim.train.report.significance import UNDECIDED, proportions_differ, separated
 
+# One xdist worker runs these tests, so their module fixtures (a quick reproduction) are built once.
+pytestmark = pytest.mark.xdist_group("quick")
+
 
 def test_two_standard_errors_decide_or_leave_undecided():
     assert separated(1.0, 0.1, 10, 0.5, 0.1, 10) == "greater"

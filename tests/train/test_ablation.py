@@ -10,6 +10,9 @@ import pytest
 from skatesim.cli import main
 from skatesim.train.experiments.ablation_plan import AMPLITUDE_EDGES, AblationConfig
 
+# One xdist worker runs these tests, so their module fixtures (a trained ablation) are built once.
+pytestmark = pytest.mark.xdist_group("ablation")
+
 ARGS = ["ablation", "--variants", "paper,robust", "--seeds", "0,1", "--steps", "64", "--terrains", "2",
         "--num-envs", "4", "--episode-length", "20", "--backends", "mujoco,pybullet", "--jobs", "1"]
 

@@ -15,6 +15,9 @@ from skatesim.train.experiments.recipes import RECIPES, recipe_config
 from skatesim.train.ppo.training import train
 from skatesim.train.runs.checkpoints import CheckpointError, checkpoint_path, load_checkpoint
 
+# One xdist worker runs these tests, so their module fixtures (a trained run) are built once.
+pytestmark = pytest.mark.xdist_group("averaging")
+
 SMALL = dict(num_envs=16, episode_length=100)
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results-2026-12-14"
 

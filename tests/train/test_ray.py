@@ -21,6 +21,9 @@ from skatesim.train.jobs.training import SCRATCH_ENV, train_runs
 from skatesim.train.evaluation.sweep import grid, run_cells, sweep
 from skatesim.train.evaluation.sweep_table import write_sweep
 
+# One xdist worker runs these tests, so their module fixtures (a Ray cluster, swept checkpoints) are built once.
+pytestmark = pytest.mark.xdist_group("ray")
+
 NODE = {"num_cpus": 1, "num_gpus": 0, "object_store_memory": 80 * 1024**2}  # no GPU, even on a GPU machine
 
 

@@ -16,6 +16,9 @@ from skatesim.train.ppo.runner import SkateRunner
 from skatesim.train.ppo.training import train
 from skatesim.train.runs.checkpoints import CheckpointError, load_checkpoint
 
+# One xdist worker runs these tests, so their module fixtures (trained runs) are built once.
+pytestmark = pytest.mark.xdist_group("train")
+
 SMALL = dict(num_envs=16, episode_length=100)
 
 
