@@ -148,18 +148,18 @@ def _transfer(r: dict, sc: StudyConfig, out: Path) -> dict:
     after = evaluate(str(latest_checkpoint(run_dir)), backend=sc.transfer_backend, episodes=sc.episodes,
                      overrides=sc.env)
     curve = read_curve(run_dir / "progress.csv")
+    first = curve[0] if curve else (None, None)  # the first finished episodes' mean (1000-step episodes: 64 k steps)
     return {"run": r["name"], "run_dir": str(run_dir), "source": r["checkpoint"], "env_steps": s.env_steps,
-            "environment": (read_environment(run_dir) or [None])[-1], "wall_clock_s": s.wall_clock_s, "first_training_return": curve[0][1] if curve else None,
-            "first_training_return_steps": curve[0][0] if curve else None,
+            "environment": (read_environment(run_dir) or [None])[-1], "wall_clock_s": s.wall_clock_s,
+            "first_training_return": first[1], "first_training_return_steps": first[0],
             "final_training_return": return_at(curve, s.env_steps), "after_return": after["mean_return"],
             "after_speed": after["mean_forward_speed_mps"], "after_fell_rate": after["fell_rate"], "curve": curve}
 
 
 def run_cell(part: str, key: str, r: dict, backend: str, sc: StudyConfig, out: Path) -> dict:
     """Measure one cell."""
-    last = key.rsplit("/", 1)[1]
-    return (_zero_shot(r, backend, last, sc) if part == "zero-shot" else _transfer(r, sc, out)
-            if part == "transfer" else _amplitude(r, backend, float(last), sc))
+    return (_zero_shot(r, backend, key.rsplit("/", 1)[1], sc) if part == "zero-shot" else _transfer(r, sc, out)
+            if part == "transfer" else _amplitude(r, backend, float(key.rsplit("/", 1)[1]), sc))
 
 
 def run_study(runs, out, sc: StudyConfig = StudyConfig()) -> dict:
