@@ -57,15 +57,11 @@ def probe_xy():
 
 
 def pytest_collection_modifyitems(config, items):
-    """Slow tests first, each group in its collection order: xdist hands tests out in this
-    order, so the long ones overlap at the start instead of one of them ending the run alone."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
-
-
-def pytest_xdist_auto_num_workers(config):
-    """``-n auto``: one worker more than there are cores, since several tests spend their time
-    waiting (for a process to kill, a Ray node, a subprocess's start) rather than computing."""
-    return (os.cpu_count() or 1) + 1
+    """Modules with slow tests first, each module's tests in their order (some build on the
+    state the ones before left): xdist hands tests out in this order, so the long ones
+    overlap at the start instead of one of them ending the run alone."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)
 
 
 def built_once(tmp_path_factory, name: str, build) -> "os.PathLike":

@@ -357,10 +357,10 @@ def test_every_flag_the_pages_name_exists():
 
 
 def test_the_flag_check_catches_a_flag_the_cli_lacks():
-    named = named_commands("Run `skatesim sweep --jobs 2 --out d` or\n```bash\nskatesim pretrained check x\n```\n",
+    named = named_commands("Run `skatesim sweep --workers 2 --out d` or\n```bash\nskatesim pretrained check x\n```\n",
                            ["sweep", "pretrained"])
-    assert named == [(("sweep",), {"--jobs", "--out"}, "skatesim sweep --jobs 2 --out d")]
-    assert "--jobs" not in set(re.findall(r"--[a-z][a-z0-9-]*", helps([("sweep",)])[("sweep",)]))
+    assert named == [(("sweep",), {"--workers", "--out"}, "skatesim sweep --workers 2 --out d")]
+    assert "--workers" not in set(re.findall(r"--[a-z][a-z0-9-]*", helps([("sweep",)])[("sweep",)]))
 
 
 if __name__ == "__main__":  # print what each page would run, at smoke size

@@ -21,8 +21,8 @@ from skatesim.train.jobs.training import SCRATCH_ENV, train_runs
 from skatesim.train.evaluation.sweep import grid, run_cells, sweep
 from skatesim.train.evaluation.sweep_table import write_sweep
 
-# One xdist worker runs these tests, so their module fixtures (a Ray cluster, swept checkpoints) are built once.
-pytestmark = pytest.mark.xdist_group("ray")
+# The tests on the module's Ray cluster run on one xdist worker, so it starts once; the others run anywhere.
+on_the_cluster = pytest.mark.xdist_group("ray_cluster")
 
 NODE = {"num_cpus": 1, "num_gpus": 0, "object_store_memory": 80 * 1024**2}  # no GPU, even on a GPU machine
 
@@ -69,6 +69,7 @@ def _two_nodes(cluster):
         cluster.wait_for_nodes()
 
 
+@on_the_cluster
 def test_sweep_table_is_the_same_on_one_node_and_on_two(cluster, checkpoints, table):
     cells = _cells(checkpoints)
     inputs = {ck: ck for ck in checkpoints}
@@ -82,6 +83,7 @@ def test_sweep_table_is_the_same_on_one_node_and_on_two(cluster, checkpoints, ta
     assert one == two == table  # and the same as in this process, one cell after another
 
 
+@on_the_cluster
 def test_removing_a_node_mid_sweep_completes_every_cell_exactly_once(cluster, checkpoints, table):
     _two_nodes(cluster)
     cells = _cells(checkpoints)
@@ -98,6 +100,7 @@ def test_removing_a_node_mid_sweep_completes_every_cell_exactly_once(cluster, ch
     assert rows == table  # every cell once, in order, with the numbers it has anywhere
 
 
+@on_the_cluster
 def test_unreadable_checkpoint_is_a_row_with_its_error_and_the_rest_completes(cluster, checkpoints, tmp_path):
     bad = tmp_path / "model_0.pt"
     bad.write_bytes(b"not a checkpoint")
@@ -118,6 +121,7 @@ def test_unreadable_checkpoint_is_a_row_with_its_error_and_the_rest_completes(cl
     assert (tmp_path / "out" / "sweep.png").stat().st_size > 5_000
 
 
+@on_the_cluster
 def test_training_units_come_back_in_order_and_are_not_trained_again(cluster, tmp_path):
     """Runs trained on the cluster come back in job order; the driver writes each run
     directory, which records the one simulator thread and torch thread of its unit; calling
@@ -143,6 +147,7 @@ def test_training_units_come_back_in_order_and_are_not_trained_again(cluster, tm
 
 
 @pytest.mark.slow
+@on_the_cluster
 def test_smoke_reproduction_on_ray_gives_the_numbers_it_gives_in_process(cluster, smoke_reproduction, tmp_path):
     from skatesim.train.experiments.reproduce import reproduce
     from skatesim.train.evaluation.results import Results
@@ -289,6 +294,7 @@ def _interrupt(*_):
     raise TimeoutError("Ray still waits for a node that can hold the unit")
 
 
+@on_the_cluster
 def test_units_asking_more_than_any_node_has_run_with_what_the_largest_node_has(cluster, capsys):
     """Ray waits forever for a task no node can hold: a Warp unit (one GPU) on GPU-less nodes and a
     unit of 4 threads on 1-CPU nodes run instead, and stderr says so."""
@@ -370,6 +376,7 @@ train_runs([(Path(r"{tmp_path}") / "a", cfg)], JobRunner(in_process=True))
     assert json.loads((tmp_path / ".done" / "a.json").read_text())["env_steps"] == 10_240
 
 
+@on_the_cluster
 def test_a_second_stage_named_by_a_relative_path_trains_on_workers_in_another_directory(cluster, tmp_path,
                                                                                          monkeypatch):
     """The cluster's workers run in the directory it started in, not the driver's: a run
