@@ -59,7 +59,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--backends", nargs="+", default=["mujoco", "pybullet"])
     args = ap.parse_args()
-    cases = [("ss", None), ("fs-js", None), ("fs-cs", "function"), ("fs-cs", "table"), ("fs-cs", "cache")]
+    cases = [("ss", None), ("ss-derived", None), ("fs-js", None), ("fs-cs", "function"), ("fs-cs", "table"), ("fs-cs", "cache")]
     rows = []
     for backend in args.backends:
         steps = args.steps if backend == "mujoco" else max(10, args.steps // 4)
@@ -71,7 +71,7 @@ def main() -> None:
             rows.append({"backend": backend, "system": system, "ik": ik, "env_steps_per_s": round(rate),
                          "raw_steps_per_s": round(raw), "env_over_raw": round(rate / raw, 3)})
             env.close()
-            print(f"{backend:<9}{system:<7}{ik or '':<9} env {rate:>9,.0f}/s  raw {raw:>9,.0f}/s  "
+            print(f"{backend:<9}{system:<11}{ik or '':<9} env {rate:>9,.0f}/s  raw {raw:>9,.0f}/s  "
                   f"env/raw {rate / raw:5.2f}", flush=True)
     for backend in args.backends:
         by = {(r["system"], r["ik"]): r["env_steps_per_s"] for r in rows if r["backend"] == backend}
