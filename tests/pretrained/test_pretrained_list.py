@@ -14,6 +14,7 @@ from skatesim.train.experiments.recipes import RECIPES, recipe_config
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results-2026-12-14"
 # the policies README.md's "Which shipped policy to use" names, one per task and system
 RECOMMENDED = {("skate-straight", "ss"): "straight_ss_mujoco_paper",
+               ("skate-straight", "ss-derived"): "straight_ss-derived_mujoco_paper",
                ("skate-straight", "fs-cs"): "transfer_ss-to-fs-cs_mujoco_paper",
                ("skate-to-goal", "fs-cs"): "goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3"}
 
@@ -72,7 +73,7 @@ def test_the_listing_shows_counts_with_their_denominators_and_marks_the_recommen
     assert "MuJoCo 99 of 100, PyBullet 100 of 100, Warp 98 of 100; deterministic: MuJoCo 99 of 100" in text
     assert "4,001,792 env steps (2,000,896 + 2,000,896)" in text
     assert "also trained 4,001,792 in the first stages it was chosen over" in text
-    assert text.count("<- recommended for") == 3
+    assert text.count("<- recommended for") == len(RECOMMENDED)
     assert "goal_fs-cs_mujoco_wide-staged-long-averaged-best-of-3  <- recommended for skate-to-goal on fs-cs" in text
     assert "mean_forward_speed_mps 2.14 (MuJoCo, 4 episodes" in text  # no held-out set: the measured figure
 
@@ -124,8 +125,8 @@ def test_the_commands_print_the_listing_and_a_manifest_and_name_an_unknown_polic
 
     assert main(["pretrained", "list"]) == 0
     out = capsys.readouterr().out
-    assert out.count("<- recommended for") == 3 and "Warp 98 of 100" in out
-    assert "9 shipped policies (3 recommended)" in out
+    assert out.count("<- recommended for") == len(RECOMMENDED) and "Warp 98 of 100" in out
+    assert "11 shipped policies (4 recommended)" in out
     assert main(["pretrained", "list", "--json"]) == 0
     assert [r["name"] for r in json.loads(capsys.readouterr().out)] == pretrained.names()
     assert main(["pretrained", "show", "transfer_ss-to-fs-cs_mujoco_paper"]) == 0
