@@ -42,7 +42,7 @@ plugins:
 exclude_docs: |
   results-2026-12-14/**/*.md
   results-2026-12-14/**/*.py
-  results-2026-12-22-transfer/*.md
+  results-2026-12-22-transfer/**/*.md
 
 validation:
   omitted_files: warn
