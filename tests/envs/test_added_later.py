@@ -47,7 +47,10 @@ def test_a_config_yaml_missing_a_field_not_added_later_is_still_refused(tmp_path
 @pytest.mark.parametrize("name", pretrained.names())
 def test_a_shipped_policy_is_no_different_and_loads_without_a_warning(name):
     m = pretrained.manifest(name)
-    assert not set(ADDED_LATER) & set(m["expects"]["env_config"])  # exported before the fields
+    env = m["expects"]["env_config"]
+    # an added field is in a manifest only off its earlier value (a policy exported before the
+    # field has none of them; one trained with the task slew names it)
+    assert all(env[k] != ADDED_LATER[k] for k in set(ADDED_LATER) & set(env)), env
     assert pretrained.differences(m) == []
     with warnings.catch_warnings():
         warnings.simplefilter("error", pretrained.PretrainedMismatchWarning)
