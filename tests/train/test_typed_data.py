@@ -53,7 +53,7 @@ def test_every_shipped_policys_metadata_reads_and_writes_back_unchanged(name):
 
 @pytest.mark.parametrize("damage, message", [
     (lambda m: m.pop("env_steps"), "lacks ['env_steps']"),
-    (lambda m: m.update(num_obs="27"), "num_obs = '27', not an integer"),
+    (lambda m: m.update(num_obs="27"), "key 'num_obs' = '27' must be an integer"),
     (lambda m: m.update(averaged_iterations=3), "averaged_iterations = 3, not a list"),
 ])
 def test_metadata_that_is_missing_or_ill_typed_is_one_checkpoint_error(tiny_run, damage, message):

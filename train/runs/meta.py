@@ -9,10 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from skatesim import validation as v
 from skatesim.systems.base import SystemName
 from skatesim.tasks.base import TaskName
 
 # the keys every skatesim checkpoint has held since metadata was written (older ones are refused)
+WHERE = "checkpoint's skatesim metadata"  # how its messages name it
 REQUIRED = ("system", "task", "num_obs", "num_actions", "iteration", "env_steps", "wall_clock_s", "config")
 
 
@@ -71,14 +73,8 @@ class CheckpointMeta:
 
 
 def _integer(d: dict, key: str) -> int:
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise MetaError(f"checkpoint's skatesim metadata has {key} = {v!r}, not an integer")
-    return v
+    return v.integer(WHERE, key, d[key], error=MetaError, kind="key")
 
 
 def _number(d: dict, key: str) -> float:
-    v = d[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise MetaError(f"checkpoint's skatesim metadata has {key} = {v!r}, not a number")
-    return float(v)
+    return v.number(WHERE, key, d[key], error=MetaError, kind="key")
