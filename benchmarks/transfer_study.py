@@ -13,7 +13,6 @@ Writes FOLDER/transfer.json (each cell as it ends: a re-run skips the cells it h
 from __future__ import annotations
 
 import argparse
-import csv
 import fcntl
 import json
 import math
@@ -30,6 +29,7 @@ from skatesim.train.evaluation.amplitude import amplitude_claim, amplitude_sweep
 from skatesim.train.evaluation.evaluate import evaluate
 from skatesim.train.ppo.config_io import read_config
 from skatesim.train.ppo.training import train
+from skatesim.train.report.sources import read_curve as progress_columns
 from skatesim.train.runs.checkpoints import latest_checkpoint
 from skatesim.train.runs.figures import pyplot, save_figure
 from skatesim.train.runs.provenance import read_environment, software_environment
@@ -128,9 +128,8 @@ def _amplitude(r: dict, backend: str, amp: float, sc: StudyConfig) -> dict:
 
 def read_curve(progress_csv: Path) -> list[tuple[int, float]]:
     """(env steps, training mean return) of every row whose return is known."""
-    with open(progress_csv, newline="") as f:
-        rows = [(int(row["env_steps"]), float(row["mean_return"])) for row in csv.DictReader(f)]
-    return [(s, v) for s, v in rows if math.isfinite(v)]
+    c = progress_columns(progress_csv)
+    return [(int(s), v) for s, v in zip(c["env_steps"], c["mean_return"]) if math.isfinite(v)]
 
 
 def return_at(curve: list[tuple[int, float]], steps: int) -> float | None:
