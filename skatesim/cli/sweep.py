@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 
 from skatesim.backends.engines import BACKENDS
 from skatesim.cli.common import positive_int
@@ -40,8 +39,7 @@ def run(args) -> int:
                                ("mass", args.mass_scale), ("gain", args.gain_scale)) if v}
     rows = sweep(args.checkpoints, args.engines, knobs, args.out, episodes=args.episodes, seed=args.seed,
                  stochastic=args.stochastic, terrains=args.terrains, shard_size=args.shard_size,
-                 runner=JobRunner(address=args.address, num_cpus=args.jobs, what="cells",
-                                  in_process=args.jobs == 1 and not (args.address or os.environ.get("RAY_ADDRESS"))))
+                 runner=JobRunner.for_jobs(args.jobs, args.address, what="cells"))
     failed = sum("error" in r.metrics for r in rows)
     diverged = sum(1 for r in rows if r.metrics.get("diverged"))
     print(f"{len(rows)} cells ({failed} failed, {diverged} with diverged episodes): "

@@ -22,7 +22,6 @@ Writes ``ablation.json``, ``ablation.md`` and ``ablation.png`` in the output dir
 from __future__ import annotations
 
 import json
-import os
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -177,9 +176,7 @@ def _train_stages(out: Path, ac: AblationConfig, runner: JobRunner) -> tuple[dic
 def ablation(out, ac: AblationConfig, address: str | None = None) -> Path:
     """Train, evaluate and tabulate (or finish doing so) in ``out``; returns ``ablation.md``'s path."""
     out = Path(out)
-    address = address or os.environ.get("RAY_ADDRESS") or None
-    with hold_run_dir(out, "ablation directory"), JobRunner(
-            address=address, num_cpus=ac.jobs, in_process=ac.jobs == 1 and not address, what="runs") as runner:
+    with hold_run_dir(out, "ablation directory"), JobRunner.for_jobs(ac.jobs, address, what="runs") as runner:
         _check_sizes(out, ac)
         summaries, first_stages, second_stages = _train_stages(out, ac, runner)
         index = heldout_terrain_set(out / "terrains", ac.reproduce_config())

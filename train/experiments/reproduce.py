@@ -309,8 +309,7 @@ def reproduce(out, preset: str = "quick", backends: tuple[str, ...] | None = Non
     # progress (the runs' lines, Ray's worker output) on stderr: stdout is the report's path alone
     with hold_run_dir(out, "reproduction directory"), contextlib.redirect_stdout(sys.stderr):
         _keep_config(out, rc)
-        runner = JobRunner(address=address or os.environ.get("RAY_ADDRESS") or None, num_cpus=rc.jobs,
-                           in_process=rc.jobs == 1 and not (address or os.environ.get("RAY_ADDRESS")))
+        runner = JobRunner.for_jobs(rc.jobs, address)
         if rc.quick is not None:  # the quick preset: live ss training and the shipped policies evaluated now
             with runner:
                 run_quick(out, rc, runner, report_only=report_only)

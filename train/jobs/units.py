@@ -119,6 +119,14 @@ class JobRunner:
         self._started = False
         self._remote = None
 
+    @classmethod
+    def for_jobs(cls, jobs: int | None, address: str | None = None, what: str = "units") -> "JobRunner":
+        """The commands' ``--jobs``: that many units at once on Ray (None: one per core); ``jobs == 1``
+        with no cluster named (``address`` or RAY_ADDRESS) runs them here, one after another, without Ray."""
+        runner = cls(address=address, num_cpus=jobs, what=what)
+        runner.in_process = jobs == 1 and runner.address is None
+        return runner
+
     def start(self) -> "JobRunner":
         """Join the cluster, or start a local Ray instance (reused when this process already has one);
         ``put`` and ``run`` call it, so a command that runs nothing starts nothing."""
